@@ -1,0 +1,8 @@
+"""The one exception type for mistakes a user can fix (bad mesh, bad JSON, a finger that misses).
+
+The CLI turns a UserError into a one-line message and a non-zero exit; anything else is a bug.
+"""
+
+
+class UserError(Exception):
+    """An input problem with a message meant for the user, one line, no traceback."""
