@@ -1,0 +1,45 @@
+"""Default grasps for an object, so that built-in objects run with no grasp file.
+
+Two-finger: a top-down parallel-jaw grasp through the CoM along the horizontal axis (x or y) on which the
+object is thinner. Three-finger: three fingers in the horizontal plane through the CoM, 120 degrees apart,
+closing toward the CoM. Both stay within the Robotiq 2F-85 stroke (85 mm) where the object allows.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from advgrasp_xsim.errors import UserError
+from advgrasp_xsim.models import Grasp
+from advgrasp_xsim.objects import RigidObject
+
+STROKE_2F85_M = 0.085
+#: Three-finger gripper opening (diameter of the circle the fingertips can open to), metres.
+STROKE_3F_M = 0.155
+
+
+def default_grasp(obj: RigidObject, gripper: str = "two_finger") -> Grasp:
+    """A grasp through the object's CoM, top-down approach; UserError if the object is too wide for the gripper."""
+    lo, hi = obj.mesh.bounds
+    ext = hi - lo
+    c = obj.com
+    if gripper == "two_finger":
+        axis = 0 if ext[0] <= ext[1] else 1
+        if ext[axis] >= STROKE_2F85_M:
+            raise UserError(f"{obj.name}: {ext[axis]:.3f} m across its thinner horizontal side, wider than the "
+                            f"two-finger stroke ({STROKE_2F85_M} m); give a grasp file")
+        e = np.zeros(3)
+        e[axis] = 1.0
+        half = ext[axis] / 2
+        return Grasp(gripper="two_finger", contacts=[tuple(c + half * e), tuple(c - half * e)],
+                     closing=[tuple(-e), tuple(e)], approach=(0.0, 0.0, -1.0))
+    if gripper == "three_finger":
+        r = float(np.max(ext[:2])) / 2
+        if 2 * r >= STROKE_3F_M:
+            raise UserError(f"{obj.name}: {2 * r:.3f} m wide, more than the three-finger opening ({STROKE_3F_M} m)")
+        ang = np.radians([90.0, 210.0, 330.0])
+        dirs = np.stack([np.cos(ang), np.sin(ang), np.zeros(3)], axis=1)
+        pts = c + r * dirs
+        return Grasp(gripper="three_finger", contacts=[tuple(p) for p in pts],
+                     closing=[tuple(-d) for d in dirs], approach=(0.0, 0.0, -1.0))
+    raise UserError(f"unknown gripper {gripper!r}; use two_finger or three_finger")

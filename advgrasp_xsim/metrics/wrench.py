@@ -1,0 +1,57 @@
+"""Contact frames and contact wrench primitives of the soft-finger model, torques about the centre of mass.
+
+A wrench is (force in N, torque in N m). For a unit normal force a contact can transmit any tangential
+force up to mu and any twisting torque about its normal up to gamma (metres), independently.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from advgrasp_xsim.vecmath import cross, unit_rows
+
+
+def tangent_frames(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit tangents per unit normal (n, 3), forming right-handed frames (t1, t2, n)."""
+    helper = np.where(np.abs(normals[:, [0]]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    t1 = unit_rows(cross(normals, helper))
+    t2 = cross(normals, t1)
+    return t1, t2
+
+
+def contact_maps(points: np.ndarray, normals: np.ndarray, com: np.ndarray) -> np.ndarray:
+    """Per-contact maps G_i (n, 6, 4) from local (f_n, f_t1, f_t2, tau_n) to the wrench about the CoM."""
+    t1, t2 = tangent_frames(normals)
+    r = points - com
+    n = len(points)
+    G = np.zeros((n, 6, 4))
+    for k, axis in enumerate((normals, t1, t2)):
+        G[:, :3, k] = axis
+        G[:, 3:, k] = cross(r, axis)
+    G[:, 3:, 3] = normals
+    return G
+
+
+def wrench_primitives(
+    points: np.ndarray,
+    normals: np.ndarray,
+    com: np.ndarray,
+    mu: float,
+    gamma: float,
+    cone_edges: int,
+    torque_scale: float = 1.0,
+) -> np.ndarray:
+    """The method's GS primitives, (n * 2 * cone_edges, 6).
+
+    Per contact, each friction-cone edge (unit normal force plus mu times a unit tangent) combined with each
+    torsion sign (+gamma n and -gamma n added to the torque); torques multiplied by `torque_scale`.
+    """
+    t1, t2 = tangent_frames(normals)
+    ang = 2 * np.pi * np.arange(cone_edges) / cone_edges
+    # forces (n, m, 3)
+    f = normals[:, None, :] + mu * (np.cos(ang)[None, :, None] * t1[:, None, :] + np.sin(ang)[None, :, None] * t2[:, None, :])
+    tau = cross((points - com)[:, None, :], f)
+    twist = gamma * normals[:, None, :]
+    w_plus = np.concatenate([f, (tau + twist) * torque_scale], axis=-1)
+    w_minus = np.concatenate([f, (tau - twist) * torque_scale], axis=-1)
+    return np.stack([w_plus, w_minus], axis=2).reshape(-1, 6)
