@@ -1,7 +1,7 @@
 """Default grasps for an object, so that built-in objects run with no grasp file.
 
 Two-finger: a top-down parallel-jaw grasp through the CoM along the horizontal axis (x or y) on which the
-object is thinner. Three-finger: three fingers in the horizontal plane through the CoM, 120 degrees apart,
+object is thinner; for a flat object wider than the stroke both ways, a side grasp along z (approach x). Three-finger: three fingers in the horizontal plane through the CoM, 120 degrees apart,
 closing toward the CoM. Both stay within the Robotiq 2F-85 stroke (85 mm) where the object allows.
 """
 
@@ -25,14 +25,17 @@ def default_grasp(obj: RigidObject, gripper: str = "two_finger") -> Grasp:
     c = obj.com
     if gripper == "two_finger":
         axis = 0 if ext[0] <= ext[1] else 1
+        approach = (0.0, 0.0, -1.0)
+        if ext[axis] >= STROKE_2F85_M and ext[2] < STROKE_2F85_M:
+            axis, approach = 2, (1.0, 0.0, 0.0)
         if ext[axis] >= STROKE_2F85_M:
-            raise UserError(f"{obj.name}: {ext[axis]:.3f} m across its thinner horizontal side, wider than the "
+            raise UserError(f"{obj.name}: {ext[axis]:.3f} m across its thinnest side, wider than the "
                             f"two-finger stroke ({STROKE_2F85_M} m); give a grasp file")
         e = np.zeros(3)
         e[axis] = 1.0
         half = ext[axis] / 2
         return Grasp(gripper="two_finger", contacts=[tuple(c + half * e), tuple(c - half * e)],
-                     closing=[tuple(-e), tuple(e)], approach=(0.0, 0.0, -1.0))
+                     closing=[tuple(-e), tuple(e)], approach=approach)
     if gripper == "three_finger":
         r = float(np.max(ext[:2])) / 2
         if 2 * r >= STROKE_3F_M:
