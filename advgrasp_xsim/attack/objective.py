@@ -1,0 +1,234 @@
+"""The attack objectives (ALC, AGS, AdvGrasp) and their per-proposal evaluation on a moved vertex array.
+
+    ALC      = LC + lambda2 Lap
+    AGS      = lambda1 GS + lambda2 Lap
+    AdvGrasp = LC + lambda1 GS + lambda2 Lap
+
+Lap(O) = sum_v |(1/|N(v)|) sum_{v' in N(v)} (v' - v)|^2 (m^2), the uniform Laplacian over mesh edges.
+
+The grasp is executed on every candidate shape: each finger's closing line is cast again against the
+moved surface (contact point and inward normal of the first face hit from outside), the centre of mass is
+that of the moved solid at uniform density, then LC and GS are computed. A shape is rejected (not scored)
+when a finger misses or meets a face turned away, when a face has flipped or collapsed relative to the
+original mesh, or when the enclosed volume is not positive; the topology never changes, so the surface
+stays closed.
+
+Cost per evaluation (V vertices, F faces): the vertex array is updated by the caller from the perturbed
+control points only. Face normals, the signed tetrahedron volumes and the CoM are recomputed for all faces
+in column-wise (F,) arithmetic (~0.2 ms for 4,000 faces; the CoM of a closed mesh is the sum of per-face
+terms), the Laplacian is one sparse product, and ray casting only visits the faces that can meet a closing
+line: faces whose centroid is within (face radius + slack) of a line, rebuilt when a vertex has moved by
+more than a third of the slack since the last build (so no face outside the set can have reached a line).
+An optional displacement budget rejects shapes with a vertex farther than `max_displacement_m` from its
+original position (not part of the paper's method; off by default).
+LC reuses the compiled Clarabel problem of `metrics.lift`; GS is only computed when the objective uses it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import scipy.sparse as sp
+import trimesh
+
+from advgrasp_xsim.contacts import Contacts, FingerMissError, resolve_lines
+from advgrasp_xsim.metrics.evaluate import grasp_stability
+from advgrasp_xsim.metrics.lift import lift_capability
+from advgrasp_xsim.models import ContactModel, Grasp
+
+Method = Literal["alc", "ags", "advgrasp"]
+METHODS: tuple[str, ...] = ("alc", "ags", "advgrasp")
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Scores of one valid shape: objective, LC and GS (None when not needed), Lap (m^2), CoM (m), volume (m^3)."""
+
+    objective: float
+    lc: float | None
+    gs: float | None
+    lap: float
+    com: np.ndarray
+    volume: float
+    contacts: Contacts
+
+
+def uniform_laplacian(n_vertices: int, edges: np.ndarray) -> sp.csr_matrix:
+    """L = D^-1 A - I over undirected mesh edges: (L X)_v = mean of the neighbours minus v."""
+    e = np.asarray(edges, dtype=np.int64)
+    rows = np.concatenate([e[:, 0], e[:, 1]])
+    cols = np.concatenate([e[:, 1], e[:, 0]])
+    adj = sp.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(n_vertices, n_vertices))
+    deg = np.asarray(adj.sum(axis=1)).ravel()
+    inv = np.where(deg > 0, 1.0 / np.maximum(deg, 1), 0.0)
+    return (sp.diags(inv) @ adj - sp.eye(n_vertices)).tocsr()
+
+
+def laplacian_energy(lap: sp.csr_matrix, xt: np.ndarray) -> float:
+    """Lap(O) for vertices given as (3, V) rows x, y, z."""
+    total = 0.0
+    for k in range(3):
+        lk = lap @ xt[k]
+        total += float(lk @ lk)
+    return total
+
+
+class ShapeEvaluator:
+    """Scores vertex arrays (3, V) of one mesh topology under one grasp, contact model and objective."""
+
+    def __init__(
+        self,
+        mesh: trimesh.Trimesh,
+        grasp: Grasp,
+        mass: float,
+        contact_model: ContactModel,
+        gravity: np.ndarray,
+        method: Method,
+        lambda1: float,
+        lambda2: float,
+        com_offset: np.ndarray | None = None,
+        min_area_ratio: float = 0.1,
+        max_displacement_m: float | None = None,
+    ):
+        if method not in METHODS:
+            raise ValueError(f"unknown method {method!r}")
+        self.mesh = mesh
+        self.faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
+        self.f0, self.f1, self.f2 = (np.ascontiguousarray(self.faces[:, k]) for k in range(3))
+        self.mass = float(mass)
+        self.cm = contact_model
+        self.gravity = np.asarray(gravity, dtype=float)
+        self.method = method
+        self.lambda1 = float(lambda1)
+        self.lambda2 = float(lambda2)
+        self.com_offset = np.zeros(3) if com_offset is None else np.asarray(com_offset, dtype=float)
+        self.points = grasp.contact_array()
+        self.closing = grasp.closing_array()
+        self.laplacian = uniform_laplacian(len(mesh.vertices), mesh.edges_unique)
+        xt0 = np.ascontiguousarray(np.asarray(mesh.vertices, dtype=float).T)
+        self.xt0 = xt0
+        self.max_disp2 = None if max_displacement_m is None else float(max_displacement_m) ** 2
+        n = self._normals(xt0)
+        area2 = np.sqrt(n[0] ** 2 + n[1] ** 2 + n[2] ** 2)
+        self.n0 = n / area2  # original unit normals (3, F)
+        self.min_area2 = min_area_ratio * area2  # a face may not shrink below this fraction of its area
+        self._cand: np.ndarray | None = None
+        self._cand_ref: np.ndarray | None = None
+        e = mesh.edges_unique
+        self._slack = float(np.linalg.norm(xt0[:, e[:, 0]] - xt0[:, e[:, 1]], axis=0).mean())
+        self.rebuilds = 0
+
+    # -- geometry -------------------------------------------------------------------------------------
+    def _normals(self, xt: np.ndarray) -> np.ndarray:
+        """Unnormalised face normals (3, F), twice the face areas in length."""
+        x, y, z = xt
+        ax, ay, az = x[self.f0], y[self.f0], z[self.f0]
+        e1x, e1y, e1z = x[self.f1] - ax, y[self.f1] - ay, z[self.f1] - az
+        e2x, e2y, e2z = x[self.f2] - ax, y[self.f2] - ay, z[self.f2] - az
+        return np.stack([e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x])
+
+    def mass_properties(self, xt: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        """Volume (m^3), uniform-density CoM (m) and face normals (3, F) of vertices (3, V)."""
+        x, y, z = xt
+        n = self._normals(xt)
+        ax, ay, az = x[self.f0], y[self.f0], z[self.f0]
+        vol6 = ax * n[0] + ay * n[1] + az * n[2]  # a . ((b - a) x (c - a)) = a . (b x c)
+        volume = float(vol6.sum()) / 6.0
+        sx = ax + x[self.f1] + x[self.f2]
+        sy = ay + y[self.f1] + y[self.f2]
+        sz = az + z[self.f1] + z[self.f2]
+        com = np.array([vol6 @ sx, vol6 @ sy, vol6 @ sz]) / (24.0 * volume) if volume > 0 else np.full(3, np.nan)
+        return volume, com, n
+
+    def _candidate_faces(self, xt: np.ndarray) -> np.ndarray:
+        """Faces whose centroid lies within (its distance to its farthest corner + slack) of a closing line.
+
+        A face that meets a line has its centroid within that radius of it; after the vertices move by at most
+        m the centroid moves by m and the radius grows by at most 2 m, so the set stays complete while
+        3 m <= slack.
+        """
+        x, y, z = xt
+        cx = (x[self.f0] + x[self.f1] + x[self.f2]) / 3.0
+        cy = (y[self.f0] + y[self.f1] + y[self.f2]) / 3.0
+        cz = (z[self.f0] + z[self.f1] + z[self.f2]) / 3.0
+        r2 = np.zeros(len(cx))
+        for fk in (self.f0, self.f1, self.f2):
+            r2 = np.maximum(r2, (x[fk] - cx) ** 2 + (y[fk] - cy) ** 2 + (z[fk] - cz) ** 2)
+        radius = np.sqrt(r2) + self._slack
+        near = np.zeros(len(cx), dtype=bool)
+        for o, d in zip(self.points, self.closing):
+            rx, ry, rz = cx - o[0], cy - o[1], cz - o[2]
+            along = rx * d[0] + ry * d[1] + rz * d[2]
+            px, py, pz = rx - along * d[0], ry - along * d[1], rz - along * d[2]
+            near |= px * px + py * py + pz * pz <= radius * radius
+        return np.flatnonzero(near)
+
+    def set_slack(self, slack_m: float) -> None:
+        """Margin (m) of the candidate faces for ray casting; larger means fewer rebuilds, more faces per cast."""
+        self._slack = float(slack_m)
+        self._cand_ref = None
+
+    def contacts(self, xt: np.ndarray) -> Contacts:
+        """Cast the grasp's closing lines on vertices (3, V); FingerMissError if a finger misses."""
+        if self._cand_ref is None:
+            self._rebuild(xt)
+        else:
+            moved = float(np.abs(xt - self._cand_ref).max()) * 1.7320508075688772  # >= max |v - v_ref|
+            if 3.0 * moved > self._slack:
+                self._rebuild(xt)
+        cand = self._cand
+        if len(cand) == 0:
+            raise FingerMissError(0, "no face near the closing lines")
+        tris = np.empty((len(cand), 3, 3))
+        for k, fk in enumerate((self.f0, self.f1, self.f2)):
+            idx = fk[cand]
+            tris[:, k, 0], tris[:, k, 1], tris[:, k, 2] = xt[0][idx], xt[1][idx], xt[2][idx]
+        c = resolve_lines(self.mesh, self.points, self.closing, triangles=tris)
+        return Contacts(points=c.points, normals=c.normals, faces=cand[c.faces])
+
+    def _rebuild(self, xt: np.ndarray) -> None:
+        self._cand = self._candidate_faces(xt)
+        self._cand_ref = xt.copy()
+        self.rebuilds += 1
+
+    # -- scoring --------------------------------------------------------------------------------------
+    def terms_needed(self) -> tuple[bool, bool]:
+        """(LC needed, GS needed) by the objective."""
+        return self.method in ("alc", "advgrasp"), self.method in ("ags", "advgrasp")
+
+    def evaluate(self, xt: np.ndarray, full: bool = False) -> Evaluation | str:
+        """Score vertices (3, V); returns the reason ('miss', 'flip', 'volume', 'budget') if the shape is rejected.
+
+        `full` computes LC and GS whatever the objective needs (for reports).
+        """
+        if self.max_disp2 is not None:
+            dxt = xt - self.xt0
+            if float((dxt[0] ** 2 + dxt[1] ** 2 + dxt[2] ** 2).max()) > self.max_disp2:
+                return "budget"
+        volume, com, n = self.mass_properties(xt)
+        if not volume > 0:
+            return "volume"
+        dots = n[0] * self.n0[0] + n[1] * self.n0[1] + n[2] * self.n0[2]
+        if np.any(dots <= self.min_area2):  # flipped, or collapsed below the area fraction
+            return "flip"
+        try:
+            contacts = self.contacts(xt)
+        except FingerMissError:
+            return "miss"
+        com = com + self.com_offset
+        need_lc, need_gs = self.terms_needed()
+        lc = gs = None
+        if need_lc or full:
+            lc, _ = lift_capability(contacts.points, contacts.normals, com, self.mass, self.gravity,
+                                    self.cm.mu, self.cm.gamma)
+        if need_gs or full:
+            gs = grasp_stability(contacts, com, self.cm)
+        lap = laplacian_energy(self.laplacian, xt)
+        obj = self.lambda2 * lap
+        if need_lc:
+            obj += lc  # type: ignore[operator]
+        if need_gs:
+            obj += self.lambda1 * gs  # type: ignore[operator]
+        return Evaluation(objective=float(obj), lc=lc, gs=gs, lap=lap, com=com, volume=volume, contacts=contacts)

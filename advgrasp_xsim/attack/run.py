@@ -1,0 +1,301 @@
+"""The attack driver: five annealing cycles on ever finer cages, the result model and the output files.
+
+Per cycle c (cage size s_c = s_0 * shrink^c, 0.04 m halved by default):
+1. build the box cage around the current shape (the best shape so far), cells of side s_c;
+2. choose the active control points: all of them while the cage has at most `max_active_points`, else
+   the `max_active_points` nearest to the current contact points (memory and time stay bounded: the
+   weight matrix is vertices x active points in float32);
+3. compute their mean value coordinates once (exact: the normalising total comes from the box's closed
+   form, so only the triangles around the active points are evaluated);
+4. anneal with epsilon = epsilon_factor * s_c;
+5. check the cycle's best shape for self-intersection (exact predicates) and fall back to the most recent
+   earlier best that passes, or to the cycle's start, if it fails.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import trimesh
+from pydantic import BaseModel, ConfigDict, Field
+
+from advgrasp_xsim.attack.annealing import anneal, n_steps, patches
+from advgrasp_xsim.attack.cage import MAX_CAGE_POINTS, box_cage, cage_counts, mean_value_total, surface_point_count
+from advgrasp_xsim.attack.mvc import mean_value_coordinates
+from advgrasp_xsim.attack.objective import Evaluation, Method, ShapeEvaluator
+from advgrasp_xsim.attack.validity import is_watertight, self_intersects
+from advgrasp_xsim.errors import UserError
+from advgrasp_xsim.metrics.deformation import Deformation, deformation
+from advgrasp_xsim.metrics.evaluate import GRAVITY
+from advgrasp_xsim.models import ContactModel, Grasp
+from advgrasp_xsim.objects import RigidObject, mass_properties
+
+
+class AttackParams(BaseModel):
+    """Attack settings; defaults are the method's (paper) values where it gives one. Lengths in metres."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    method: Method = "advgrasp"
+    seed: int = 0
+    lambda1: float = Field(1e4, ge=0.0, description="weight of GS")
+    lambda2: float = Field(50.0, ge=0.0, description="weight of the Laplacian term (1/m^2)")
+    t0: float = Field(1000.0, gt=0.0, description="initial temperature")
+    t_min: float = Field(1e-5, gt=0.0, description="final temperature")
+    alpha: float = Field(0.98, gt=0.0, lt=1.0, description="cooling rate per proposal")
+    epsilon_factor: float = Field(0.05, gt=0.0, description="perturbation sigma as a fraction of the cage size")
+    cage_size: float = Field(0.04, gt=0.0, le=1.0, description="initial cage cell size, m")
+    cage_shrink: float = Field(0.5, gt=0.0, lt=1.0, description="cage size factor from one cycle to the next")
+    cycles: int = Field(5, ge=1, le=10)
+    margin_factor: float = Field(0.1, gt=0.0, le=2.0, description="minimal cage gap as a fraction of the cage size")
+    patch_rings: int = Field(1, ge=0, le=5, description="a proposal perturbs a control point and its neighbours "
+                                                       "within this many cage edges")
+    max_active_points: int = Field(1500, ge=8, description="control points perturbed at most per cycle")
+    max_cage_points: int = Field(MAX_CAGE_POINTS, ge=8, description="largest cage allowed (control points)")
+    min_area_ratio: float = Field(0.1, gt=0.0, lt=1.0, description="a face's area projected on its original "
+                                                                   "normal must stay above this fraction")
+    max_displacement: float | None = Field(None, gt=0.0, description="optional budget: no vertex may move farther "
+                                                                     "than this fraction of the bounding-box "
+                                                                     "diagonal (not in the paper; off by default)")
+    check_self_intersection: bool = True
+    mvc_memory_mb: float = Field(64.0, gt=0.0, description="temporaries budget of the MVC computation")
+
+    def steps_per_cycle(self) -> int:
+        return n_steps(self.t0, self.t_min, self.alpha)
+
+
+class CycleStats(BaseModel):
+    """One annealing cycle. Sizes in metres, memory in MiB, times in seconds."""
+
+    cycle: int
+    cage_size_m: float
+    epsilon_m: float
+    cage_cells: list[int]
+    control_points: int
+    active_points: int
+    steps: int
+    accepted: int
+    improved: int
+    rejected_invalid: dict[str, int]
+    best_objective: float
+    lc: float | None
+    gs: float | None
+    self_intersection_fallbacks: int
+    weights_mib: float
+    mvc_seconds: float
+    anneal_seconds: float
+    best_trace: list[float] = Field(default_factory=list, exclude=True, repr=False)
+
+
+class AttackResult(BaseModel):
+    """Everything attack.json holds. LC and GS dimensionless; chamfer, hausdorff and l2 divided by the original's
+    bounding-box diagonal (see `metrics.deformation`); the `deformation` block repeats them in metres."""
+
+    method: Method
+    seed: int
+    object: str
+    gripper: str
+    lc_before: float
+    lc_after: float
+    gs_before: float
+    gs_after: float
+    objective_before: float
+    objective_after: float
+    lap_before: float
+    lap_after: float
+    chamfer: float
+    hausdorff: float
+    l2: float
+    deformation: Deformation
+    evaluations: int
+    rejected_invalid: dict[str, int]
+    seconds: float
+    evaluations_per_second: float
+    mvc_seconds: float
+    watertight: bool
+    self_intersecting: bool
+    vertices: int
+    faces: int
+    volume_before_m3: float
+    volume_after_m3: float
+    com_before: list[float]
+    com_after: list[float]
+    contacts_before: list[list[float]]
+    contacts_after: list[list[float]]
+    mass: float
+    gravity: list[float]
+    contact_model: ContactModel
+    params: AttackParams
+    cycles: list[CycleStats]
+
+
+def _check_cage_sizes(points: np.ndarray, params: AttackParams) -> None:
+    """Fail before any work if the finest cage would exceed the control-point limit."""
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    size = params.cage_size * params.cage_shrink ** (params.cycles - 1)
+    _, _, counts = cage_counts(lo, hi, size, params.margin_factor * size)
+    n = surface_point_count(counts)
+    if n > params.max_cage_points:
+        raise UserError(
+            f"object too large for the cage settings: its {np.round((hi - lo) * 100, 1).tolist()} cm bounding box "
+            f"needs {n} control points at the finest cage size {size * 1000:.2f} mm (cycle {params.cycles}), more "
+            f"than the limit {params.max_cage_points}; use a larger --cage-size, fewer --cycles or a higher "
+            "--max-cage-points"
+        )
+
+
+def _active_points(cage_vertices: np.ndarray, contact_points: np.ndarray, limit: int) -> np.ndarray:
+    """All control points if at most `limit`, else the `limit` nearest to a contact point (sorted indices)."""
+    if len(cage_vertices) <= limit:
+        return np.arange(len(cage_vertices))
+    d = np.min(np.linalg.norm(cage_vertices[:, None, :] - contact_points[None, :, :], axis=2), axis=1)
+    return np.sort(np.argsort(d, kind="stable")[:limit])
+
+
+def run_attack(
+    obj: RigidObject,
+    grasp: Grasp,
+    params: AttackParams | None = None,
+    contact_model: ContactModel | None = None,
+    gravity: tuple[float, float, float] | np.ndarray = GRAVITY,
+    progress: bool = False,
+) -> tuple[AttackResult, trimesh.Trimesh]:
+    """Attack one grasp on one object; returns the result and the adversarial mesh (same topology)."""
+    params = params or AttackParams()
+    cm = contact_model or ContactModel()
+    g = np.asarray(gravity, dtype=float)
+    t_start = time.perf_counter()
+    mesh = obj.mesh
+    faces = np.asarray(mesh.faces, dtype=np.int64)
+    x0 = np.asarray(mesh.vertices, dtype=float)
+    _check_cage_sizes(x0, params)
+    com_uniform, _ = mass_properties(mesh, obj.mass)
+    diag = float(np.linalg.norm(x0.max(axis=0) - x0.min(axis=0)))
+    budget = None if params.max_displacement is None else params.max_displacement * diag
+    evaluator = ShapeEvaluator(mesh, grasp, obj.mass, cm, g, params.method, params.lambda1, params.lambda2,
+                               com_offset=obj.com - com_uniform, min_area_ratio=params.min_area_ratio,
+                               max_displacement_m=budget)
+    xt0 = np.ascontiguousarray(x0.T)
+    first = evaluator.evaluate(xt0, full=True)
+    if isinstance(first, str):
+        raise UserError(f"{obj.name}: the grasp cannot be executed on the original object ({first})")
+    if not first.lc or first.lc <= 0.0:
+        raise UserError(f"{obj.name}: the grasp does not hold the object before the attack (LC = 0: no contact "
+                        "forces balance gravity); attack a grasp that lifts it")
+    rng = np.random.default_rng(params.seed)
+    steps = params.steps_per_cycle()
+    xt, cur = xt0, first
+    cycles: list[CycleStats] = []
+    evaluations = 0
+    rejected = {"miss": 0, "flip": 0, "volume": 0, "budget": 0}
+    mvc_total = 0.0
+
+    bar = _progress(progress, params.cycles * steps)
+    try:
+        for c in range(params.cycles):
+            size = params.cage_size * params.cage_shrink ** c
+            t_c = time.perf_counter()
+            cage = box_cage(xt.T, size, params.margin_factor * size, params.max_cage_points)
+            active = _active_points(cage.vertices, cur.contacts.points, params.max_active_points)
+            pts = np.ascontiguousarray(xt.T)
+            totals = mean_value_total(pts, cage.lo, cage.hi)
+            weights_t = mean_value_coordinates(pts, cage.vertices, cage.faces, columns=active, totals=totals,
+                                               dtype=np.float32, memory_mb=params.mvc_memory_mb, transposed=True)
+            patch_list = patches(cage.adjacency(), active, params.patch_rings)
+            t_mvc = time.perf_counter() - t_c
+            mvc_total += t_mvc
+            t_a = time.perf_counter()
+            on_step = None if bar is None else _advance(bar, c + 1, params.cycles)
+            out = anneal(evaluator, xt, cur, weights_t, patch_list, params.epsilon_factor * size, params.t0,
+                         params.t_min, params.alpha, rng, on_step)
+            evaluations += out.steps
+            for k, v in out.rejected_invalid.items():
+                rejected[k] += v
+            best_xt, best = out.best_xt, out.best
+            fallbacks = 0
+            if params.check_self_intersection and best_xt is not xt and self_intersects(best_xt.T, faces):
+                best_xt, best = xt, cur
+                for cand in reversed(out.history[:-1]):
+                    fallbacks += 1
+                    if not self_intersects(cand.T, faces):
+                        ev = evaluator.evaluate(cand)
+                        assert not isinstance(ev, str)
+                        best_xt, best = cand, ev
+                        break
+                fallbacks = max(fallbacks, 1)
+            xt, cur = best_xt, best
+            cycles.append(CycleStats(
+                cycle=c + 1, cage_size_m=size, epsilon_m=params.epsilon_factor * size, cage_cells=list(cage.counts),
+                control_points=cage.n_points, active_points=len(active), steps=out.steps, accepted=out.accepted,
+                improved=out.improved, rejected_invalid=out.rejected_invalid, best_objective=cur.objective,
+                lc=cur.lc, gs=cur.gs, self_intersection_fallbacks=fallbacks,
+                weights_mib=weights_t.nbytes / 2**20, mvc_seconds=t_mvc, anneal_seconds=time.perf_counter() - t_a,
+                best_trace=out.trace))
+    finally:
+        if bar is not None:
+            bar.stop()
+
+    final = evaluator.evaluate(xt, full=True)
+    assert not isinstance(final, str)
+    x_adv = np.ascontiguousarray(xt.T)
+    adv = trimesh.Trimesh(x_adv, faces, process=False)
+    dfm = deformation(x0, x_adv)
+    seconds = time.perf_counter() - t_start
+    result = AttackResult(
+        method=params.method, seed=params.seed, object=obj.name, gripper=grasp.gripper,
+        lc_before=float(first.lc), lc_after=float(final.lc), gs_before=float(first.gs), gs_after=float(final.gs),
+        objective_before=first.objective, objective_after=final.objective, lap_before=first.lap,
+        lap_after=final.lap, chamfer=dfm.chamfer, hausdorff=dfm.hausdorff, l2=dfm.l2, deformation=dfm,
+        evaluations=evaluations, rejected_invalid=rejected, seconds=seconds,
+        evaluations_per_second=evaluations / seconds, mvc_seconds=mvc_total,
+        watertight=is_watertight(x_adv, faces), self_intersecting=self_intersects(x_adv, faces),
+        vertices=len(x_adv), faces=len(faces), volume_before_m3=first.volume, volume_after_m3=final.volume,
+        com_before=first.com.tolist(), com_after=final.com.tolist(),
+        contacts_before=first.contacts.points.tolist(), contacts_after=final.contacts.points.tolist(),
+        mass=obj.mass, gravity=g.tolist(), contact_model=cm, params=params, cycles=cycles)
+    return result, adv
+
+
+def _progress(enabled: bool, total: int):
+    """A rich progress bar on stderr, or None."""
+    if not enabled:
+        return None
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                   TextColumn("best {task.fields[best]}"), console=Console(stderr=True))
+    bar.add_task("attack", total=total, best="-")
+    bar.start()
+    return bar
+
+
+def _advance(bar, cycle: int, cycles: int):
+    task = bar.task_ids[0]
+
+    def on_step(step: int, best: float) -> None:
+        bar.update(task, advance=1, description=f"cycle {cycle}/{cycles}", best=f"{best:.5g}")
+
+    return on_step
+
+
+def save_outputs(result: AttackResult, mesh: trimesh.Trimesh, out_dir: str | Path) -> dict[str, Path]:
+    """Write adversarial.obj, adversarial.stl (binary, watertight) and attack.json into `out_dir`."""
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise UserError(f"cannot create output directory {out}: {err.strerror}") from None
+    paths = {"obj": out / "adversarial.obj", "stl": out / "adversarial.stl", "json": out / "attack.json"}
+    try:
+        mesh.export(paths["obj"], file_type="obj", include_normals=False)
+        mesh.export(paths["stl"], file_type="stl")
+        paths["json"].write_text(result.model_dump_json(indent=2) + "\n")
+    except OSError as err:
+        raise UserError(f"cannot write into {out}: {err.strerror}") from None
+    return paths
+
+
+__all__ = ["AttackParams", "AttackResult", "CycleStats", "Evaluation", "run_attack", "save_outputs"]
