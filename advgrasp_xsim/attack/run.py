@@ -56,9 +56,9 @@ class AttackParams(BaseModel):
     max_cage_points: int = Field(MAX_CAGE_POINTS, ge=8, description="largest cage allowed (control points)")
     min_area_ratio: float = Field(0.1, gt=0.0, lt=1.0, description="a face's area projected on its original "
                                                                    "normal must stay above this fraction")
-    max_displacement: float | None = Field(None, gt=0.0, description="optional budget: no vertex may move farther "
-                                                                     "than this fraction of the bounding-box "
-                                                                     "diagonal (not in the paper; off by default)")
+    max_displacement: float = Field(0.02, ge=0.0, description="displacement budget: no vertex may move farther "
+                                                               "than this fraction of the bounding-box diagonal "
+                                                               "(not in the paper, see docs/ATTACK.md; 0 = off)")
     check_self_intersection: bool = True
     mvc_memory_mb: float = Field(64.0, gt=0.0, description="temporaries budget of the MVC computation")
 
@@ -173,7 +173,7 @@ def run_attack(
     _check_cage_sizes(x0, params)
     com_uniform, _ = mass_properties(mesh, obj.mass)
     diag = float(np.linalg.norm(x0.max(axis=0) - x0.min(axis=0)))
-    budget = None if params.max_displacement is None else params.max_displacement * diag
+    budget = params.max_displacement * diag if params.max_displacement > 0 else None
     evaluator = ShapeEvaluator(mesh, grasp, obj.mass, cm, g, params.method, params.lambda1, params.lambda2,
                                com_offset=obj.com - com_uniform, min_area_ratio=params.min_area_ratio,
                                max_displacement_m=budget)

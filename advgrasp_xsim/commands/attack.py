@@ -39,7 +39,7 @@ def command(
                                                  help="control points perturbed per cycle at most (default 1500)"),
     max_cage_points: int | None = typer.Option(None, "--max-cage-points", help="largest cage (default 250000)"),
     max_displacement: float | None = typer.Option(
-        None, "--max-displacement", help="optional budget: max vertex displacement / bounding-box diagonal"),
+        None, "--max-displacement", help="budget: max vertex displacement / bounding-box diagonal (default 0.02; 0 = off, the paper's method)"),
     json: bool = common.JsonOpt,
     progress: bool = typer.Option(True, "--progress/--no-progress", help="progress bar on the terminal"),
 ) -> None:
