@@ -78,7 +78,7 @@ def anneal(
     steps = n_steps(t0, t_min, alpha)
     n_active = len(patch_list)
     accepted = improved = 0
-    invalid: dict[str, int] = {"miss": 0, "flip": 0, "volume": 0, "budget": 0}
+    invalid: dict[str, int] = {"miss": 0, "flip": 0, "volume": 0, "budget": 0, "solver": 0}
     trace: list[float] = []
     temp = t0
     for step in range(steps):

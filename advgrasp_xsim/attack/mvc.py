@@ -111,26 +111,47 @@ def _chunk(x: np.ndarray, verts: np.ndarray, top: _Topology, normals: np.ndarray
         th = [theta_e[:, te[:, k]] for k in range(3)]
         st = [sin_e[:, te[:, k]] for k in range(3)]
         ct = [cos_e[:, te[:, k]] for k in range(3)]
-        h = 0.5 * (th[0] + th[1] + th[2])
+        del theta_e, sin_e, cos_e
+        h = th[0] + th[1] + th[2]
+        h *= 0.5
         sh, ch = np.sin(h), np.cos(h)
+        del h
         # 6 x signed volume of (x, p1, p2, p3) = det[p1 - x, p2 - x, p3 - x], from corner-0 differences.
         f0 = top.faces[:, 0]
-        vol6 = dx[:, f0] * normals[:, 0] + dy[:, f0] * normals[:, 1] + dz[:, f0] * normals[:, 2]
-        dl = [d[:, top.faces[:, k]] for k in range(3)]
-        det = vol6 / (dl[0] * dl[1] * dl[2])  # det[u1, u2, u3]
+        vol6 = dx[:, f0] * normals[:, 0]
+        vol6 += dy[:, f0] * normals[:, 1]
+        vol6 += dz[:, f0] * normals[:, 2]
+        il = [inv_d[:, top.faces[:, k]] for k in range(3)]
+        det = vol6 * il[0]
+        det *= il[1]
+        det *= il[2]  # det[u1, u2, u3]
         # sin(phi_k) = det / (sin(theta_k+1) sin(theta_k-1)) (law of sines): exact near phi = pi, where
         # sqrt(1 - cos^2) is not. The point is (nearly) in the triangle's plane when the smallest is ~0.
-        near = np.abs(det) <= PLANE_EPS * np.maximum(np.maximum(st[1] * st[2], st[2] * st[0]), st[0] * st[1])
+        pair = [st[1] * st[2], st[2] * st[0], st[0] * st[1]]
+        near = np.abs(det) <= PLANE_EPS * np.maximum(np.maximum(pair[0], pair[1]), pair[2])
         near |= ~np.isfinite(det)
-        c = [2.0 * sh * (sh * ct[k] - ch * st[k]) / (st[(k + 1) % 3] * st[(k + 2) % 3]) - 1.0 for k in range(3)]
+        sh2 = 2.0 * sh
+        c = []
+        for k in range(3):
+            ck = sh * ct[k]
+            ck -= ch * st[k]
+            ck *= sh2
+            ck /= pair[k]
+            ck -= 1.0
+            c.append(ck)
+        del pair, sh, ch, sh2, ct
+        # num_k / (2 d_k sin(theta_kp) sin(phi_km)) = num_k sin(theta_k) / (2 det d_k); zero where skipped.
+        scale = np.where(near, 0.0, 0.5 / det)
         w = np.empty((3, n, len(top.faces)))
         for k in range(3):
             kp, km = (k + 1) % 3, (k + 2) % 3
-            num = th[k] - c[kp] * th[km] - c[km] * th[kp]
-            # num / (2 d_k sin(theta_kp) sin(phi_km)), with sin(phi_km) = det / (sin(theta_k) sin(theta_kp))
-            wk = num * st[k] * dl[kp] * dl[km] / (2.0 * vol6)
-            wk[near] = 0.0
-            w[k] = wk
+            wk = w[k]
+            np.multiply(c[kp], th[km], out=wk)
+            wk += c[km] * th[kp]
+            np.subtract(th[k], wk, out=wk)
+            wk *= st[k]
+            wk *= il[k]
+            wk *= scale
     weights = _scatter(top, w)
     # Points on a triangle: nearly coplanar with it and projecting inside it.
     rows, tris = np.nonzero(near)

@@ -123,23 +123,28 @@ class ShapeEvaluator:
     # -- geometry -------------------------------------------------------------------------------------
     def _normals(self, xt: np.ndarray) -> np.ndarray:
         """Unnormalised face normals (3, F), twice the face areas in length."""
-        x, y, z = xt
-        ax, ay, az = x[self.f0], y[self.f0], z[self.f0]
-        e1x, e1y, e1z = x[self.f1] - ax, y[self.f1] - ay, z[self.f1] - az
-        e2x, e2y, e2z = x[self.f2] - ax, y[self.f2] - ay, z[self.f2] - az
-        return np.stack([e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x])
+        return np.stack(self._geometry(xt)[1])
 
-    def mass_properties(self, xt: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-        """Volume (m^3), uniform-density CoM (m) and face normals (3, F) of vertices (3, V)."""
+    def _geometry(self, xt: np.ndarray) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+        """Face corners a (x, y, z columns, each (F,)) and unnormalised normals (b - a) x (c - a)."""
         x, y, z = xt
-        n = self._normals(xt)
-        ax, ay, az = x[self.f0], y[self.f0], z[self.f0]
+        f0, f1, f2 = self.f0, self.f1, self.f2
+        ax, ay, az = x[f0], y[f0], z[f0]
+        bx, by, bz = x[f1], y[f1], z[f1]
+        cx, cy, cz = x[f2], y[f2], z[f2]
+        e1x, e1y, e1z = bx - ax, by - ay, bz - az
+        e2x, e2y, e2z = cx - ax, cy - ay, cz - az
+        n = (e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x)
+        return (ax, ay, az, bx + cx, by + cy, bz + cz), n
+
+    def mass_properties(self, xt: np.ndarray) -> tuple[float, np.ndarray, tuple[np.ndarray, ...]]:
+        """Volume (m^3), uniform-density CoM (m) and face normals (x, y, z columns) of vertices (3, V)."""
+        (ax, ay, az, bcx, bcy, bcz), n = self._geometry(xt)
         vol6 = ax * n[0] + ay * n[1] + az * n[2]  # a . ((b - a) x (c - a)) = a . (b x c)
         volume = float(vol6.sum()) / 6.0
-        sx = ax + x[self.f1] + x[self.f2]
-        sy = ay + y[self.f1] + y[self.f2]
-        sz = az + z[self.f1] + z[self.f2]
-        com = np.array([vol6 @ sx, vol6 @ sy, vol6 @ sz]) / (24.0 * volume) if volume > 0 else np.full(3, np.nan)
+        if not volume > 0:
+            return volume, np.full(3, np.nan), n
+        com = np.array([vol6 @ (ax + bcx), vol6 @ (ay + bcy), vol6 @ (az + bcz)]) / (24.0 * volume)
         return volume, com, n
 
     def _candidate_faces(self, xt: np.ndarray) -> np.ndarray:
@@ -199,7 +204,8 @@ class ShapeEvaluator:
         return self.method in ("alc", "advgrasp"), self.method in ("ags", "advgrasp")
 
     def evaluate(self, xt: np.ndarray, full: bool = False) -> Evaluation | str:
-        """Score vertices (3, V); returns the reason ('miss', 'flip', 'volume', 'budget') if the shape is rejected.
+        """Score vertices (3, V); returns the reason ('miss', 'flip', 'volume', 'budget',
+        'solver') if the shape is rejected.
 
         `full` computes LC and GS whatever the objective needs (for reports).
         """
@@ -221,8 +227,11 @@ class ShapeEvaluator:
         need_lc, need_gs = self.terms_needed()
         lc = gs = None
         if need_lc or full:
-            lc, _ = lift_capability(contacts.points, contacts.normals, com, self.mass, self.gravity,
-                                    self.cm.mu, self.cm.gamma)
+            try:
+                lc, _ = lift_capability(contacts.points, contacts.normals, com, self.mass, self.gravity,
+                                        self.cm.mu, self.cm.gamma)
+            except RuntimeError:  # the conic solver did not converge on this shape: do not score it
+                return "solver"
         if need_gs or full:
             gs = grasp_stability(contacts, com, self.cm)
         lap = laplacian_energy(self.laplacian, xt)

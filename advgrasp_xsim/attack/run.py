@@ -189,7 +189,7 @@ def run_attack(
     xt, cur = xt0, first
     cycles: list[CycleStats] = []
     evaluations = 0
-    rejected = {"miss": 0, "flip": 0, "volume": 0, "budget": 0}
+    rejected = {"miss": 0, "flip": 0, "volume": 0, "budget": 0, "solver": 0}
     mvc_total = 0.0
 
     bar = _progress(progress, params.cycles * steps)

@@ -1,0 +1,102 @@
+"""Benchmark of the attack: the full paper schedule (five cycles of 912 proposals) on one core.
+
+Cases: a 4,000-face mesh (the scanned mustard bottle when the objects directory is there, else a
+procedural superquadric of 5,120 faces) and a primitive (builtin:box, 2,048 faces), AdvGrasp (LC + GS + Lap,
+the costliest objective), default settings; and the 4,000-face mesh again without the displacement
+budget (the paper's method exactly). Prints one JSON object with `--json`.
+
+    python benchmarks/bench_attack.py --json
+"""
+
+from __future__ import annotations
+
+import os
+
+# One core: single-threaded BLAS, and pinned to one CPU where the OS allows it.
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import platform  # noqa: E402
+import resource  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from advgrasp_xsim.attack.run import AttackParams, run_attack  # noqa: E402
+from advgrasp_xsim.grasps import default_grasp  # noqa: E402
+from advgrasp_xsim.objects import load_object  # noqa: E402
+
+TARGET_S = 30.0
+
+
+def _objects_dir() -> Path | None:
+    d = os.environ.get("ADVGRASP_OBJECTS")
+    p = Path(d) if d else REPO.parent / "shared" / "objects"
+    return p if (p / "MANIFEST.json").is_file() else None
+
+
+def _case(source: str, root: Path | None, params: AttackParams) -> dict:
+    obj = load_object(source, root)
+    grasp = default_grasp(obj)
+    t, cpu = time.perf_counter(), time.process_time()
+    result, _ = run_attack(obj, grasp, params)
+    wall, cpu = time.perf_counter() - t, time.process_time() - cpu
+    return {
+        "object": source, "faces": len(obj.mesh.faces), "vertices": len(obj.mesh.vertices),
+        "method": params.method, "max_displacement": params.max_displacement, "seconds": round(wall, 3),
+        "cpu_seconds": round(cpu, 3), "cpu_evaluations_per_second": round(result.evaluations / cpu, 1),
+        "evaluations": result.evaluations, "evaluations_per_second": round(result.evaluations / wall, 1),
+        "mvc_seconds": round(result.mvc_seconds, 3),
+        "anneal_seconds": round(sum(c.anneal_seconds for c in result.cycles), 3),
+        "lc": [round(result.lc_before, 4), round(result.lc_after, 4)],
+        "gs": [round(result.gs_before, 6), round(result.gs_after, 6)],
+        "objective": [round(result.objective_before, 5), round(result.objective_after, 5)],
+        "chamfer": round(result.chamfer, 5), "hausdorff": round(result.hausdorff, 5), "l2": round(result.l2, 5),
+        "max_displacement_mm": round(result.deformation.max_displacement_m * 1000, 3),
+        "watertight": result.watertight, "self_intersecting": result.self_intersecting,
+        "cycles": [{"cage_size_mm": round(c.cage_size_m * 1000, 3), "control_points": c.control_points,
+                    "active_points": c.active_points, "weights_mib": round(c.weights_mib, 2),
+                    "mvc_s": round(c.mvc_seconds, 3), "anneal_s": round(c.anneal_seconds, 3),
+                    "accepted": c.accepted, "best_objective": round(c.best_objective, 5)} for c in result.cycles],
+        "under_target": wall < TARGET_S, "under_target_cpu": cpu < TARGET_S,
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", action="store_true", help="print one JSON object")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    try:
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+        pinned = True
+    except (AttributeError, OSError):
+        pinned = False
+    root = _objects_dir()
+    mesh4k = "objects:mustard_bottle" if root is not None else "builtin:superquadric"
+    default = AttackParams(method="advgrasp", seed=args.seed)
+    cases = [_case(mesh4k, root, default), _case("builtin:box", root, default),
+             _case(mesh4k, root, default.model_copy(update={"max_displacement": 0.0}))]
+    out = {
+        "benchmark": "attack", "schedule": {"t0": default.t0, "t_min": default.t_min, "alpha": default.alpha,
+                                            "cycles": default.cycles, "steps_per_cycle": default.steps_per_cycle()},
+        "one_core": pinned, "python": platform.python_version(), "load_average": os.getloadavg()[0],
+        "peak_rss_mib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
+        "target_seconds": TARGET_S, "cases": cases,
+    }
+    if args.json:
+        print(json.dumps(out, indent=2))
+    else:
+        for c in cases:
+            print(f"{c['object']:28s} {c['faces']:5d} faces  budget {c['max_displacement']}  {c['seconds']:6.1f} s "
+                  f"({c['cpu_seconds']:.1f} s CPU)  "
+                  f"{c['evaluations_per_second']:6.1f} eval/s  LC {c['lc']}  GS {c['gs']}")
+
+
+if __name__ == "__main__":
+    main()
