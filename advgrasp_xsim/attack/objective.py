@@ -170,11 +170,6 @@ class ShapeEvaluator:
             near |= px * px + py * py + pz * pz <= radius * radius
         return np.flatnonzero(near)
 
-    def set_slack(self, slack_m: float) -> None:
-        """Margin (m) of the candidate faces for ray casting; larger means fewer rebuilds, more faces per cast."""
-        self._slack = float(slack_m)
-        self._cand_ref = None
-
     def contacts(self, xt: np.ndarray) -> Contacts:
         """Cast the grasp's closing lines on vertices (3, V); FingerMissError if a finger misses."""
         if self._cand_ref is None:

@@ -215,7 +215,7 @@ def run_attack(
                 rejected[k] += v
             best_xt, best = out.best_xt, out.best
             fallbacks = 0
-            if params.check_self_intersection and best_xt is not xt and self_intersects(best_xt.T, faces):
+            if params.check_self_intersection and out.improved > 0 and self_intersects(best_xt.T, faces):
                 best_xt, best = xt, cur
                 for cand in reversed(out.history[:-1]):
                     fallbacks += 1
