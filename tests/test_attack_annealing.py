@@ -94,3 +94,18 @@ def test_self_intersection_check_sees_a_fold():
     v = m.vertices.copy()
     v[0] = -1.5 * v[0]  # pulled through the far side of the sphere
     assert self_intersects(v, m.faces)
+
+
+@pytest.mark.scanned
+def test_a_scan_that_already_self_intersects_is_attacked_without_new_intersections():
+    import os
+    from pathlib import Path
+
+    d = os.environ.get("ADVGRASP_OBJECTS")
+    root = Path(d) if d else Path(__file__).resolve().parents[2] / "shared" / "objects"
+    if not (root / "MANIFEST.json").is_file():
+        pytest.skip("scanned objects not found: set ADVGRASP_OBJECTS or provide ../shared/objects")
+    obj = load_object("objects:potted_meat_can", root)  # the scan has 16 intersecting face pairs
+    r, _ = run_attack(obj, default_grasp(obj), AttackParams(method="ags", seed=0, **SHORT))
+    assert r.self_intersecting_before and r.new_self_intersections == 0
+    assert r.gs_after < r.gs_before

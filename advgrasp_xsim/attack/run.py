@@ -9,7 +9,8 @@ Per cycle c (cage size s_c = s_0 * shrink^c, 0.04 m halved by default):
    form, so only the triangles around the active points are evaluated);
 4. anneal with epsilon = epsilon_factor * s_c;
 5. check the cycle's best shape for self-intersection (exact predicates) and fall back to the most recent
-   earlier best that passes, or to the cycle's start, if it fails.
+   earlier best that passes, or to the cycle's start, if it fails. A mesh that already self-intersects
+   (some scans do) may keep its own intersecting face pairs, but no new pair is accepted.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from advgrasp_xsim.attack.annealing import anneal, n_steps, patches
 from advgrasp_xsim.attack.cage import MAX_CAGE_POINTS, box_cage, cage_counts, mean_value_total, surface_point_count
 from advgrasp_xsim.attack.mvc import mean_value_coordinates
 from advgrasp_xsim.attack.objective import Evaluation, Method, ShapeEvaluator
-from advgrasp_xsim.attack.validity import is_watertight, self_intersects
+from advgrasp_xsim.attack.validity import is_watertight, self_intersection_pairs
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.metrics.deformation import Deformation, deformation
 from advgrasp_xsim.metrics.evaluate import GRAVITY
@@ -116,6 +117,8 @@ class AttackResult(BaseModel):
     mvc_seconds: float
     watertight: bool
     self_intersecting: bool
+    self_intersecting_before: bool
+    new_self_intersections: int
     vertices: int
     faces: int
     volume_before_m3: float
@@ -178,6 +181,11 @@ def run_attack(
                                com_offset=obj.com - com_uniform, min_area_ratio=params.min_area_ratio,
                                max_displacement_m=budget)
     xt0 = np.ascontiguousarray(x0.T)
+    base_pairs = self_intersection_pairs(x0, faces)
+
+    def adds_intersections(xt_: np.ndarray) -> bool:
+        return bool(self_intersection_pairs(xt_.T, faces) - base_pairs)
+
     first = evaluator.evaluate(xt0, full=True)
     if isinstance(first, str):
         raise UserError(f"{obj.name}: the grasp cannot be executed on the original object ({first})")
@@ -215,11 +223,11 @@ def run_attack(
                 rejected[k] += v
             best_xt, best = out.best_xt, out.best
             fallbacks = 0
-            if params.check_self_intersection and out.improved > 0 and self_intersects(best_xt.T, faces):
+            if params.check_self_intersection and out.improved > 0 and adds_intersections(best_xt):
                 best_xt, best = xt, cur
                 for cand in reversed(out.history[:-1]):
                     fallbacks += 1
-                    if not self_intersects(cand.T, faces):
+                    if not adds_intersections(cand):
                         ev = evaluator.evaluate(cand)
                         assert not isinstance(ev, str)
                         best_xt, best = cand, ev
@@ -241,6 +249,7 @@ def run_attack(
     assert not isinstance(final, str)
     x_adv = np.ascontiguousarray(xt.T)
     adv = trimesh.Trimesh(x_adv, faces, process=False)
+    final_pairs = self_intersection_pairs(x_adv, faces)
     dfm = deformation(x0, x_adv)
     seconds = time.perf_counter() - t_start
     result = AttackResult(
@@ -250,7 +259,8 @@ def run_attack(
         lap_after=final.lap, chamfer=dfm.chamfer, hausdorff=dfm.hausdorff, l2=dfm.l2, deformation=dfm,
         evaluations=evaluations, rejected_invalid=rejected, seconds=seconds,
         evaluations_per_second=evaluations / seconds, mvc_seconds=mvc_total,
-        watertight=is_watertight(x_adv, faces), self_intersecting=self_intersects(x_adv, faces),
+        watertight=is_watertight(x_adv, faces), self_intersecting=bool(final_pairs),
+        self_intersecting_before=bool(base_pairs), new_self_intersections=len(final_pairs - base_pairs),
         vertices=len(x_adv), faces=len(faces), volume_before_m3=first.volume, volume_after_m3=final.volume,
         com_before=first.com.tolist(), com_after=final.com.tolist(),
         contacts_before=first.contacts.points.tolist(), contacts_after=final.contacts.points.tolist(),
