@@ -109,3 +109,28 @@ def test_a_scan_that_already_self_intersects_is_attacked_without_new_intersectio
     r, _ = run_attack(obj, default_grasp(obj), AttackParams(method="ags", seed=0, **SHORT))
     assert r.self_intersecting_before and r.new_self_intersections == 0
     assert r.gs_after < r.gs_before
+
+
+def test_a_would_be_best_that_fails_the_costly_check_is_rejected(box):
+    """The self-intersection hook: with a check that always fails nothing can become the best."""
+    from advgrasp_xsim.attack.annealing import anneal
+    from advgrasp_xsim.attack.cage import mean_value_total
+    from advgrasp_xsim.attack.mvc import mean_value_coordinates
+    from advgrasp_xsim.attack.objective import ShapeEvaluator
+    from advgrasp_xsim.models import ContactModel
+
+    ev = ShapeEvaluator(box.mesh, default_grasp(box), box.mass, ContactModel(), np.array([0, 0, -9.81]), "ags",
+                        1e4, 50.0)
+    xt = np.ascontiguousarray(box.mesh.vertices.T)
+    start = ev.evaluate(xt)
+    cage = box_cage(box.mesh.vertices, 0.02, 0.002)
+    cols = np.arange(cage.n_points)
+    w = mean_value_coordinates(box.mesh.vertices, cage.vertices, cage.faces, columns=cols,
+                               totals=mean_value_total(box.mesh.vertices, cage.lo, cage.hi), transposed=True)
+    kw = dict(epsilon=0.001, t0=1.0, t_min=1e-3, alpha=0.9, rng=np.random.default_rng(0))
+    free = anneal(ev, xt, start, w, patches(cage.adjacency(), cols, 1), **kw)
+    assert free.improved > 0 and free.best.objective < start.objective
+    kw["rng"] = np.random.default_rng(0)
+    blocked = anneal(ev, xt, start, w, patches(cage.adjacency(), cols, 1), best_check=lambda _: False, **kw)
+    assert blocked.improved == 0 and blocked.rejected_invalid["intersect"] > 0
+    assert blocked.best.objective == start.objective and np.array_equal(blocked.best_xt, xt)

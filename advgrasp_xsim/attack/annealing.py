@@ -7,14 +7,15 @@ local patch of the grid), and adds an independent Gaussian N(0, epsilon^2) to ea
 point of the patch. The vertices move by W[:, S] @ delta_S only (S the patch, W the mean value
 coordinates of the active control points). A valid proposal is accepted by the Metropolis rule,
 exp(-(f_new - f) / T) for a worse objective; the best shape of the cycle is kept, so the best objective
-never increases.
+never increases. A check too costly for every proposal (self-intersection, ~10 ms) runs only on
+proposals that would become the new best: one that fails it is rejected, so the best is always valid.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
@@ -49,7 +50,6 @@ class CycleOutcome:
     improved: int
     rejected_invalid: dict[str, int]
     trace: list[float]
-    history: list[np.ndarray] = field(default_factory=list, repr=False)
 
 
 def anneal(
@@ -64,21 +64,19 @@ def anneal(
     alpha: float,
     rng: np.random.Generator,
     on_step: Callable[[int, float], None] | None = None,
-    history_size: int = 32,
+    best_check: Callable[[np.ndarray], bool] | None = None,
 ) -> CycleOutcome:
     """Anneal from vertices `xt0` (3, V) with evaluation `start`; `weights_t` (n_active, V) are the MVC weights.
 
-    `history` keeps the last `history_size` best shapes (newest last) so a caller can fall back if the best
-    one fails a check too costly to run per proposal (self-intersection).
+    `best_check(xt)` (False = reject, counted as 'intersect') is asked only about would-be new bests.
     """
     xt = xt0.copy()
     cur = start
     best, best_xt = start, xt0.copy()
-    history: list[np.ndarray] = []
     steps = n_steps(t0, t_min, alpha)
     n_active = len(patch_list)
     accepted = improved = 0
-    invalid: dict[str, int] = {"miss": 0, "flip": 0, "volume": 0, "budget": 0, "solver": 0}
+    invalid: dict[str, int] = {"miss": 0, "flip": 0, "volume": 0, "budget": 0, "solver": 0, "intersect": 0}
     trace: list[float] = []
     temp = t0
     for step in range(steps):
@@ -91,17 +89,19 @@ def anneal(
         else:
             diff = ev.objective - cur.objective
             if diff <= 0 or rng.random() < math.exp(-diff / temp):
-                xt, cur = cand_xt, ev
-                accepted += 1
                 if ev.objective < best.objective:
-                    best, best_xt = ev, cand_xt
-                    improved += 1
-                    history.append(cand_xt)
-                    if len(history) > history_size:
-                        history.pop(0)
+                    if best_check is not None and not best_check(cand_xt):
+                        invalid["intersect"] += 1
+                        ev = None
+                    else:
+                        best, best_xt = ev, cand_xt
+                        improved += 1
+                if ev is not None:
+                    xt, cur = cand_xt, ev
+                    accepted += 1
         trace.append(best.objective)
         temp *= alpha
         if on_step is not None:
             on_step(step, best.objective)
     return CycleOutcome(best_xt=best_xt, best=best, steps=steps, accepted=accepted, improved=improved,
-                        rejected_invalid=invalid, trace=trace, history=history)
+                        rejected_invalid=invalid, trace=trace)

@@ -8,9 +8,9 @@ Per cycle c (cage size s_c = s_0 * shrink^c, 0.04 m halved by default):
 3. compute their mean value coordinates once (exact: the normalising total comes from the box's closed
    form, so only the triangles around the active points are evaluated);
 4. anneal with epsilon = epsilon_factor * s_c;
-5. check the cycle's best shape for self-intersection (exact predicates) and fall back to the most recent
-   earlier best that passes, or to the cycle's start, if it fails. A mesh that already self-intersects
-   (some scans do) may keep its own intersecting face pairs, but no new pair is accepted.
+5. a proposal that would become the best is checked for self-intersection (exact predicates) and
+   rejected if it fails, so every cycle's result is free of self-intersection. A mesh that already
+   self-intersects (some scans do) may keep its own intersecting face pairs, but no new pair is accepted.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from advgrasp_xsim.attack.annealing import anneal, n_steps, patches
 from advgrasp_xsim.attack.cage import MAX_CAGE_POINTS, box_cage, cage_counts, mean_value_total, surface_point_count
 from advgrasp_xsim.attack.mvc import mean_value_coordinates
 from advgrasp_xsim.attack.objective import Evaluation, Method, ShapeEvaluator
-from advgrasp_xsim.attack.validity import is_watertight, self_intersection_pairs
+from advgrasp_xsim.attack.validity import is_watertight, self_intersection_pairs, self_intersects
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.metrics.deformation import Deformation, deformation
 from advgrasp_xsim.metrics.evaluate import GRAVITY
@@ -83,7 +83,6 @@ class CycleStats(BaseModel):
     best_objective: float
     lc: float | None
     gs: float | None
-    self_intersection_fallbacks: int
     weights_mib: float
     mvc_seconds: float
     anneal_seconds: float
@@ -183,8 +182,10 @@ def run_attack(
     xt0 = np.ascontiguousarray(x0.T)
     base_pairs = self_intersection_pairs(x0, faces)
 
-    def adds_intersections(xt_: np.ndarray) -> bool:
-        return bool(self_intersection_pairs(xt_.T, faces) - base_pairs)
+    def no_new_intersection(xt_: np.ndarray) -> bool:
+        if not base_pairs:
+            return not self_intersects(xt_.T, faces)
+        return not (self_intersection_pairs(xt_.T, faces) - base_pairs)
 
     first = evaluator.evaluate(xt0, full=True)
     if isinstance(first, str):
@@ -197,7 +198,7 @@ def run_attack(
     xt, cur = xt0, first
     cycles: list[CycleStats] = []
     evaluations = 0
-    rejected = {"miss": 0, "flip": 0, "volume": 0, "budget": 0, "solver": 0}
+    rejected = {"miss": 0, "flip": 0, "volume": 0, "budget": 0, "solver": 0, "intersect": 0}
     mvc_total = 0.0
 
     bar = _progress(progress, params.cycles * steps)
@@ -217,28 +218,17 @@ def run_attack(
             t_a = time.perf_counter()
             on_step = None if bar is None else _advance(bar, c + 1, params.cycles)
             out = anneal(evaluator, xt, cur, weights_t, patch_list, params.epsilon_factor * size, params.t0,
-                         params.t_min, params.alpha, rng, on_step)
+                         params.t_min, params.alpha, rng, on_step,
+                         best_check=no_new_intersection if params.check_self_intersection else None)
             evaluations += out.steps
             for k, v in out.rejected_invalid.items():
                 rejected[k] += v
-            best_xt, best = out.best_xt, out.best
-            fallbacks = 0
-            if params.check_self_intersection and out.improved > 0 and adds_intersections(best_xt):
-                best_xt, best = xt, cur
-                for cand in reversed(out.history[:-1]):
-                    fallbacks += 1
-                    if not adds_intersections(cand):
-                        ev = evaluator.evaluate(cand)
-                        assert not isinstance(ev, str)
-                        best_xt, best = cand, ev
-                        break
-                fallbacks = max(fallbacks, 1)
-            xt, cur = best_xt, best
+            xt, cur = out.best_xt, out.best
             cycles.append(CycleStats(
                 cycle=c + 1, cage_size_m=size, epsilon_m=params.epsilon_factor * size, cage_cells=list(cage.counts),
                 control_points=cage.n_points, active_points=len(active), steps=out.steps, accepted=out.accepted,
                 improved=out.improved, rejected_invalid=out.rejected_invalid, best_objective=cur.objective,
-                lc=cur.lc, gs=cur.gs, self_intersection_fallbacks=fallbacks,
+                lc=cur.lc, gs=cur.gs,
                 weights_mib=weights_t.nbytes / 2**20, mvc_seconds=t_mvc, anneal_seconds=time.perf_counter() - t_a,
                 best_trace=out.trace))
     finally:
