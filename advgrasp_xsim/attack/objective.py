@@ -19,8 +19,9 @@ in column-wise (F,) arithmetic (~0.2 ms for 4,000 faces; the CoM of a closed mes
 terms), the Laplacian is one sparse product, and ray casting only visits the faces that can meet a closing
 line: faces whose centroid is within (face radius + slack) of a line, rebuilt when a vertex has moved by
 more than a third of the slack since the last build (so no face outside the set can have reached a line).
-An optional displacement budget rejects shapes with a vertex farther than `max_displacement_m` from its
-original position (not part of the paper's method; off by default).
+A displacement budget rejects shapes with a vertex farther than `max_displacement_m` from its original
+position (not part of the paper's method; the driver sets it to 2% of the bounding-box diagonal by
+default, None here turns it off).
 LC reuses the compiled Clarabel problem of `metrics.lift`; GS is only computed when the objective uses it.
 """
 
