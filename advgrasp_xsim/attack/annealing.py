@@ -89,16 +89,15 @@ def anneal(
         else:
             diff = ev.objective - cur.objective
             if diff <= 0 or rng.random() < math.exp(-diff / temp):
-                if ev.objective < best.objective:
-                    if best_check is not None and not best_check(cand_xt):
-                        invalid["intersect"] += 1
-                        ev = None
-                    else:
-                        best, best_xt = ev, cand_xt
-                        improved += 1
-                if ev is not None:
+                new_best = ev.objective < best.objective
+                if new_best and best_check is not None and not best_check(cand_xt):
+                    invalid["intersect"] += 1
+                else:
                     xt, cur = cand_xt, ev
                     accepted += 1
+                    if new_best:
+                        best, best_xt = ev, cand_xt
+                        improved += 1
         trace.append(best.objective)
         temp *= alpha
         if on_step is not None:
