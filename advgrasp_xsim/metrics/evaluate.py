@@ -32,9 +32,12 @@ class GraspMetrics(BaseModel):
     contact_model: ContactModel
 
 
-def grasp_stability(contacts: Contacts, com: np.ndarray, cm: ContactModel) -> float:
-    """GS of resolved contacts about `com` under the contact model."""
-    W = wrench_primitives(contacts.points, contacts.normals, com, cm.mu, cm.gamma, cm.cone_edges, cm.torque_scale)
+def grasp_stability(
+    contacts: Contacts, com: np.ndarray, cm: ContactModel, approach: np.ndarray | None = None
+) -> float:
+    """GS of resolved contacts about `com`; `approach` orients the linearised cones (pass the grasp's)."""
+    W = wrench_primitives(contacts.points, contacts.normals, com, cm.mu, cm.gamma, cm.cone_edges,
+                          cm.torque_scale, reference=approach)
     return epsilon_quality(W)
 
 
@@ -44,12 +47,13 @@ def metrics_for_contacts(
     mass: float,
     cm: ContactModel,
     gravity: tuple[float, float, float] | np.ndarray = GRAVITY,
+    approach: np.ndarray | None = None,
 ) -> GraspMetrics:
-    """All analytic metrics of resolved contacts (torques about `com`)."""
+    """All analytic metrics of resolved contacts (torques about `com`); `approach` as in `grasp_stability`."""
     g = np.asarray(gravity, dtype=float)
     lc, _ = lift_capability(contacts.points, contacts.normals, com, mass, g, cm.mu, cm.gamma)
     fmin, _ = min_grip_force(contacts.points, contacts.normals, com, mass, g, cm.mu, cm.gamma)
-    gs = grasp_stability(contacts, com, cm)
+    gs = grasp_stability(contacts, com, cm, approach)
     return GraspMetrics(
         lc=lc,
         gs=gs,
@@ -72,4 +76,4 @@ def evaluate_grasp(
 ) -> GraspMetrics:
     """Resolve the grasp's closing lines on the object, then compute its analytic metrics."""
     contacts = resolve_contacts(obj.mesh, grasp)
-    return metrics_for_contacts(contacts, obj.com, obj.mass, cm or ContactModel(), gravity)
+    return metrics_for_contacts(contacts, obj.com, obj.mass, cm or ContactModel(), gravity, grasp.approach_array())

@@ -11,10 +11,21 @@ import numpy as np
 from advgrasp_xsim.vecmath import cross, unit_rows
 
 
-def tangent_frames(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit tangents per unit normal (n, 3), forming right-handed frames (t1, t2, n)."""
+def tangent_frames(normals: np.ndarray, reference: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit tangents per unit normal (n, 3), forming right-handed frames (t1, t2, n).
+
+    With a `reference` direction (3,) or (n, 3), e.g. the grasp's approach, t1 is its projection on each
+    tangent plane, so the linearised friction cones move with the grasp under rigid motions (GS is then
+    invariant). Where the reference is (nearly) along the normal, or none is given, a fixed axis is used.
+    """
     helper = np.where(np.abs(normals[:, [0]]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-    t1 = unit_rows(cross(normals, helper))
+    t1 = cross(normals, helper)
+    if reference is not None:
+        ref = np.broadcast_to(np.asarray(reference, dtype=float), normals.shape)
+        proj = ref - np.einsum("ij,ij->i", ref, normals)[:, None] * normals
+        ok = np.einsum("ij,ij->i", proj, proj) > 1e-12
+        t1 = np.where(ok[:, None], proj, t1)
+    t1 = unit_rows(t1)
     t2 = cross(normals, t1)
     return t1, t2
 
@@ -40,6 +51,7 @@ def wrench_primitives(
     gamma: float,
     cone_edges: int,
     torque_scale: float = 1.0,
+    reference: np.ndarray | None = None,
 ) -> np.ndarray:
     """The method's GS primitives, (n * 2 * cone_edges, 6).
 
