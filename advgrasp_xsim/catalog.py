@@ -145,7 +145,7 @@ def _voxel_closed(mesh: trimesh.Trimesh, pitch: float = CLOSE_PITCH_M) -> trimes
     if len(closed.faces) > CLOSE_FACES:
         closed = closed.simplify_quadric_decimation(face_count=CLOSE_FACES)
     return closed
-_RANDOM_URDF = re.compile(r"^random/(\d{1,3})$")
+_RANDOM_URDF = re.compile(r"^random/(\d+)$")
 
 
 def _builtin(rest: str) -> tuple[trimesh.Trimesh, str]:

@@ -57,8 +57,9 @@ def wrench_primitives(
 
     Per contact, each friction-cone edge (unit normal force plus mu times a unit tangent) combined with each
     torsion sign (+gamma n and -gamma n added to the torque); torques multiplied by `torque_scale`.
+    `reference` (the grasp's approach) orients the cone edges, see `tangent_frames`.
     """
-    t1, t2 = tangent_frames(normals)
+    t1, t2 = tangent_frames(normals, reference)
     ang = 2 * np.pi * np.arange(cone_edges) / cone_edges
     # forces (n, m, 3)
     f = normals[:, None, :] + mu * (np.cos(ang)[None, :, None] * t1[:, None, :] + np.sin(ang)[None, :, None] * t2[:, None, :])

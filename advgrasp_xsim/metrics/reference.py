@@ -1,0 +1,52 @@
+"""Straightforward reference implementations of LC, min grip force and GS (a fresh cvxpy problem per call,
+scipy's ConvexHull with its default merging). Slow; used as the baseline in benchmarks and as an
+independent check of the fast implementations in tests.
+"""
+
+from __future__ import annotations
+
+import cvxpy as cp
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+from advgrasp_xsim.metrics.lift import gravity_wrench
+from advgrasp_xsim.metrics.wrench import contact_maps
+
+
+def _balance_problem(points, normals, com, mass, gravity, mu, gamma, objective: str) -> float | None:
+    G = contact_maps(points, normals, com)
+    n = len(points)
+    x = cp.Variable((n, 4))
+    w = gravity_wrench(mass, np.asarray(gravity, dtype=float))
+    cons = [sum(G[i] @ x[i] for i in range(n)) == -w]
+    for i in range(n):
+        cons.append(cp.norm(x[i, 1:3]) <= mu * x[i, 0])
+        cons.append(cp.abs(x[i, 3]) <= gamma * x[i, 0])
+    obj = cp.norm(x[:, 0]) if objective == "l2" else cp.max(x[:, 0])
+    prob = cp.Problem(cp.Minimize(obj), cons)
+    prob.solve(solver=cp.CLARABEL)
+    if prob.status in ("infeasible", "infeasible_inaccurate"):
+        return None
+    return float(prob.value)
+
+
+def reference_lift_capability(points, normals, com, mass, gravity, mu, gamma) -> float:
+    """LC with a freshly built cvxpy problem."""
+    v = _balance_problem(points, normals, com, mass, gravity, mu, gamma, "l2")
+    return 0.0 if v is None or v <= 0 else float(mass * np.linalg.norm(gravity) / v)
+
+
+def reference_min_grip_force(points, normals, com, mass, gravity, mu, gamma) -> float:
+    """Minimal max normal force with a freshly built cvxpy problem; inf if infeasible."""
+    v = _balance_problem(points, normals, com, mass, gravity, mu, gamma, "max")
+    return float("inf") if v is None else v
+
+
+def reference_epsilon_quality(wrenches: np.ndarray) -> float:
+    """Epsilon quality from scipy's ConvexHull with default options; 0 without force closure."""
+    try:
+        hull = ConvexHull(wrenches)
+    except QhullError:
+        return 0.0
+    eps = float(-hull.equations[:, -1].max())
+    return eps if eps > 1e-9 else 0.0
