@@ -10,7 +10,7 @@ from scipy.spatial.transform import Rotation
 
 from advgrasp_xsim.contacts import Contacts
 from advgrasp_xsim.metrics import evaluate_grasp, metrics_for_contacts
-from advgrasp_xsim.metrics.lift import lift_capability, min_grip_force
+from advgrasp_xsim.metrics.lift import lift_capability, max_disturbance, min_grip_force
 from advgrasp_xsim.metrics.reference import (
     reference_epsilon_quality,
     reference_lift_capability,
@@ -188,3 +188,28 @@ def test_gravity_direction_is_honoured():
     # gravity along the grasp axis is carried by the normal force of one finger alone
     m = evaluate_grasp(BOX, AXIS_GRASP, gravity=(-G, 0, 0))
     assert m.min_grip_force_n == pytest.approx(G, rel=1e-5)
+
+
+@given(mu=st.floats(0.2, 1.2), grip=st.floats(10, 100), mass=st.floats(0.1, 3.0))
+def test_max_disturbance_closed_forms(mu, grip, mass):
+    # Two opposing fingers each squeezing with at most `grip`: the friction budget is 2 mu grip.
+    c = axis_contacts()
+    dirs = np.array([[0, 0, 1.0], [0, 0, -1.0], [0, 1.0, 0]])
+    up, down, side = max_disturbance(c.points, c.normals, np.zeros(3), mass, GRAV, mu, 0.3, grip, dirs)
+    budget = 2 * mu * grip
+    if budget < mass * G:  # gravity alone is not held: negative values say how much help along d is needed
+        assert side == -np.inf
+        assert up == pytest.approx(budget + mass * G, rel=1e-5)
+        assert down == pytest.approx(budget - mass * G, rel=1e-5) and down < 0
+        return
+    assert up == pytest.approx(budget + mass * G, rel=1e-5)
+    assert down == pytest.approx(budget - mass * G, rel=1e-5, abs=1e-6)
+    assert side == pytest.approx(np.sqrt(budget**2 - (mass * G) ** 2), rel=1e-5, abs=1e-6)
+
+
+def test_max_disturbance_consistent_with_min_grip_force():
+    # at exactly the minimal grip force, nothing more can be resisted downward
+    c = axis_contacts()
+    f, _ = min_grip_force(c.points, c.normals, np.zeros(3), 1.0, GRAV, 0.6, 0.3)
+    (down,) = max_disturbance(c.points, c.normals, np.zeros(3), 1.0, GRAV, 0.6, 0.3, f, np.array([[0, 0, -1.0]]))
+    assert abs(down) < 1e-4

@@ -7,6 +7,8 @@ torsion bounds |tau| <= gamma f_n.
 - LC = ||w_ext|| / min ||f_n||_2 (0 when no balancing forces exist).
 - min_grip_force_n = min over balancing forces of max_i f_n,i: the smallest F such that forces with every
   f_n <= F hold the object (the analytic counterpart of the simulated minimal grasp force).
+- max_disturbance_n: along a direction d, the largest force at the CoM that contacts with f_n <= F can resist
+  while also holding gravity (the static counterpart of MaxED).
 
 The problem is assembled once per number of contacts (fixed sparsity, CSC arrays built once) and only its
 numeric entries are refreshed per call, so a call costs one Clarabel solve and no modelling overhead.
@@ -24,7 +26,7 @@ import scipy.sparse as sp
 
 from advgrasp_xsim.metrics.wrench import contact_maps
 
-Objective = Literal["l2", "max"]
+Objective = Literal["l2", "max", "disturbance"]
 _SOLVED = {clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved}
 _INFEASIBLE = {clarabel.SolverStatus.PrimalInfeasible, clarabel.SolverStatus.AlmostPrimalInfeasible}
 
@@ -39,80 +41,76 @@ class ForceSolution:
 
 
 class _Template:
-    """Fixed sparsity structure of the balance SOCP for n contacts and one objective kind."""
+    """Fixed sparsity structure of the balance SOCP for n contacts and one objective kind.
+
+    Variables z = (f_n, f_t1, f_t2, tau) per contact, then a scalar t. Clarabel form: A z + s = b, s in cones.
+    - "l2": minimise t with (t, f_n) in SOC(n + 1)              -> t = min ||f_n||_2
+    - "max": minimise t with t - f_n,i >= 0                      -> t = min max_i f_n,i
+    - "disturbance": maximise t with f_n,i <= F and the contacts balancing gravity plus a force t d at the CoM
+                                                                 -> t = largest resisted force along d
+    Entries are (row, column, kind, index): kind "G" takes G[contact, row, comp], "mu"/"gamma" the contact
+    model, "dir" the disturbance direction, "const" a fixed value; only values change between calls.
+    """
 
     def __init__(self, n: int, objective: Objective):
-        self.n = n
-        self.objective = objective
-        nv = 4 * n + 1  # four local components per contact, then t
+        self.n, self.objective = n, objective
+        self.nv = 4 * n + 1
         t = 4 * n
-        rows: list[int] = []
-        cols: list[int] = []
-        # slot kinds let numeric values be filled in vectorised form later
-        self._eq_slots: list[tuple[int, int, int, int]] = []  # (row, col, contact, local comp) for G entries
-        r = 0
+        entries: list[tuple[int, int, str, float]] = []
         for i in range(n):
             for comp in range(4):
                 for k in range(6):
-                    rows.append(k)
-                    cols.append(4 * i + comp)
-                    self._eq_slots.append((k, 4 * i + comp, i, comp))
-        n_eq_entries = len(rows)
-        r = 6
+                    entries.append((k, 4 * i + comp, "G", (i * 6 + k) * 4 + comp))
+        if objective == "disturbance":
+            for k in range(6):
+                entries.append((k, t, "dir", k))
         cones: list = [clarabel.ZeroConeT(6)]
-        fixed_vals: list[float] = []  # values of non-G entries, some depending on mu/gamma (marked below)
-        self._mu_slots: list[int] = []
-        self._gamma_slots: list[int] = []
+        r = 6
+        self._grip_rows: list[int] = []
         if objective == "l2":
-            # (t, f_n1..f_nn) in SOC(n + 1)
-            rows.append(r); cols.append(t); fixed_vals.append(-1.0)
-            for i in range(n):
-                rows.append(r + 1 + i); cols.append(4 * i); fixed_vals.append(-1.0)
+            entries.append((r, t, "const", -1.0))
+            entries += [(r + 1 + i, 4 * i, "const", -1.0) for i in range(n)]
             cones.append(clarabel.SecondOrderConeT(n + 1))
             r += n + 1
-        else:
-            # t - f_ni >= 0
+        elif objective == "max":
             for i in range(n):
-                rows.append(r + i); cols.append(t); fixed_vals.append(-1.0)
-                rows.append(r + i); cols.append(4 * i); fixed_vals.append(1.0)
+                entries += [(r + i, t, "const", -1.0), (r + i, 4 * i, "const", 1.0)]
             cones.append(clarabel.NonnegativeConeT(n))
             r += n
-        for i in range(n):
-            # (mu f_n, f_t1, f_t2) in SOC(3)
-            self._mu_slots.append(len(rows)); rows.append(r); cols.append(4 * i); fixed_vals.append(0.0)
-            rows.append(r + 1); cols.append(4 * i + 1); fixed_vals.append(-1.0)
-            rows.append(r + 2); cols.append(4 * i + 2); fixed_vals.append(-1.0)
+        else:
+            for i in range(n):  # F - f_n,i >= 0, F in b
+                entries.append((r + i, 4 * i, "const", 1.0))
+                self._grip_rows.append(r + i)
+            cones.append(clarabel.NonnegativeConeT(n))
+            r += n
+        for i in range(n):  # (mu f_n, f_t1, f_t2) in SOC(3)
+            entries += [(r, 4 * i, "mu", 0), (r + 1, 4 * i + 1, "const", -1.0), (r + 2, 4 * i + 2, "const", -1.0)]
             cones.append(clarabel.SecondOrderConeT(3))
             r += 3
-        for i in range(n):
-            # gamma f_n - tau >= 0 and gamma f_n + tau >= 0
-            self._gamma_slots.append(len(rows)); rows.append(r); cols.append(4 * i); fixed_vals.append(0.0)
-            rows.append(r); cols.append(4 * i + 3); fixed_vals.append(1.0)
-            self._gamma_slots.append(len(rows)); rows.append(r + 1); cols.append(4 * i); fixed_vals.append(0.0)
-            rows.append(r + 1); cols.append(4 * i + 3); fixed_vals.append(-1.0)
+        for i in range(n):  # gamma f_n - tau >= 0, gamma f_n + tau >= 0
+            entries += [(r, 4 * i, "gamma", 0), (r, 4 * i + 3, "const", 1.0),
+                        (r + 1, 4 * i, "gamma", 0), (r + 1, 4 * i + 3, "const", -1.0)]
             cones.append(clarabel.NonnegativeConeT(2))
             r += 2
-        self.m = r
-        self.nv = nv
-        self.cones = cones
-        rows_a = np.asarray(rows)
-        cols_a = np.asarray(cols)
-        # CSC order: sort by (col, row); keep the permutation to place values.
-        order = np.lexsort((rows_a, cols_a))
-        self._perm = order
-        self._indices = rows_a[order].astype(np.int64)
-        self._indptr = np.searchsorted(cols_a[order], np.arange(nv + 1)).astype(np.int64)
-        self._n_eq = n_eq_entries
-        self._fixed = np.asarray(fixed_vals)
-        slots = np.asarray(self._eq_slots)
-        self._g_contact = slots[:, 2]
-        self._g_row = slots[:, 0]
-        self._g_comp = slots[:, 3]
-        self._mu_slots_a = np.asarray(self._mu_slots) - n_eq_entries
-        self._gamma_slots_a = np.asarray(self._gamma_slots) - n_eq_entries
-        self.P = sp.csc_matrix((nv, nv))
-        self.q = np.zeros(nv)
-        self.q[t] = 1.0
+        self.m, self.cones = r, cones
+        rows = np.array([e[0] for e in entries])
+        cols = np.array([e[1] for e in entries])
+        kinds = np.array([e[2] for e in entries])
+        order = np.lexsort((rows, cols))  # CSC order
+        self._indices = rows[order].astype(np.int64)
+        self._indptr = np.searchsorted(cols[order], np.arange(self.nv + 1)).astype(np.int64)
+        kinds = kinds[order]
+        idx = np.array([e[3] for e in entries], dtype=float)[order]
+        self._values = np.where(kinds == "const", idx, 0.0)
+        self._g_pos = np.flatnonzero(kinds == "G")
+        self._g_idx = idx[self._g_pos].astype(np.int64)
+        self._mu_pos = np.flatnonzero(kinds == "mu")
+        self._gamma_pos = np.flatnonzero(kinds == "gamma")
+        self._dir_pos = np.flatnonzero(kinds == "dir")
+        self._dir_idx = idx[self._dir_pos].astype(np.int64)
+        self.P = sp.csc_matrix((self.nv, self.nv))
+        self.q = np.zeros(self.nv)
+        self.q[t] = -1.0 if objective == "disturbance" else 1.0
         self.settings = clarabel.DefaultSettings()
         self.settings.verbose = False
         self.settings.presolve_enable = False
@@ -120,21 +118,22 @@ class _Template:
         self.settings.tol_gap_rel = 1e-9
         self.settings.tol_feas = 1e-9
 
-    def matrix(self, G: np.ndarray, mu: float, gamma: float) -> sp.csc_matrix:
-        # Equality rows carry +G (A z + s = b with s = 0 means G x = b).
-        vals_eq = G[self._g_contact, self._g_row, self._g_comp]
-        rest = self._fixed.copy()
-        rest[self._mu_slots_a] = -mu
-        rest[self._gamma_slots_a] = -gamma
-        vals = np.concatenate([vals_eq, rest])[self._perm]
+    def matrix(self, G: np.ndarray, mu: float, gamma: float, direction: np.ndarray | None = None) -> sp.csc_matrix:
+        vals = self._values.copy()
+        vals[self._g_pos] = G.reshape(-1)[self._g_idx]  # equality rows carry +G: G x = b
+        vals[self._mu_pos] = -mu
+        vals[self._gamma_pos] = -gamma
+        if direction is not None:
+            vals[self._dir_pos] = direction[self._dir_idx]
         return sp.csc_matrix((vals, self._indices, self._indptr), shape=(self.m, self.nv))
 
-    def solve(self, G: np.ndarray, mu: float, gamma: float, w_ext: np.ndarray) -> ForceSolution | None:
-        A = self.matrix(G, mu, gamma)
+    def solve(self, G: np.ndarray, mu: float, gamma: float, w_ext: np.ndarray,
+              direction: np.ndarray | None = None, grip_n: float = 0.0) -> ForceSolution | None:
+        A = self.matrix(G, mu, gamma, direction)
         b = np.zeros(self.m)
         b[:6] = -w_ext
-        solver = clarabel.DefaultSolver(self.P, self.q, A, b, self.cones, self.settings)
-        sol = solver.solve()
+        b[self._grip_rows] = grip_n
+        sol = clarabel.DefaultSolver(self.P, self.q, A, b, self.cones, self.settings).solve()
         if sol.status in _INFEASIBLE:
             return None
         if sol.status not in _SOLVED:
@@ -181,3 +180,18 @@ def min_grip_force(points, normals, com, mass, gravity, mu, gamma) -> tuple[floa
     """Smallest per-finger normal force F (N) such that forces with every f_n <= F balance gravity; inf if none."""
     sol = balancing_forces(points, normals, com, gravity_wrench(mass, gravity), mu, gamma, "max")
     return (float("inf"), None) if sol is None else (sol.value, sol)
+
+
+def max_disturbance(points, normals, com, mass, gravity, mu, gamma, grip_n: float,
+                    directions: np.ndarray) -> np.ndarray:
+    """Per unit direction (k, 3): the largest force (N) at the CoM that forces with every f_n <= grip_n resist
+    on top of gravity (static). Negative when gravity alone is not held at that grip force (then minus the
+    help needed along d), -inf when no force along d makes it holdable."""
+    G = contact_maps(points, normals, com)
+    tpl = _template(len(points), "disturbance")
+    w = gravity_wrench(mass, gravity)
+    out = np.empty(len(directions))
+    for k, d in enumerate(np.asarray(directions, dtype=float)):
+        sol = tpl.solve(G, mu, gamma, w, direction=np.concatenate([d, np.zeros(3)]), grip_n=grip_n)
+        out[k] = -np.inf if sol is None else sol.value
+    return out
