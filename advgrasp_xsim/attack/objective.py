@@ -107,6 +107,7 @@ class ShapeEvaluator:
         self.com_offset = np.zeros(3) if com_offset is None else np.asarray(com_offset, dtype=float)
         self.points = grasp.contact_array()
         self.closing = grasp.closing_array()
+        self.approach = grasp.approach_array()  # orients the linearised friction cones of GS
         self.laplacian = uniform_laplacian(len(mesh.vertices), mesh.edges_unique)
         xt0 = np.ascontiguousarray(np.asarray(mesh.vertices, dtype=float).T)
         self.xt0 = xt0
@@ -229,7 +230,7 @@ class ShapeEvaluator:
             except RuntimeError:  # the conic solver did not converge on this shape: do not score it
                 return "solver"
         if need_gs or full:
-            gs = grasp_stability(contacts, com, self.cm)
+            gs = grasp_stability(contacts, com, self.cm, self.approach)
         lap = laplacian_energy(self.laplacian, xt)
         obj = self.lambda2 * lap
         if need_lc:
