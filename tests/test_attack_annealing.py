@@ -97,15 +97,8 @@ def test_self_intersection_check_sees_a_fold():
 
 
 @pytest.mark.scanned
-def test_a_scan_that_already_self_intersects_is_attacked_without_new_intersections():
-    import os
-    from pathlib import Path
-
-    d = os.environ.get("ADVGRASP_OBJECTS")
-    root = Path(d) if d else Path(__file__).resolve().parents[2] / "shared" / "objects"
-    if not (root / "MANIFEST.json").is_file():
-        pytest.skip("scanned objects not found: set ADVGRASP_OBJECTS or provide ../shared/objects")
-    obj = load_object("objects:potted_meat_can", root)  # the scan has 16 intersecting face pairs
+def test_a_scan_that_already_self_intersects_is_attacked_without_new_intersections(objects_dir):
+    obj = load_object("objects:potted_meat_can", objects_dir)  # the scan has 16 intersecting face pairs
     r, _ = run_attack(obj, default_grasp(obj), AttackParams(method="ags", seed=0, **SHORT))
     assert r.self_intersecting_before and r.new_self_intersections == 0
     assert r.gs_after < r.gs_before

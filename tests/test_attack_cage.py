@@ -5,14 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from advgrasp_xsim.attack.cage import box_cage, rings, surface_point_count
 from advgrasp_xsim.errors import UserError
 
 
-@settings(max_examples=25, deadline=None)
 @given(ext=st.tuples(*[st.floats(0.005, 0.2)] * 3), cell=st.sampled_from([0.04, 0.02, 0.01, 0.005]),
        seed=st.integers(0, 1000))
 def test_cage_is_a_closed_outward_grid_around_the_points(ext, cell, seed):

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -15,12 +14,6 @@ REPO = Path(__file__).resolve().parents[1]
 SHORT = ["--alpha", "0.8", "--cycles", "2", "--no-progress"]
 REQUIRED = {"method", "seed", "lc_before", "lc_after", "gs_before", "gs_after", "objective_before", "objective_after",
             "chamfer", "hausdorff", "l2", "evaluations", "seconds", "cycles", "watertight", "self_intersecting"}
-
-
-def _objects_dir() -> Path | None:
-    d = os.environ.get("ADVGRASP_OBJECTS")
-    p = Path(d) if d else REPO.parent / "shared" / "objects"
-    return p if (p / "MANIFEST.json").is_file() else None
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess:
@@ -83,11 +76,8 @@ def test_bad_settings_are_one_line_errors(tmp_path, args, message):
 
 @pytest.mark.scanned
 @pytest.mark.parametrize("method", ["alc", "ags", "advgrasp"])
-def test_attack_runs_on_a_scanned_object(tmp_path, method):
-    root = _objects_dir()
-    if root is None:
-        pytest.skip("scanned objects not found: set ADVGRASP_OBJECTS or provide ../shared/objects")
-    r = _cli("--object", "objects:tomato_soup_can", "--objects-dir", str(root), "--method", method,
+def test_attack_runs_on_a_scanned_object(tmp_path, method, objects_dir):
+    r = _cli("--object", "objects:tomato_soup_can", "--objects-dir", str(objects_dir), "--method", method,
              "--out", str(tmp_path), *SHORT)
     assert r.returncode == 0, r.stderr
     rep = json.loads((tmp_path / "attack.json").read_text())

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from advgrasp_xsim.metrics.deformation import deformation
@@ -22,7 +22,6 @@ def test_identical_meshes_have_zero_deformation():
     assert d.bbox_diagonal_m == pytest.approx(np.linalg.norm(v.max(0) - v.min(0)))
 
 
-@settings(max_examples=20, deadline=None)
 @given(t=st.tuples(*[st.floats(-0.01, 0.01)] * 3))
 def test_translation_gives_l2_equal_to_the_shift(t):
     v = _sphere()

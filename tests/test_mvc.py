@@ -5,13 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from advgrasp_xsim.attack.cage import box_cage, mean_value_total
 from advgrasp_xsim.attack.mvc import mean_value_coordinates
-
-SETTINGS = settings(max_examples=25, deadline=None)
 
 
 def _cage(seed: int, cell: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -35,7 +33,6 @@ def _scale(v: np.ndarray) -> float:
     return float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
 
 
-@SETTINGS
 @given(seed=st.integers(0, 10_000), cell=st.sampled_from([0.02, 0.035, 0.05]))
 def test_partition_of_unity_and_linear_precision_on_box_cages(seed, cell):
     v, f, pts = _cage(seed, cell)
@@ -46,7 +43,6 @@ def test_partition_of_unity_and_linear_precision_on_box_cages(seed, cell):
     assert w.min() >= 0.0  # mean value coordinates are positive inside a convex cage
 
 
-@SETTINGS
 @given(seed=st.integers(0, 10_000))
 def test_linear_precision_on_irregular_convex_cages(seed):
     v, f, pts = _convex_cage(seed)
@@ -75,7 +71,6 @@ def test_orientation_of_the_cage_does_not_matter():
     assert np.allclose(mean_value_coordinates(pts, v, f), mean_value_coordinates(pts, v, f[:, ::-1]), atol=1e-13)
 
 
-@SETTINGS
 @given(seed=st.integers(0, 10_000))
 def test_identity_deformation_leaves_the_mesh_unchanged(seed):
     mesh = trimesh.creation.icosphere(subdivisions=2, radius=0.03)
@@ -85,7 +80,6 @@ def test_identity_deformation_leaves_the_mesh_unchanged(seed):
     assert np.abs(w @ cage.vertices - mesh.vertices).max() <= 1e-12 * _scale(cage.vertices)
 
 
-@SETTINGS
 @given(seed=st.integers(0, 10_000))
 def test_affine_cage_motion_moves_the_points_by_the_same_map(seed):
     rng = np.random.default_rng(seed)
@@ -97,7 +91,6 @@ def test_affine_cage_motion_moves_the_points_by_the_same_map(seed):
     assert np.abs(moved - (pts @ a.T + t)).max() <= 1e-11 * _scale(v)
 
 
-@SETTINGS
 @given(seed=st.integers(0, 10_000),
        offset=st.sampled_from([0.0, 1e-14, 1e-12, 1e-10, 1e-8, 1e-6, 1e-4]),
        where=st.sampled_from(["face", "edge", "vertex"]))
@@ -131,7 +124,6 @@ def test_a_point_at_a_cage_vertex_gets_that_vertex_only():
     assert np.array_equal(w, expected)
 
 
-@SETTINGS
 @given(seed=st.integers(0, 10_000), n_cols=st.integers(1, 40))
 def test_column_subset_with_the_closed_form_total_equals_the_full_weights(seed, n_cols):
     rng = np.random.default_rng(seed)
