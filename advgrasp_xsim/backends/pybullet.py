@@ -1,0 +1,283 @@
+"""The PyBullet backend (the engine the method was published with).
+
+Scene: the object is a free multibody (convex hull or CoACD hulls, mass properties from the mesh set
+explicitly); the hand is a fixed-base multibody with three stiff position-driven slides (x, y, z) and one
+prismatic finger per contact on the last slide. Fingers are coupled by gear constraints (equal travel,
+so the hand closes symmetrically) and each is driven by a velocity motor whose force is capped at the grip
+force: while closing the fingers approach at the closing speed, and once they press on the object the
+motor saturates, i.e. pushes with exactly F (force control).
+
+Friction follows PyBullet's mixing rules (measured, see shared engine notes): lateral friction of a
+contact is the product of the two bodies' values and spinning friction mixes as s_a mu_b + mu_a s_b. So the
+object gets lateral 1 and spinning 0, the fingers lateral mu and spinning gamma: every finger contact then
+has friction mu and torsional friction length gamma (m). All settings are in `PyBulletSettings` and
+docs/ENGINES.md.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydantic import Field
+from scipy.spatial.transform import Rotation
+
+from advgrasp_xsim.backends.base import Backend, EngineSettings, FingerContact, Pose
+from advgrasp_xsim.backends.decomposition import ConvexPieces
+from advgrasp_xsim.backends.grippers import GripperGeometry
+from advgrasp_xsim.errors import UserError
+from advgrasp_xsim.models import ContactModel
+from advgrasp_xsim.objects import RigidObject
+
+try:
+    import pybullet as pb
+except ImportError as err:  # pragma: no cover - the registry checks first
+    raise UserError("the pybullet engine needs the 'pybullet' package: pip install pybullet") from err
+
+N_SLIDES = 3  # hand joints 0..2 are the x, y, z slides; fingers follow
+
+
+class PyBulletSettings(EngineSettings):
+    """PyBullet settings used for every trial; see docs/ENGINES.md for why each value."""
+
+    timestep_s: float = Field(1.0 / 250.0, gt=0, le=0.01, description="step; 1/250 s makes the 8 ms pulse 2 whole steps")
+    solver_iterations: int = Field(50, ge=1, le=1000, description="sequential-impulse iterations per step")
+    cone_friction: bool = Field(True, description="enableConeFriction (true Coulomb cone, not a pyramid)")
+    contact_stiffness_n_m: float | None = Field(1e5, gt=0, description="fingertip contact stiffness; None: rigid")
+    contact_damping_n_s_m: float | None = Field(300.0, gt=0, description="fingertip contact damping; None: rigid")
+    collision_margin_m: float = Field(0.0005, ge=0, description="collision margin of the object's hulls")
+    hand_drive_force_n: float = Field(1e5, gt=0, description="max force of the hand's position-driven slides")
+    hand_position_gain: float = Field(0.5, gt=0, le=1, description="position gain of the slide motors")
+    coupling_force_n: float = Field(1e4, gt=0, description="max force of the finger coupling (gear) constraints")
+    coupling_erp: float = Field(0.2, gt=0, le=1, description="error reduction of the finger coupling")
+    rebuild_per_trial: bool = Field(True, description="reset by rebuilding the world (True) or restoring its "
+                                                      "initial saved state (False)")
+
+
+class PyBulletBackend(Backend):
+    """Grasp trials in PyBullet (DIRECT mode, no GUI)."""
+
+    name = "pybullet"
+    package = "pybullet"
+    settings: PyBulletSettings
+
+    def __init__(self, settings: PyBulletSettings | None = None, **kwargs: Any):
+        super().__init__(settings=settings, **kwargs)
+        self._cid = pb.connect(pb.DIRECT)
+        self._tmp = tempfile.TemporaryDirectory(prefix="advgrasp_pb_")
+        self._piece_files: list[str] = []
+        self._generation = 0
+        self._states: list[int] = []
+
+    @classmethod
+    def default_settings(cls) -> PyBulletSettings:
+        return PyBulletSettings()
+
+    @property
+    def version(self) -> str:
+        try:
+            v = importlib.metadata.version("pybullet")
+        except importlib.metadata.PackageNotFoundError:  # pragma: no cover
+            v = f"api {pb.getAPIVersion()}"
+        return f"pybullet {v}"
+
+    # ---- building -----------------------------------------------------------------------------------------
+    def _engine_build(self, obj: RigidObject, gripper: GripperGeometry, pieces: ConvexPieces,
+                      cm: ContactModel) -> None:
+        self._obj_data = obj
+        self._gripper = gripper
+        self._cm = cm
+        self._pieces = pieces
+        # Principal inertia frame at the CoM: PyBullet takes a diagonal inertia in that frame.
+        evals, evecs = np.linalg.eigh(obj.inertia)
+        if np.linalg.det(evecs) < 0:
+            evecs[:, 0] = -evecs[:, 0]
+        self._principal = evecs
+        self._inertial_quat = Rotation.from_matrix(evecs).as_quat()
+        self._com = obj.com.copy()
+        if len(pieces.hulls) > 1:
+            self._piece_files = []
+            for i, (v, f) in enumerate(pieces.hulls):
+                path = Path(self._tmp.name) / f"piece_{i:03d}.obj"
+                lines = [f"v {x:.9f} {y:.9f} {z:.9f}" for x, y, z in v]
+                lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in f]
+                path.write_text("\n".join(lines) + "\n")
+                self._piece_files.append(str(path))
+        self._build_world()
+
+    def _build_world(self) -> None:
+        c, s = self._cid, self.settings
+        pb.resetSimulation(physicsClientId=c)
+        self._states = []
+        self._generation += 1
+        pb.setTimeStep(s.timestep_s, physicsClientId=c)
+        pb.setPhysicsEngineParameter(numSolverIterations=s.solver_iterations, enableConeFriction=int(s.cone_friction),
+                                     deterministicOverlappingPairs=1, numSubSteps=0, physicsClientId=c)
+        pb.setGravity(0, 0, 0, physicsClientId=c)
+        self._build_object()
+        self._build_hand()
+        self._last_target = np.zeros(3)
+        self._initial_state = pb.saveState(physicsClientId=c)
+
+    def _build_object(self) -> None:
+        c = self._cid
+        if self._piece_files:
+            n = len(self._piece_files)
+            col = pb.createCollisionShapeArray(shapeTypes=[pb.GEOM_MESH] * n, fileNames=self._piece_files,
+                                               meshScales=[[1, 1, 1]] * n, physicsClientId=c)
+        else:
+            col = pb.createCollisionShape(pb.GEOM_MESH, vertices=self._pieces.hulls[0][0].tolist(), physicsClientId=c)
+        if col < 0:
+            raise UserError(f"{self._obj_data.name}: PyBullet could not create its collision shape")
+        self._body = pb.createMultiBody(baseMass=self._obj_data.mass, baseCollisionShapeIndex=col,
+                                        basePosition=[0, 0, 0], baseOrientation=[0, 0, 0, 1],
+                                        baseInertialFramePosition=self._com.tolist(),
+                                        baseInertialFrameOrientation=self._inertial_quat.tolist(), physicsClientId=c)
+        pb.changeDynamics(self._body, -1, lateralFriction=1.0, spinningFriction=0.0, rollingFriction=0.0,
+                          restitution=0.0, linearDamping=0.0, angularDamping=0.0,
+                          collisionMargin=self.settings.collision_margin_m,
+                          activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING, physicsClientId=c)
+        self._engine_set_mass(self._obj_data.mass, self._obj_data.inertia)
+
+    def _build_hand(self) -> None:
+        c, g, s = self._cid, self._gripper, self.settings
+        w, l, t = g.pad_size_m
+        r = g.point_radius_m
+        if g.fingertip == "pad":
+            tip = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[t / 2, w / 2, l / 2],
+                                          collisionFramePosition=[-t / 2, 0, 0], physicsClientId=c)
+            tip_offset = [-t / 2, 0, 0]
+        else:
+            tip = pb.createCollisionShape(pb.GEOM_SPHERE, radius=r, collisionFramePosition=[-r, 0, 0],
+                                          physicsClientId=c)
+            tip_offset = [-r, 0, 0]
+        n = g.n_fingers
+        slide_mass = g.hand_mass_kg / N_SLIDES
+        masses = [slide_mass] * N_SLIDES + [g.finger_mass_kg] * n
+        shapes = [-1] * N_SLIDES + [tip] * n
+        positions = [[0, 0, 0]] * N_SLIDES + [f.tip_start_m.tolist() for f in g.fingers]
+        orientations = [[0, 0, 0, 1]] * N_SLIDES + [Rotation.from_matrix(f.rotation()).as_quat().tolist()
+                                                     for f in g.fingers]
+        inertial = [[0, 0, 0]] * N_SLIDES + [tip_offset] * n
+        parents = [0, 1, 2] + [N_SLIDES] * n
+        axes = [[1, 0, 0], [0, 1, 0], [0, 0, 1]] + [[1, 0, 0]] * n
+        self._hand = pb.createMultiBody(
+            baseMass=0, basePosition=[0, 0, 0], linkMasses=masses, linkCollisionShapeIndices=shapes,
+            linkVisualShapeIndices=[-1] * len(masses), linkPositions=positions, linkOrientations=orientations,
+            linkInertialFramePositions=inertial, linkInertialFrameOrientations=[[0, 0, 0, 1]] * len(masses),
+            linkParentIndices=parents, linkJointTypes=[pb.JOINT_PRISMATIC] * len(masses), linkJointAxis=axes,
+            physicsClientId=c)
+        self._fingers = list(range(N_SLIDES, N_SLIDES + n))
+        for j in range(N_SLIDES + n):
+            pb.changeDynamics(self._hand, j, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
+                              activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING, physicsClientId=c)
+            pb.setJointMotorControl2(self._hand, j, pb.VELOCITY_CONTROL, targetVelocity=0, force=0, physicsClientId=c)
+        for j in self._fingers:
+            kw: dict[str, float] = {}
+            if s.contact_stiffness_n_m is not None and s.contact_damping_n_s_m is not None:
+                kw = {"contactStiffness": s.contact_stiffness_n_m, "contactDamping": s.contact_damping_n_s_m}
+            pb.changeDynamics(self._hand, j, lateralFriction=self._cm.mu, spinningFriction=self._cm.gamma,
+                              rollingFriction=0.0, restitution=0.0, physicsClientId=c, **kw)
+            # (passing collisionMargin for a link makes PyBullet 3.2.7 silently ignore the whole call)
+        for j in self._fingers[1:]:
+            gear = pb.createConstraint(self._hand, self._fingers[0], self._hand, j, jointType=pb.JOINT_GEAR,
+                                       jointAxis=[1, 0, 0], parentFramePosition=[0, 0, 0],
+                                       childFramePosition=[0, 0, 0], physicsClientId=c)
+            # gearRatio -1: equal travel of the two joints (PyBullet's sign convention, checked in the tests)
+            pb.changeConstraint(gear, gearRatio=-1, maxForce=s.coupling_force_n, erp=s.coupling_erp,
+                                physicsClientId=c)
+        self._drive_hand(np.zeros(3), np.zeros(3))
+
+    def _drive_hand(self, target: np.ndarray, velocity: np.ndarray) -> None:
+        s = self.settings
+        pb.setJointMotorControlArray(self._hand, [0, 1, 2], pb.POSITION_CONTROL, targetPositions=target.tolist(),
+                                     targetVelocities=velocity.tolist(), forces=[s.hand_drive_force_n] * 3,
+                                     positionGains=[s.hand_position_gain] * 3, velocityGains=[1.0] * 3,
+                                     physicsClientId=self._cid)
+
+    # ---- primitives ---------------------------------------------------------------------------------------
+    def _engine_reset(self) -> None:
+        if self.settings.rebuild_per_trial:
+            self._build_world()
+        else:
+            pb.restoreState(self._initial_state, physicsClientId=self._cid)
+            self._last_target = np.zeros(3)
+            self._drive_hand(self._last_target, np.zeros(3))
+
+    def _engine_set_grip(self, force_n: float, closing_speed_m_s: float) -> None:
+        n = len(self._fingers)
+        pb.setJointMotorControlArray(self._hand, self._fingers, pb.VELOCITY_CONTROL,
+                                     targetVelocities=[closing_speed_m_s] * n, forces=[force_n] * n,
+                                     physicsClientId=self._cid)
+
+    def _engine_set_mass(self, mass_kg: float, inertia_kg_m2: np.ndarray) -> None:
+        diag = np.einsum("ji,jk,ki->i", self._principal, inertia_kg_m2, self._principal)
+        pb.changeDynamics(self._body, -1, mass=mass_kg, localInertiaDiagonal=diag.tolist(), physicsClientId=self._cid)
+
+    def _engine_set_gravity(self, gravity_m_s2: np.ndarray) -> None:
+        pb.setGravity(*[float(x) for x in gravity_m_s2], physicsClientId=self._cid)
+
+    def _engine_step(self, hand_targets_m: np.ndarray, force_n: np.ndarray | None) -> None:
+        c = self._cid
+        for target in hand_targets_m:
+            if not np.array_equal(target, self._last_target):
+                self._drive_hand(target, (target - self._last_target) / self.dt)
+                self._last_target = target.copy()
+            if force_n is not None:
+                com, _ = pb.getBasePositionAndOrientation(self._body, physicsClientId=c)
+                pb.applyExternalForce(self._body, -1, force_n.tolist(), com, pb.WORLD_FRAME, physicsClientId=c)
+            pb.stepSimulation(physicsClientId=c)
+
+    def _engine_save(self) -> Any:
+        sid = pb.saveState(physicsClientId=self._cid)
+        self._states.append(sid)
+        return (self._generation, sid, self._last_target.copy())
+
+    def _engine_restore(self, state: Any) -> None:
+        generation, sid, target = state
+        if generation != self._generation:
+            raise ValueError("this snapshot belongs to a world that has since been rebuilt (reset)")
+        pb.restoreState(sid, physicsClientId=self._cid)
+        self._last_target = target.copy()
+        self._drive_hand(self._last_target, np.zeros(3))
+
+    def _engine_object_pose(self) -> Pose:
+        pos, quat = pb.getBasePositionAndOrientation(self._body, physicsClientId=self._cid)
+        com_world = Pose(np.asarray(pos, dtype=float), np.asarray(quat, dtype=float))
+        return com_world * Pose(self._com, self._inertial_quat).inverse()
+
+    def _engine_object_velocity(self) -> tuple[np.ndarray, np.ndarray]:
+        v, w = pb.getBaseVelocity(self._body, physicsClientId=self._cid)
+        return np.asarray(v, dtype=float), np.asarray(w, dtype=float)
+
+    def _engine_hand_pose(self) -> Pose:
+        st = pb.getLinkState(self._hand, N_SLIDES - 1, computeForwardKinematics=1, physicsClientId=self._cid)
+        return Pose(np.asarray(st[4], dtype=float), np.asarray(st[5], dtype=float))
+
+    def _engine_fingertips(self) -> np.ndarray:
+        return np.array([pb.getLinkState(self._hand, j, computeForwardKinematics=1, physicsClientId=self._cid)[4]
+                         for j in self._fingers], dtype=float)
+
+    def _engine_finger_contacts(self) -> list[FingerContact]:
+        out = []
+        for j in self._fingers:
+            pts = pb.getContactPoints(bodyA=self._hand, bodyB=self._body, linkIndexA=j, physicsClientId=self._cid)
+            force = float(sum(p[9] for p in pts))
+            depth = max([0.0] + [-p[8] for p in pts])
+            out.append(FingerContact(normal_force_n=force, penetration_m=depth))
+        return out
+
+    def _engine_close(self) -> None:
+        try:
+            pb.disconnect(physicsClientId=self._cid)
+        finally:
+            self._tmp.cleanup()
+
+    def __del__(self) -> None:  # best effort: a forgotten backend must not leak a physics server
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001
+            pass
