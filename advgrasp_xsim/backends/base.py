@@ -314,7 +314,8 @@ class Backend(ABC):
         self.obj = obj
         self.contact_model = contact_model
         self.pieces = convex_pieces(obj)
-        self.gripper = build_gripper(obj, grasp, fingertip, self.pieces.all_vertices(), self.gravity_vector)
+        self.gripper = build_gripper(obj, grasp, fingertip, self.pieces.all_vertices(), self.pieces.all_triangles(),
+                                     self.gravity_vector)
         self._engine_build(obj, self.gripper, self.pieces, contact_model)
         self.reset()
 
@@ -328,11 +329,13 @@ class Backend(ABC):
         self._grip_force_n = 0.0
         self._mass_kg = obj.mass
         self._hand_offset = np.zeros(3)
-        self._reference: Pose | None = None
         self._impulse_ns = 0.0
         self._released = False
         self._reasons: list[str] = []
         self._apply_python_state()
+        # Until closing ends, release is judged from the start pose: an object squeezed out of the hand while
+        # the fingers close has failed to be grasped (a slip), it is not an ejection.
+        self._reference: Pose | None = self.object_pose_in_hand()
 
     def _require(self) -> RigidObject:
         if self.obj is None or self.gripper is None:

@@ -39,6 +39,10 @@ class ConvexPieces:
     def all_vertices(self) -> np.ndarray:
         return np.vstack([v for v, _ in self.hulls])
 
+    def all_triangles(self) -> np.ndarray:
+        """Triangles (t, 3, 3) of every hull."""
+        return np.concatenate([v[f] for v, f in self.hulls], axis=0)
+
 
 def cache_dir() -> Path:
     """Where decompositions are stored: $ADVGRASP_CACHE/coacd or ~/.cache/advgrasp_xsim/coacd."""

@@ -23,7 +23,7 @@ from typing import Literal
 
 import numpy as np
 
-from advgrasp_xsim.contacts import resolve_contacts
+from advgrasp_xsim.contacts import first_hits, resolve_contacts
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.grasps import STROKE_2F85_M, STROKE_3F_M
 from advgrasp_xsim.models import Grasp
@@ -98,13 +98,24 @@ def _first_touch(points: np.ndarray, contact: np.ndarray, closing: np.ndarray, w
                  length_axis: np.ndarray, half_w: float, half_l: float, round_tip: bool) -> float:
     """Signed travel (m, along `closing`, relative to the contact) at which the fingertip first meets `points`.
 
-    Only points inside the fingertip's footprint (a rectangle for a pad, a disc for a sphere) can be met.
-    Negative when some geometry sticks out toward the finger beyond the resolved contact.
+    Only points inside the fingertip's footprint (a rectangle for a pad, a disc for a sphere) can be met. The
+    contact itself lies on the surface, so the answer is never positive; it is negative when some geometry
+    sticks out toward the finger beyond the resolved contact. Points behind the contact (the far side of the
+    object) are ignored: the finger cannot reach them first.
     """
     d = points - contact
     a, b, s = d @ width_axis, d @ length_axis, d @ closing
     inside = (a * a + b * b <= half_w * half_w) if round_tip else ((np.abs(a) <= half_w) & (np.abs(b) <= half_l))
-    return float(np.min(s[inside])) if np.any(inside) else 0.0
+    return min(0.0, float(np.min(s[inside]))) if np.any(inside) else 0.0
+
+
+def _line_entry(triangles: np.ndarray | None, contact: np.ndarray, closing: np.ndarray) -> float:
+    """Signed travel (m, relative to the contact) where the closing line enters the collision geometry."""
+    if triangles is None or len(triangles) == 0:
+        return 0.0
+    back = 1.0  # start the ray well outside any graspable object
+    t, f = first_hits(triangles, (contact - back * closing)[None, :], closing[None, :])
+    return min(0.0, float(t[0]) - back) if f[0] >= 0 else 0.0
 
 
 def _lines_centre(points: np.ndarray, dirs: np.ndarray) -> np.ndarray:
@@ -123,12 +134,13 @@ def build_gripper(
     grasp: Grasp,
     fingertip: Fingertip,
     collision_points: np.ndarray | None = None,
+    collision_triangles: np.ndarray | None = None,
     gravity: np.ndarray = np.array([0.0, 0.0, -9.81]),
 ) -> GripperGeometry:
     """The hand for `grasp` on `obj`: UserError if the grasp does not fit the gripper's stroke or geometry.
 
-    `collision_points` are the vertices of the collision geometry the engine will use (convex pieces); the
-    start clearance is measured against them (default: the mesh vertices).
+    `collision_points` (k, 3) and `collision_triangles` (t, 3, 3) describe the collision geometry the engine
+    will use (convex pieces); the start clearance is measured against it (default: the mesh).
     """
     if fingertip not in FINGERTIPS:
         raise UserError(f"unknown fingertip {fingertip!r}; use pad or point")
@@ -136,6 +148,7 @@ def build_gripper(
     closing = grasp.closing_array()
     approach = grasp.approach_array()
     pts = obj.mesh.vertices if collision_points is None else np.asarray(collision_points, dtype=float)
+    tris = obj.mesh.triangles if collision_triangles is None else np.asarray(collision_triangles, dtype=float)
     pad = PAD_2F85_M if grasp.gripper == "two_finger" else PAD_3F_M
     round_tip = fingertip == "point"
     half_w, half_l = (POINT_RADIUS_M, POINT_RADIUS_M) if round_tip else (pad[0] / 2, pad[1] / 2)
@@ -157,8 +170,9 @@ def build_gripper(
         length_axis = _perpendicular(closing[i], -approach)  # the finger extends back toward the hand
         width_axis = np.cross(length_axis, closing[i])
         axes.append((width_axis, length_axis))
-        touches.append(_first_touch(pts, contacts.points[i], closing[i], width_axis, length_axis,
-                                    half_w, half_l, round_tip))
+        touches.append(min(_first_touch(pts, contacts.points[i], closing[i], width_axis, length_axis,
+                                        half_w, half_l, round_tip),
+                           _line_entry(tris, contacts.points[i], closing[i])))
     first = np.array([contacts.points[i] + touches[i] * closing[i] for i in range(len(closing))])
 
     centre_lines = _lines_centre(contacts.points, closing)

@@ -119,7 +119,7 @@ class PyBulletBackend(Backend):
         pb.setGravity(0, 0, 0, physicsClientId=c)
         self._build_object()
         self._build_hand()
-        self._last_target = np.zeros(3)
+        self._last_target, self._last_velocity = np.zeros(3), np.zeros(3)
         self._initial_state = pb.saveState(physicsClientId=c)
 
     def _build_object(self) -> None:
@@ -204,8 +204,8 @@ class PyBulletBackend(Backend):
             self._build_world()
         else:
             pb.restoreState(self._initial_state, physicsClientId=self._cid)
-            self._last_target = np.zeros(3)
-            self._drive_hand(self._last_target, np.zeros(3))
+            self._last_target, self._last_velocity = np.zeros(3), np.zeros(3)
+            self._drive_hand(self._last_target, self._last_velocity)
 
     def _engine_set_grip(self, force_n: float, closing_speed_m_s: float) -> None:
         n = len(self._fingers)
@@ -223,9 +223,10 @@ class PyBulletBackend(Backend):
     def _engine_step(self, hand_targets_m: np.ndarray, force_n: np.ndarray | None) -> None:
         c = self._cid
         for target in hand_targets_m:
-            if not np.array_equal(target, self._last_target):
-                self._drive_hand(target, (target - self._last_target) / self.dt)
-                self._last_target = target.copy()
+            velocity = (target - self._last_target) / self.dt
+            if not (np.array_equal(target, self._last_target) and np.array_equal(velocity, self._last_velocity)):
+                self._drive_hand(target, velocity)
+                self._last_target, self._last_velocity = target.copy(), velocity
             if force_n is not None:
                 com, _ = pb.getBasePositionAndOrientation(self._body, physicsClientId=c)
                 pb.applyExternalForce(self._body, -1, force_n.tolist(), com, pb.WORLD_FRAME, physicsClientId=c)
@@ -234,15 +235,16 @@ class PyBulletBackend(Backend):
     def _engine_save(self) -> Any:
         sid = pb.saveState(physicsClientId=self._cid)
         self._states.append(sid)
-        return (self._generation, sid, self._last_target.copy())
+        return (self._generation, sid, self._last_target.copy(), self._last_velocity.copy())
 
     def _engine_restore(self, state: Any) -> None:
-        generation, sid, target = state
+        generation, sid, target, velocity = state
         if generation != self._generation:
             raise ValueError("this snapshot belongs to a world that has since been rebuilt (reset)")
         pb.restoreState(sid, physicsClientId=self._cid)
-        self._last_target = target.copy()
-        self._drive_hand(self._last_target, np.zeros(3))
+        # Motor targets are not part of PyBullet's saved state: put back exactly what was commanded.
+        self._last_target, self._last_velocity = target.copy(), velocity.copy()
+        self._drive_hand(self._last_target, self._last_velocity)
 
     def _engine_object_pose(self) -> Pose:
         pos, quat = pb.getBasePositionAndOrientation(self._body, physicsClientId=self._cid)

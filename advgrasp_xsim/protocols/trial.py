@@ -24,7 +24,7 @@ def _result(backend: Backend, ref: Pose | None, grip_force_n: float, mass_kg: fl
     if reasons or ref is None:
         d = r = None
         slipped = None
-        if ref is None and not reasons:
+        if ref is None and not reasons:  # pragma: no cover - every path sets a reference or a reason
             reasons = ["the trial never reached its reference pose"]
     else:
         d, r = slip_measure(ref, backend.object_pose_in_hand(), backend.obj.com)
@@ -39,9 +39,12 @@ def _result(backend: Backend, ref: Pose | None, grip_force_n: float, mass_kg: fl
 
 def _close_lift_hold(backend: Backend, grip_force_n: float, mass_kg: float) -> tuple[Pose | None, list[float]]:
     backend.reset()
+    start = backend.object_pose_in_hand()
     backend.set_mass(mass_kg)
     backend.set_gravity(False)
     backend.close_fingers(grip_force_n)
+    if backend.released:  # squeezed out while closing: judged from the start pose, a slip
+        return start, []
     if backend.stopped:
         return None, []
     ref = backend.mark_reference()

@@ -1,0 +1,120 @@
+"""`advgrasp-xsim trial`: execute a grasp in a physics engine and measure MinGF, MaxLM or MaxED.
+
+Human output is a short table; `--json` prints the full ProtocolResult (engine and version, metric, value
+or bound, unit, mode, held_at_start, trials, sim_seconds, wall_seconds, settings, per-level records).
+A progress bar runs on stderr when it is a terminal.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from advgrasp_xsim.backends.grippers import FINGERTIPS
+from advgrasp_xsim.backends.registry import available_engines, get_backend
+from advgrasp_xsim.commands import common
+from advgrasp_xsim.errors import UserError
+from advgrasp_xsim.metrics import evaluate_grasp
+from advgrasp_xsim.protocols import (METRICS, MODES, max_external_disturbance, max_liftable_mass,
+                                     min_grasp_force)
+from advgrasp_xsim.protocols import maxed, maxlm, mingf
+
+
+def _choice(value: str, allowed: tuple[str, ...] | list[str], flag: str) -> str:
+    if value not in allowed:
+        raise UserError(f"{flag} must be one of {', '.join(allowed)}, got {value!r}")
+    return value
+
+
+def command(
+    object: str = common.ObjectOpt,  # noqa: A002 - the CLI flag is --object
+    grasp: Path | None = common.GraspOpt,
+    gripper: str = common.GripperOpt,
+    engine: str = typer.Option("pybullet", "--engine", help="physics engine: " + ", ".join(available_engines())),
+    metric: str = typer.Option(..., "--metric", help="mingf, maxlm or maxed"),
+    mode: str = typer.Option("fast", "--mode", help="paper (the method's exact sweeps) or fast (bracket and "
+                                                    "bisect to the same resolution)"),
+    fingertip: str = typer.Option("pad", "--fingertip", help="pad (flat Robotiq-size pad) or point (5 mm sphere)"),
+    mass: float | None = typer.Option(None, "--mass", help="held mass in kg for mingf and maxed (default 1)"),
+    grip_force: float | None = typer.Option(None, "--grip-force",
+                                            help="grip force per finger in N for maxlm and maxed (default 50)"),
+    cap: float | None = typer.Option(None, "--cap", help="search limit: maxlm in kg (default 50), maxed in N "
+                                                         "(default 1000); a held limit is reported as a bound"),
+    directions: int | None = typer.Option(None, "--directions", help="maxed: disturbance directions (default 50)"),
+    mu: float | None = common.MuOpt,
+    gamma: float | None = common.GammaOpt,
+    objects_dir: Path | None = common.ObjectsDirOpt,
+    json: bool = common.JsonOpt,
+) -> None:
+    """Execute the grasp in a physics engine and measure MinGF, MaxLM or MaxED."""
+    _choice(metric, METRICS, "--metric")
+    _choice(mode, MODES, "--mode")
+    _choice(fingertip, FINGERTIPS, "--fingertip")
+    if metric == "maxlm" and mass is not None:
+        raise UserError("--mass does not apply to maxlm: it searches the mass (from 1 kg up)")
+    if metric == "mingf" and grip_force is not None:
+        raise UserError("--grip-force does not apply to mingf: it searches the grip force (from 50 N down)")
+    if metric == "mingf" and cap is not None:
+        raise UserError("--cap does not apply to mingf: its search ends at 0.2 N")
+    if metric != "maxed" and directions is not None:
+        raise UserError("--directions applies to maxed only")
+    if directions is not None and directions < 1:
+        raise UserError("--directions must be at least 1")
+    cm = common.contact_model(mu, gamma)
+    obj = common.object_from_options(object, None, objects_dir)
+    gr = common.grasp_from_options(obj, grasp, gripper)
+    held_mass = mingf.MASS_KG if mass is None else mass
+    if held_mass <= 0:
+        raise UserError("--mass must be positive")
+    force = maxlm.GRIP_N if grip_force is None else grip_force
+    if force <= 0:
+        raise UserError("--grip-force must be positive")
+    analytic = evaluate_grasp(obj, gr, cm).min_grip_force_n  # for obj.mass; scales linearly with mass
+    analytic_1kg = None if analytic is None else analytic / obj.mass
+
+    backend = get_backend(engine)
+    console = common.console
+    with backend, Progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
+                           TextColumn("{task.completed} trials"), TimeElapsedColumn(), console=console,
+                           transient=True, disable=json or not console.is_terminal) as bar:
+        task = bar.add_task("setting up", total=None)
+
+        def progress(n: int, label: str) -> None:
+            bar.update(task, completed=n, description=label)
+
+        backend.setup(obj, gr, cm, fingertip)  # type: ignore[arg-type]
+        if metric == "mingf":
+            guess = None if analytic_1kg is None else analytic_1kg * held_mass
+            res = min_grasp_force(backend, mode, mass_kg=held_mass, guess_n=guess, progress=progress)  # type: ignore[arg-type]
+        elif metric == "maxlm":
+            guess = None if not analytic_1kg else force / analytic_1kg
+            res = max_liftable_mass(backend, mode, grip_force_n=force, cap_kg=maxlm.CAP_KG if cap is None else cap,  # type: ignore[arg-type]
+                                    guess_kg=guess, progress=progress)
+        else:
+            res = max_external_disturbance(backend, mode, mass_kg=held_mass, grip_force_n=force,  # type: ignore[arg-type]
+                                           cap_n=maxed.CAP_N if cap is None else cap,
+                                           n_directions=maxed.N_DIRECTIONS if directions is None else directions,
+                                           progress=progress)
+    res = res.model_copy(update={"extra": {**res.extra, "analytic_min_grip_force_n_per_kg": analytic_1kg}})
+    if json:
+        common.print_json(res.model_dump(mode="json"))
+        return
+    t = Table(title=f"{res.object}, {res.gripper}, {res.fingertip} fingertips, {res.engine_version}, {mode} mode, "
+                    f"mu {cm.mu}, gamma {cm.gamma} m")
+    t.add_column("")
+    t.add_column("value", justify="right")
+    t.add_row("result", res.display)
+    t.add_row("status", res.status)
+    t.add_row("held at start", str(res.held_at_start))
+    t.add_row("trials", str(res.trials))
+    t.add_row("simulated / wall seconds", f"{res.sim_seconds:.1f} / {res.wall_seconds:.2f}")
+    if analytic_1kg is not None and metric == "mingf":
+        t.add_row("analytic min grip force", f"{analytic_1kg * held_mass:.3f} N")
+    for r in res.invalid_reasons[:3]:
+        t.add_row("invalid", r)
+    from rich.console import Console
+
+    Console().print(t)
