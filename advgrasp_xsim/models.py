@@ -123,7 +123,7 @@ class Grasp(BaseModel):
             return np.asarray(self.approach, dtype=float)
         closing = self.closing_array()
         # Directions spanned by the closing lines; the approach is chosen normal to them when possible.
-        _, s, vt = np.linalg.svd(closing)
+        _, s, vt = np.linalg.svd(closing, full_matrices=False)
         basis = vt[s > 1e-6 * max(s[0], 1e-12)]
         down = np.array([0.0, 0.0, -1.0])
         a = down - basis.T @ (basis @ down)

@@ -190,6 +190,7 @@ class Snapshot:
 
     engine_state: Any
     owner: int
+    epoch: int
     steps: int
     gravity_on: bool
     gravity_steps: int
@@ -224,6 +225,7 @@ class Backend(ABC):
         self.pieces: ConvexPieces | None = None
         self.contact_model: ContactModel | None = None
         self._steps = 0
+        self._epoch = 0
         self._closed = False
 
     # ---- engine primitives ------------------------------------------------------------------------------
@@ -323,6 +325,7 @@ class Backend(ABC):
         """Fresh start: object at rest in its frame, fingers open, gravity off, no grip force, nominal mass."""
         obj = self._require()
         self._engine_reset()
+        self._epoch += 1
         self._steps = 0
         self._gravity_on = False
         self._gravity_steps = 0
@@ -379,16 +382,18 @@ class Backend(ABC):
         """The full trial state, engine and Python side (gravity flag, force, mass, hand target, time, health)."""
         self._require()
         return Snapshot(
-            engine_state=self._engine_save(), owner=id(self), steps=self._steps, gravity_on=self._gravity_on,
+            engine_state=self._engine_save(), owner=id(self), epoch=self._epoch, steps=self._steps, gravity_on=self._gravity_on,
             gravity_steps=self._gravity_steps, grip_force_n=self._grip_force_n, mass_kg=self._mass_kg,
             hand_offset_m=self._hand_offset.copy(), reference=self._reference, impulse_ns=self._impulse_ns,
             released=self._released, reasons=tuple(self._reasons),
         )
 
     def restore(self, snap: Snapshot) -> None:
-        """Return exactly to a snapshot taken on this backend."""
+        """Return exactly to a snapshot taken on this backend since its last reset (older ones raise ValueError)."""
         if snap.owner != id(self):
             raise ValueError("a snapshot can only be restored on the backend that took it")
+        if snap.epoch != self._epoch:
+            raise ValueError("this snapshot was taken before the last reset; take a new one")
         self._engine_restore(snap.engine_state)
         self._steps = snap.steps
         self._gravity_on = snap.gravity_on

@@ -1,0 +1,45 @@
+"""Shared fixtures: the engine list (every registered backend), objects, scanned-objects directory."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+from advgrasp_xsim.backends.registry import ENGINES, available_engines, is_installed
+
+SHARED_OBJECTS = Path(__file__).resolve().parents[2] / "shared" / "objects"
+
+
+def scanned_root() -> Path | None:
+    """$ADVGRASP_OBJECTS, else ../shared/objects beside the repository, if it exists."""
+    env = os.environ.get("ADVGRASP_OBJECTS")
+    for p in ([Path(env)] if env else []) + [SHARED_OBJECTS]:
+        if (p / "MANIFEST.json").is_file():
+            return p
+    return None
+
+
+@pytest.fixture(scope="session")
+def objects_root() -> Path:
+    root = scanned_root()
+    if root is None:
+        pytest.skip("scanned objects not found: set ADVGRASP_OBJECTS or provide ../shared/objects")
+    return root
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _isolated_cache(tmp_path_factory: pytest.TempPathFactory) -> None:
+    """Keep test decompositions out of the user's cache unless ADVGRASP_CACHE is set explicitly."""
+    if "ADVGRASP_CACHE" not in os.environ:
+        os.environ["ADVGRASP_CACHE"] = str(tmp_path_factory.mktemp("cache"))
+
+
+@pytest.fixture(params=available_engines())
+def engine(request: pytest.FixtureRequest) -> str:
+    """Every registered engine; one not installed is skipped with the package to install."""
+    name = request.param
+    if not is_installed(name):
+        pytest.skip(f"engine {name!r} not installed (pip install {ENGINES[name].package})")
+    return name
