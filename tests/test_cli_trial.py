@@ -60,8 +60,9 @@ def test_user_errors_are_one_line(args, message):
 @needs_pybullet
 @pytest.mark.scanned
 def test_trial_on_a_scanned_object(objects_root):
-    p = _run("--object", "objects:tomato_soup_can", "--objects-dir", str(objects_root), "--metric", "mingf",
+    """chips_can is a convex hull: no decomposition, so this stays quick (see the PyBullet pad test for CoACD)."""
+    p = _run("--object", "objects:chips_can", "--objects-dir", str(objects_root), "--metric", "mingf",
              "--json")
     assert p.returncode == 0, p.stderr
     d = json.loads(p.stdout)
-    assert d["status"] == "ok" and d["object"] == "objects:tomato_soup_can"
+    assert d["status"] == "ok" and d["object"] == "objects:chips_can"

@@ -197,6 +197,7 @@ class Snapshot:
     grip_force_n: float
     mass_kg: float
     hand_offset_m: np.ndarray
+    coupled: bool
     reference: Pose | None
     impulse_ns: float
     released: bool
@@ -259,6 +260,11 @@ class Backend(ABC):
     @abstractmethod
     def _engine_set_gravity(self, gravity_m_s2: np.ndarray) -> None:
         """Set the gravity vector (m/s^2)."""
+
+    @abstractmethod
+    def _engine_set_coupling(self, coupled: bool) -> None:
+        """Coupled: the fingers' relative travel is locked where it is now (they move on together, equal
+        travel). Uncoupled: each finger moves on its own under its force and speed limit (while closing)."""
 
     @abstractmethod
     def _engine_step(self, hand_targets_m: np.ndarray, force_n: np.ndarray | None) -> None:
@@ -332,6 +338,7 @@ class Backend(ABC):
         self._grip_force_n = 0.0
         self._mass_kg = obj.mass
         self._hand_offset = np.zeros(3)
+        self._coupled = False
         self._impulse_ns = 0.0
         self._released = False
         self._reasons: list[str] = []
@@ -384,7 +391,7 @@ class Backend(ABC):
         return Snapshot(
             engine_state=self._engine_save(), owner=id(self), epoch=self._epoch, steps=self._steps, gravity_on=self._gravity_on,
             gravity_steps=self._gravity_steps, grip_force_n=self._grip_force_n, mass_kg=self._mass_kg,
-            hand_offset_m=self._hand_offset.copy(), reference=self._reference, impulse_ns=self._impulse_ns,
+            hand_offset_m=self._hand_offset.copy(), coupled=self._coupled, reference=self._reference, impulse_ns=self._impulse_ns,
             released=self._released, reasons=tuple(self._reasons),
         )
 
@@ -394,13 +401,14 @@ class Backend(ABC):
             raise ValueError("a snapshot can only be restored on the backend that took it")
         if snap.epoch != self._epoch:
             raise ValueError("this snapshot was taken before the last reset; take a new one")
-        self._engine_restore(snap.engine_state)
+        self._engine_restore(snap.engine_state)  # restores the engine's own coupling offsets too
         self._steps = snap.steps
         self._gravity_on = snap.gravity_on
         self._gravity_steps = snap.gravity_steps
         self._grip_force_n = snap.grip_force_n
         self._mass_kg = snap.mass_kg
         self._hand_offset = snap.hand_offset_m.copy()
+        self._coupled = snap.coupled
         self._reference = snap.reference
         self._impulse_ns = snap.impulse_ns
         self._released = snap.released
@@ -481,10 +489,23 @@ class Backend(ABC):
         return done
 
     def close_fingers(self, force_n: float | None = None) -> None:
-        """Close with the grip force (gravity as set, normally off) for `close_s`, then mark the reference."""
+        """Close with the grip force (gravity as set, normally off) for `close_s`, couple the fingers, then
+        mark the reference.
+
+        While closing, every finger advances at the same speed limit from the same clearance, so the hand
+        closes symmetrically, and each stops where it meets the object. Rigidly coupled travel during closing
+        would let two of three fingers jam the object by friction before the third arrives when the first
+        contacts differ by a fraction of a millimetre (seen on a scanned can). From the end of closing on the
+        fingers are coupled: a push on the object moves them together instead of carrying one finger away.
+        """
         if force_n is not None:
             self.set_grip_force(force_n)
+        if self._coupled:
+            self._coupled = False
+            self._engine_set_coupling(False)
         self.advance(self.config.close_s)
+        self._coupled = True
+        self._engine_set_coupling(True)
         if not self.stopped:
             self.mark_reference()
 

@@ -2,10 +2,10 @@
 
 Scene: the object is a free multibody (convex hull or CoACD hulls, mass properties from the mesh set
 explicitly); the hand is a fixed-base multibody with three stiff position-driven slides (x, y, z) and one
-prismatic finger per contact on the last slide. Fingers are coupled by gear constraints (equal travel,
-so the hand closes symmetrically) and each is driven by a velocity motor whose force is capped at the grip
-force: while closing the fingers approach at the closing speed, and once they press on the object the
-motor saturates, i.e. pushes with exactly F (force control).
+prismatic finger per contact on the last slide. Each finger is driven by a velocity motor whose force is
+capped at the grip force: while closing the fingers approach at the closing speed, and once they press on
+the object the motor saturates, i.e. pushes with exactly F (force control). After closing, gear
+constraints couple the fingers (their relative travel is locked: they move on together).
 
 Friction follows PyBullet's mixing rules (measured, see shared engine notes): lateral friction of a
 contact is the product of the two bodies' values and spinning friction mixes as s_a mu_b + mu_a s_b. So the
@@ -182,14 +182,31 @@ class PyBulletBackend(Backend):
             pb.changeDynamics(self._hand, j, lateralFriction=self._cm.mu, spinningFriction=self._cm.gamma,
                               rollingFriction=0.0, restitution=0.0, physicsClientId=c, **kw)
             # (passing collisionMargin for a link makes PyBullet 3.2.7 silently ignore the whole call)
+        self._gears = []
         for j in self._fingers[1:]:
             gear = pb.createConstraint(self._hand, self._fingers[0], self._hand, j, jointType=pb.JOINT_GEAR,
                                        jointAxis=[1, 0, 0], parentFramePosition=[0, 0, 0],
                                        childFramePosition=[0, 0, 0], physicsClientId=c)
-            # gearRatio -1: equal travel of the two joints (PyBullet's sign convention, checked in the tests)
-            pb.changeConstraint(gear, gearRatio=-1, maxForce=s.coupling_force_n, erp=s.coupling_erp,
-                                physicsClientId=c)
+            self._gears.append(gear)
+        self._offsets = np.zeros(len(self._gears))
+        self._coupled = False
+        self._apply_coupling()
         self._drive_hand(np.zeros(3), np.zeros(3))
+
+    def _apply_coupling(self) -> None:
+        """Gear constraints finger 0 <-> finger k: ratio -1 holds q_0 - q_k at the stored offset (PyBullet's
+        convention, measured); max force 0 switches the coupling off."""
+        s = self.settings
+        for gear, off in zip(self._gears, self._offsets):
+            pb.changeConstraint(gear, gearRatio=-1, maxForce=s.coupling_force_n if self._coupled else 0.0,
+                                erp=s.coupling_erp, relativePositionTarget=float(off), physicsClientId=self._cid)
+
+    def _engine_set_coupling(self, coupled: bool) -> None:
+        if coupled:
+            q = [pb.getJointState(self._hand, j, physicsClientId=self._cid)[0] for j in self._fingers]
+            self._offsets = np.array([q[0] - qk for qk in q[1:]])
+        self._coupled = coupled
+        self._apply_coupling()
 
     def _drive_hand(self, target: np.ndarray, velocity: np.ndarray) -> None:
         s = self.settings
@@ -206,6 +223,8 @@ class PyBulletBackend(Backend):
             pb.restoreState(self._initial_state, physicsClientId=self._cid)
             self._last_target, self._last_velocity = np.zeros(3), np.zeros(3)
             self._drive_hand(self._last_target, self._last_velocity)
+            self._offsets, self._coupled = np.zeros(len(self._gears)), False
+            self._apply_coupling()
 
     def _engine_set_grip(self, force_n: float, closing_speed_m_s: float) -> None:
         n = len(self._fingers)
@@ -235,16 +254,19 @@ class PyBulletBackend(Backend):
     def _engine_save(self) -> Any:
         sid = pb.saveState(physicsClientId=self._cid)
         self._states.append(sid)
-        return (self._generation, sid, self._last_target.copy(), self._last_velocity.copy())
+        return (self._generation, sid, self._last_target.copy(), self._last_velocity.copy(), self._coupled,
+                self._offsets.copy())
 
     def _engine_restore(self, state: Any) -> None:
-        generation, sid, target, velocity = state
+        generation, sid, target, velocity, coupled, offsets = state
         if generation != self._generation:
             raise ValueError("this snapshot belongs to a world that has since been rebuilt (reset)")
         pb.restoreState(sid, physicsClientId=self._cid)
         # Motor targets are not part of PyBullet's saved state: put back exactly what was commanded.
         self._last_target, self._last_velocity = target.copy(), velocity.copy()
         self._drive_hand(self._last_target, self._last_velocity)
+        self._coupled, self._offsets = coupled, offsets.copy()
+        self._apply_coupling()
 
     def _engine_object_pose(self) -> Pose:
         pos, quat = pb.getBasePositionAndOrientation(self._body, physicsClientId=self._cid)
