@@ -53,7 +53,7 @@ class TrialConfig(BaseModel):
     gravity_m_s2: float = Field(9.81, gt=0, description="gravity magnitude, along -z")
     slip_distance_m: float = Field(0.02, gt=0, description="slip when the CoM moves more than this in the hand")
     slip_angle_deg: float = Field(10.0, gt=0, description="slip when the object turns more than this in the hand")
-    check_interval_s: float = Field(0.02, gt=0, description="how often health and release are checked")
+    check_interval_s: float = Field(0.04, gt=0, description="how often health and release are checked")
     release_distance_m: float = Field(0.1, gt=0, description="object this far from its place in the hand has "
                                                             "fallen out: the trial ends early as a slip")
     eject_distance_m: float = Field(0.5, gt=0, description="farther than this from the hand: ejected (invalid)")
@@ -75,10 +75,14 @@ def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Rotate vectors v (..., 3) by unit quaternion q (x, y, z, w)."""
+    """Rotate vectors v (..., 3) by unit quaternion q (x, y, z, w). Single vectors take a pure-Python path:
+    this runs a dozen times per health check."""
     x, y, z, w = (float(c) for c in q)
     v = np.asarray(v, dtype=float)
-    vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
+    if v.ndim == 1:
+        vx, vy, vz = v.tolist()
+    else:
+        vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
     tx, ty, tz = 2.0 * (y * vz - z * vy), 2.0 * (z * vx - x * vz), 2.0 * (x * vy - y * vx)
     rx = vx + w * tx + (y * tz - z * ty)
     ry = vy + w * ty + (z * tx - x * tz)
