@@ -33,8 +33,9 @@ def assess(
     """Reasons the current state is unphysical (empty when it is fine).
 
     - non-finite pose, velocity or fingertip position;
-    - object farther than `eject_distance_m` from the hand, faster than free fall plus the pulses' impulse
-      allow (`allowed_speed_m_s`), or spinning faster than `max_angular_speed_rad_s`;
+    - object farther than `eject_distance_m` from the hand (and farther than a plausible speed could carry it
+      since the last check), faster than free fall plus the pulses' impulse allow (`allowed_speed_m_s`), or
+      spinning faster than `max_angular_speed_rad_s`;
     - a finger penetrating deeper than `max_penetration_m`;
     - a fingertip past the object's grasp centre plane while the object is still in place (moved less than
       the slip distance): the finger went through the object.
@@ -46,7 +47,10 @@ def assess(
     reasons: list[str] = []
     com_world = pose_world.apply(com)
     dist = float(np.linalg.norm(com_world - hand.position))
-    if dist > config.eject_distance_m:
+    # A trial stops once the object is release_distance_m out of place, so between two checks it can only
+    # get as far as a plausible speed carries it; farther than that (and than eject_distance_m) is unphysical.
+    reach = config.release_distance_m + allowed_speed_m_s * config.check_interval_s
+    if dist > max(config.eject_distance_m, reach):
         reasons.append(f"object ejected: CoM {dist:.2f} m from the hand")
     speed = float(np.linalg.norm(v))
     if speed > allowed_speed_m_s:
