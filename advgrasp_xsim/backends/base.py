@@ -277,7 +277,8 @@ class Backend(ABC):
 
     @abstractmethod
     def _engine_save(self) -> Any:
-        """Save the engine's full dynamic state (bodies, joints, contacts and warm starts where it has them)."""
+        """Save the engine's full dynamic state (bodies, joints, contacts and warm starts where it has them) and
+        whatever it commanded that the engine does not store itself: motor targets, the coupling offsets."""
 
     @abstractmethod
     def _engine_restore(self, state: Any) -> None:
@@ -350,6 +351,7 @@ class Backend(ABC):
         # Until closing ends, release is judged from the start pose: an object squeezed out of the hand while
         # the fingers close has failed to be grasped (a slip), it is not an ejection.
         self._reference: Pose | None = self.object_pose_in_hand()
+        self._engine_set_coupling(False)
 
     def _require(self) -> RigidObject:
         if self.obj is None or self.gripper is None:
