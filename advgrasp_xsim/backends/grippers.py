@@ -2,8 +2,9 @@
 
 Every backend builds its hand from a `GripperGeometry`, so PyBullet, MuJoCo and SAPIEN squeeze the same
 fingertips along the same lines from the same start. The hand is a rigid frame (no palm collision: the
-trial only needs the fingertips) carrying one prismatic finger per contact; the fingers are coupled to
-move by the same amount (symmetric closing) and each is pushed with the grip force along its closing axis.
+trial only needs the fingertips) carrying one prismatic finger per contact. Each finger is pushed with the
+grip force along its closing axis; all close at the same speed limit from the same clearance (symmetric
+closing) and are coupled from the end of closing on (they then move together; see Backend.close_fingers).
 
 Dimensions (metres, kilograms), from `shared/grippers` (Robotiq models):
 - two-finger: Robotiq 2F-85, 85 mm stroke, pad 22 mm wide x 37.5 mm long x 8 mm thick (MJCF pad box);
@@ -13,7 +14,7 @@ Dimensions (metres, kilograms), from `shared/grippers` (Robotiq models):
 
 Each finger starts `START_CLEARANCE_M` before the first point its fingertip would touch when swept along
 its closing line (computed over the collision geometry, so a pad never starts inside a hull), hence all
-fingers touch at the same joint travel and the coupled hand closes symmetrically.
+fingers touch at the same joint travel.
 """
 
 from __future__ import annotations
