@@ -36,11 +36,14 @@ def test_nonconvex_mesh_is_decomposed_once_and_cached(tmp_path, monkeypatch):
 
 
 def test_corrupt_cache_is_recomputed(tmp_path, monkeypatch):
-    pytest.importorskip("coacd")
     monkeypatch.setenv("ADVGRASP_CACHE", str(tmp_path))
     obj = load_object("builtin:banana")
-    p1 = decomposition.convex_pieces(obj)
-    with open(p1.cache_file, "wb") as fh:
-        fh.write(b"not an npz")
-    p2 = decomposition.convex_pieces(obj)
-    assert len(p2.hulls) == len(p1.hulls)
+    path = decomposition.cache_dir() / f"{obj.mesh_hash}_t{decomposition.COACD_THRESHOLD:g}_s{decomposition.COACD_SEED}.npz"
+    path.parent.mkdir(parents=True)
+    path.write_bytes(b"not an npz")
+    fake = [decomposition._hull(obj.mesh.vertices[:50]), decomposition._hull(obj.mesh.vertices[-50:])]
+    calls = []
+    monkeypatch.setattr(decomposition, "_run_coacd", lambda *a: calls.append(a) or fake)
+    p = decomposition.convex_pieces(obj)
+    assert len(calls) == 1 and len(p.hulls) == 2  # decomposed again instead of failing
+    assert decomposition._load(path) is not None  # and the cache repaired
