@@ -1,4 +1,4 @@
-"""Shared fixtures: the scanned-objects directory (skipped with a reason where absent) and hypothesis profiles."""
+"""Shared fixtures: every registered engine, the scanned-objects directory, an isolated cache, hypothesis profiles."""
 
 from __future__ import annotations
 
@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, settings
+
+from advgrasp_xsim.backends.registry import ENGINES, available_engines, is_installed
 
 settings.register_profile("ci", max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 settings.register_profile("thorough", max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -30,3 +32,19 @@ def objects_dir() -> Path:
     if d is None:
         pytest.skip("scanned objects not available: set ADVGRASP_OBJECTS or place them in ../shared/objects")
     return d
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _isolated_cache(tmp_path_factory: pytest.TempPathFactory) -> None:
+    """Keep test decompositions out of the user's cache unless ADVGRASP_CACHE is set explicitly."""
+    if "ADVGRASP_CACHE" not in os.environ:
+        os.environ["ADVGRASP_CACHE"] = str(tmp_path_factory.mktemp("cache"))
+
+
+@pytest.fixture(params=available_engines())
+def engine(request: pytest.FixtureRequest) -> str:
+    """Every registered engine; one not installed is skipped with the package to install."""
+    name = request.param
+    if not is_installed(name):
+        pytest.skip(f"engine {name!r} not installed (pip install {ENGINES[name].package})")
+    return name
