@@ -9,7 +9,7 @@ import sys
 
 import typer
 
-from advgrasp_xsim.commands import metrics, trial
+from advgrasp_xsim.commands import metrics, trial, xsim
 from advgrasp_xsim.errors import UserError
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
@@ -23,6 +23,7 @@ def _root() -> None:
 
 app.command("metrics")(metrics.command)
 app.command("trial")(trial.command)
+app.command("xsim")(xsim.command)
 
 
 def main() -> None:

@@ -1,0 +1,227 @@
+"""`advgrasp-xsim xsim`: one grasp, every metric, every engine, side by side with the analytic prediction.
+
+Each (engine, metric) pair is one job on its own backend; jobs run in parallel processes when more than one
+core is available. An engine that is not installed (or fails) is reported in its column and the others still
+run. The table has one row per metric, one column per engine, the analytic prediction and the spread across
+engines (max - min of the engines' values, and that relative to their mean).
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing as mp
+import os
+import queue
+from concurrent.futures import Future, ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from advgrasp_xsim.backends.decomposition import convex_pieces
+from advgrasp_xsim.backends.grippers import FINGERTIPS
+from advgrasp_xsim.backends.registry import ENGINES, available_engines, get_backend, is_installed
+from advgrasp_xsim.commands import common
+from advgrasp_xsim.errors import UserError
+from advgrasp_xsim.models import ContactModel, Grasp
+from advgrasp_xsim.objects import RigidObject
+from advgrasp_xsim.protocols.measure import UNITS, MetricOptions, analytic_prediction, measure
+from advgrasp_xsim.protocols.result import METRICS
+from advgrasp_xsim.protocols.sweep import MODES
+
+
+def _split(text: str, allowed: tuple[str, ...] | list[str], flag: str) -> list[str]:
+    items = [x.strip() for x in text.split(",") if x.strip()]
+    if not items:
+        raise UserError(f"{flag} needs at least one name")
+    for x in items:
+        if x not in allowed:
+            raise UserError(f"{flag}: unknown {x!r}; choose from {', '.join(allowed)}")
+    return list(dict.fromkeys(items))  # keep order, drop repeats
+
+
+def run_job(engine: str, metric: str, mode: str, obj: RigidObject, grasp: Grasp, cm: ContactModel,
+            fingertip: str, opts: MetricOptions, analytic: float | None, job: int,
+            updates: Any | None = None) -> dict[str, Any]:
+    """One metric in one engine, in whatever process it is called: the result as JSON data, or an error."""
+    def progress(n: int, label: str) -> None:
+        if updates is not None:
+            updates.put((job, n, label))
+
+    try:
+        backend = get_backend(engine)
+        with backend:
+            backend.setup(obj, grasp, cm, fingertip)  # type: ignore[arg-type]
+            guess = analytic if metric != "maxed" else None
+            res = measure(backend, metric, mode, opts, guess, progress)  # type: ignore[arg-type]
+            return {"result": res.model_dump(mode="json")}
+    except UserError as err:
+        return {"error": str(err)}
+    except Exception as err:  # noqa: BLE001 - one engine failing must not stop the others; reported, not hidden
+        return {"error": f"{engine} failed: {type(err).__name__}: {err}"}
+
+
+class _BarSink:
+    """Routes (job, trials, label) progress messages to the job's progress bar."""
+
+    def __init__(self, bar: Progress, tasks: dict[int, Any], jobs: list[tuple[str, str]]):
+        self.bar, self.tasks, self.jobs = bar, tasks, jobs
+
+    def put(self, item: tuple[int, int, str]) -> None:
+        job, n, label = item
+        self.bar.update(self.tasks[job], trials=n, description=f"{self.jobs[job][0]} {label}")
+
+
+def _short(res: dict[str, Any] | None, error: str | None) -> str:
+    if error is not None:
+        return "error"
+    assert res is not None
+    if res["status"] == "ok":
+        return f"{res['value']:g}"
+    if res["status"] == "invalid":
+        return "invalid"
+    return f"{res['bound']} {res['bound_value']:g}"
+
+
+def spread(values: list[float]) -> tuple[float | None, float | None]:
+    """max - min and (max - min) / mean of the engines' values (None with fewer than two values)."""
+    if len(values) < 2:
+        return None, None
+    lo, hi = min(values), max(values)
+    mean = sum(values) / len(values)
+    return hi - lo, ((hi - lo) / mean if mean > 0 else None)
+
+
+def command(
+    object: str = common.ObjectOpt,  # noqa: A002 - the CLI flag is --object
+    grasp: Path | None = common.GraspOpt,
+    gripper: str = common.GripperOpt,
+    engines: str = typer.Option(",".join(available_engines()), "--engines", help="comma-separated engines"),
+    metrics: str = typer.Option(",".join(METRICS), "--metrics", help="comma-separated: mingf, maxlm, maxed"),
+    mode: str = typer.Option("fast", "--mode", help="paper or fast"),
+    fingertip: str = typer.Option("pad", "--fingertip", help="pad or point"),
+    directions: int = typer.Option(MetricOptions.n_directions, "--directions", help="maxed: directions"),
+    workers: int | None = typer.Option(None, "--workers", help="parallel processes (default: cores, at most jobs)"),
+    mu: float | None = common.MuOpt,
+    gamma: float | None = common.GammaOpt,
+    objects_dir: Path | None = common.ObjectsDirOpt,
+    json: bool = common.JsonOpt,
+) -> None:
+    """Run MinGF / MaxLM / MaxED in several engines and show where they agree."""
+    engine_list = _split(engines, available_engines(), "--engines")
+    metric_list = _split(metrics, METRICS, "--metrics")
+    if mode not in MODES:
+        raise UserError(f"--mode must be one of {', '.join(MODES)}, got {mode!r}")
+    if fingertip not in FINGERTIPS:
+        raise UserError(f"--fingertip must be one of {', '.join(FINGERTIPS)}, got {fingertip!r}")
+    if directions < 1:
+        raise UserError("--directions must be at least 1")
+    cm = common.contact_model(mu, gamma)
+    obj = common.object_from_options(object, None, objects_dir)
+    gr = common.grasp_from_options(obj, grasp, gripper)
+    opts = MetricOptions(n_directions=directions)
+    analytic = {m: analytic_prediction(obj, gr, cm, m, opts) for m in metric_list}  # type: ignore[arg-type]
+
+    errors: dict[str, str] = {}
+    for e in engine_list:
+        if not is_installed(e):
+            errors[e] = f"engine {e!r} is not installed: pip install {ENGINES[e].package}"
+    jobs = [(e, m) for e in engine_list if e not in errors for m in metric_list]
+    if jobs:
+        convex_pieces(obj)  # decompose once here, so parallel jobs read the cache instead of racing to build it
+    n_workers = workers if workers is not None else min(len(jobs), os.cpu_count() or 1)
+    if n_workers < 1:
+        raise UserError("--workers must be at least 1")
+    results: dict[tuple[str, str], dict[str, Any]] = {}
+    console: Console = common.console
+    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[trials]} trials"),
+                  TimeElapsedColumn(), console=console, transient=True,
+                  disable=json or not console.is_terminal) as bar:
+        tasks = {i: bar.add_task(f"{e} {m}: waiting", total=None, trials=0) for i, (e, m) in enumerate(jobs)}
+        sink = _BarSink(bar, tasks, jobs)
+        if n_workers <= 1 or len(jobs) <= 1:
+            for i, (e, m) in enumerate(jobs):
+                results[(e, m)] = run_job(e, m, mode, obj, gr, cm, fingertip, opts, analytic[m], i, sink)
+                bar.update(tasks[i], total=1, completed=1, description=f"{e} {m}: done")
+        else:
+            ctx = mp.get_context("spawn")  # engines are not fork-safe in general; the parent imported none
+            with ctx.Manager() as manager, ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx) as pool:
+                updates = manager.Queue()
+                futures: dict[Future, tuple[int, str, str]] = {
+                    pool.submit(run_job, e, m, mode, obj, gr, cm, fingertip, opts, analytic[m], i, updates): (i, e, m)
+                    for i, (e, m) in enumerate(jobs)
+                }
+                pending = set(futures)
+                while pending:
+                    try:
+                        sink.put(updates.get(timeout=0.2))
+                    except queue.Empty:
+                        pass
+                    for f in [f for f in pending if f.done()]:
+                        i, e, m = futures[f]
+                        pending.discard(f)
+                        results[(e, m)] = f.result()
+                        bar.update(tasks[i], total=1, completed=1, description=f"{e} {m}: done")
+
+    data = _report(obj, gr, cm, fingertip, mode, engine_list, metric_list, analytic, results, errors)
+    if json:
+        common.print_json(data)
+        return
+    _print_table(data)
+
+
+def _report(obj, gr, cm, fingertip, mode, engine_list, metric_list, analytic, results, errors) -> dict[str, Any]:
+    engines_out: dict[str, Any] = {}
+    for e in engine_list:
+        versions = {r["result"]["engine_version"] for (ee, _), r in results.items() if ee == e and "result" in r}
+        settings = next((r["result"]["settings"] for (ee, _), r in results.items() if ee == e and "result" in r), None)
+        job_errors = [r["error"] for (ee, _), r in results.items() if ee == e and "error" in r]
+        engines_out[e] = {"version": next(iter(versions), None), "settings": settings,
+                          "error": errors.get(e) or (job_errors[0] if job_errors else None)}
+    rows: dict[str, Any] = {}
+    for m in metric_list:
+        per_engine: dict[str, Any] = {}
+        values: list[float] = []
+        for e in engine_list:
+            r = results.get((e, m))
+            err = errors.get(e) or (r or {}).get("error")
+            res = None if r is None else r.get("result")
+            per_engine[e] = {"short": _short(res, err), "value": None if res is None else res["value"],
+                             "result": res, "error": err}
+            if res is not None and res["status"] == "ok" and res["value"] is not None:
+                values.append(float(res["value"]))
+        s_abs, s_rel = spread(values)
+        rows[m] = {"unit": UNITS[m], "analytic": analytic[m], "engines": per_engine, "spread": s_abs,
+                   "relative_spread": s_rel, "engines_with_value": len(values)}
+    return {"object": obj.name, "gripper": gr.gripper, "fingertip": fingertip, "mode": mode,
+            "contact_model": cm.model_dump(), "engines": engines_out, "metrics": rows}
+
+
+def _print_table(data: dict[str, Any]) -> None:
+    cm = data["contact_model"]
+    t = Table(title=f"{data['object']}, {data['gripper']}, {data['fingertip']} fingertips, {data['mode']} mode, "
+                    f"mu {cm['mu']}, gamma {cm['gamma']} m")
+    t.add_column("metric")
+    engines = list(data["engines"])
+    for e in engines:
+        v = data["engines"][e]["version"]
+        t.add_column(e if v is None else v, justify="right")
+    t.add_column("analytic", justify="right")
+    t.add_column("spread", justify="right")
+    labels = {"mingf": "MinGF (N, 1 kg)", "maxlm": "MaxLM (kg, 50 N)", "maxed": "MaxED (N, 1 kg, 50 N)"}
+    for m, row in data["metrics"].items():
+        a = row["analytic"]
+        s = row["spread"]
+        rel = row["relative_spread"]
+        spread_txt = "-" if s is None else f"{s:.3g}" + ("" if rel is None else f" ({100 * rel:.0f}%)")
+        analytic_txt = "-" if a is None or (isinstance(a, float) and math.isnan(a)) else f"{a:.3g}"
+        if m == "maxed" and a is not None:
+            analytic_txt += " (static)"
+        t.add_row(labels[m], *[row["engines"][e]["short"] for e in engines], analytic_txt, spread_txt)
+    Console().print(t)
+    for e, info in data["engines"].items():
+        if info["error"]:
+            common.console.print(f"{e}: {info['error']}")
