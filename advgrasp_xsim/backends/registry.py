@@ -25,6 +25,7 @@ class BackendEntry:
 
 ENGINES: dict[str, BackendEntry] = {
     "pybullet": BackendEntry("advgrasp_xsim.backends.pybullet", "PyBulletBackend", "pybullet", "pybullet"),
+    "sapien": BackendEntry("advgrasp_xsim.backends.sapien", "SapienBackend", "sapien", "sapien"),
 }
 
 

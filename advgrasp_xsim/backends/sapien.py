@@ -1,0 +1,441 @@
+"""The SAPIEN backend: PhysX 5 on the CPU through SAPIEN 3, physics only (no renderer, no Vulkan needed).
+
+Scene: the object is one rigid dynamic body with one convex collision shape per decomposed piece; its
+mass, CoM and principal inertia are set explicitly from the watertight mesh (never from the hulls). The
+hand is an articulation with a fixed root, three stiff position-driven slides (x, y, z) and one prismatic
+finger per contact on the last slide; a prismatic joint moves along its joint frame's x axis, which is the
+finger's closing direction. The fingers are coupled to equal travel by PhysX fixed tendons (symmetric
+closing). Each finger joint has a velocity drive whose force is capped at the grip force: while closing
+it approaches at the closing speed, and once it presses on the object the drive saturates, i.e. it pushes
+with exactly F (measured: mean normal force F to within 0.1 %).
+
+Contact model mapping (PhysX's own rules, see docs/ENGINES.md "SAPIEN"):
+- friction: SAPIEN 3.0.3 does not expose PhysX's friction combine mode, so every material keeps the
+  default (average). Object and fingertips both get static = dynamic friction mu, hence every contact
+  has exactly mu whatever the combine mode except multiply.
+- torsion: PhysX adds a twisting-friction row only to a friction patch with a single anchor (one contact
+  point, e.g. a sphere tip on a face). Its radius is r = max(min_patch_radius, sqrt(depth * patch_radius))
+  and the twisting torque is limited to mu * r * f_n. With patch_radius 0 and min_patch_radius gamma / mu
+  the limit is exactly gamma * f_n (measured: held at 1.00 x 2 gamma F, slips at 1.03 x). Pads make
+  multi-point patches (two anchors); PhysX ignores the setting there and the twisting resistance comes
+  from the patch itself.
+
+Snapshot/restore: PhysX keeps contact caches (friction anchors, persistent manifolds) that SAPIEN cannot
+save, so restoring poses and velocities alone (`pack`/`unpack`) continues slightly differently from the
+original run (about 1e-6 m). The default restore therefore rebuilds the scene and replays the exact
+command history since the last reset (deterministic, bit-identical, verified against the packed state),
+which costs up to one trial's simulation; `restore="state"` trades that exactness for speed.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import re
+import warnings
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import Field
+from scipy.spatial.transform import Rotation
+
+from advgrasp_xsim.backends.base import Backend, EngineSettings, FingerContact, Pose
+from advgrasp_xsim.backends.decomposition import ConvexPieces
+from advgrasp_xsim.backends.grippers import GripperGeometry
+from advgrasp_xsim.errors import UserError
+from advgrasp_xsim.models import ContactModel
+from advgrasp_xsim.objects import RigidObject
+
+try:
+    with warnings.catch_warnings():
+        # SAPIEN looks for a system libvulkan on import; physics never needs it.
+        warnings.simplefilter("ignore")
+        import sapien
+        from sapien import physx
+except ImportError as err:  # pragma: no cover - the registry checks first
+    raise UserError("the sapien engine needs the 'sapien' package: pip install sapien") from err
+
+#: Collision groups (SAPIEN's word0 "type" / word1 "affinity"): the object meets fingers, fingers never meet each other.
+_OBJECT_GROUP, _FINGER_GROUP = 1, 2
+#: Rotations taking a prismatic joint's x axis to world x, y and z (the hand's three slides).
+_SLIDE_ROTATIONS = (
+    np.eye(3),
+    np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]),
+    np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]]),
+)
+_SLIDE_INERTIA = 1e-3  # kg m^2; the slides only translate
+_JOINT_RANGE_M = 1.0  # finger travel is not limited in practice (as in the other engines)
+_HAND_RANGE_M = 10.0
+
+
+class SapienSettings(EngineSettings):
+    """SAPIEN/PhysX settings used for every trial; see docs/ENGINES.md (SAPIEN) for why each value."""
+
+    timestep_s: float = Field(1.0 / 500.0, gt=0, le=0.01, description="step; 1/500 s makes the 8 ms pulse 4 steps")
+    solver: Literal["tgs", "pgs"] = Field("tgs", description="PhysX solver (TGS: temporal Gauss-Seidel)")
+    position_iterations: int = Field(20, ge=1, le=255, description="solver position iterations (object and hand)")
+    velocity_iterations: int = Field(1, ge=0, le=255, description="solver velocity iterations")
+    pcm: bool = Field(True, description="persistent contact manifolds")
+    friction_every_iteration: bool = Field(True, description="solve friction in every iteration")
+    enhanced_determinism: bool = Field(False, description="PhysX enhanced determinism (not needed single-threaded)")
+    contact_offset_m: float = Field(0.002, gt=0, description="distance at which contacts are generated")
+    rest_offset_m: float = Field(0.0, ge=0, description="resting separation of the surfaces (0: touching)")
+    torsion: Literal["min_patch_radius", "off"] = Field(
+        "min_patch_radius", description="gamma -> min_patch_radius = gamma / mu, patch_radius = 0; off: no torsion")
+    finger_drive_saturation: float = Field(
+        0.01, gt=0, le=1, description="finger velocity drive reaches F when the finger is this fraction below "
+                                      "the closing speed (drive damping = F / (fraction * speed))")
+    hand_stiffness_n_m: float = Field(1e6, gt=0, description="stiffness of the hand's slide drives")
+    hand_damping_n_s_m: float = Field(1e4, gt=0, description="damping of the hand's slide drives")
+    coupling_stiffness_n_m: float = Field(1e5, gt=0, description="stiffness of the equal-travel finger tendons")
+    coupling_damping_n_s_m: float = Field(1e3, ge=0, description="damping of the equal-travel finger tendons")
+    restore: Literal["replay", "state"] = Field(
+        "replay", description="replay: rebuild and replay the commands since reset (exact); "
+                              "state: SAPIEN pack/unpack of poses and velocities (fast, not bit-exact)")
+
+
+@dataclass(frozen=True)
+class _State:
+    """A saved SAPIEN state: the commands since reset (for an exact replay) and the packed engine state."""
+
+    commands: tuple[tuple[Any, ...], ...]
+    packed: bytes
+    build: int
+
+
+def _wxyz(rot: np.ndarray) -> list[float]:
+    """SAPIEN quaternion (w, x, y, z) of a rotation matrix."""
+    x, y, z, w = Rotation.from_matrix(rot).as_quat()
+    return [float(w), float(x), float(y), float(z)]
+
+
+def _pose(p: Any) -> Pose:
+    """The interface's Pose (quaternion x, y, z, w; float64) from a SAPIEN pose."""
+    w, x, y, z = (float(c) for c in p.q)
+    return Pose(np.asarray(p.p, dtype=float), np.array([x, y, z, w]))
+
+
+def _box_inertia(mass: float, size: tuple[float, float, float]) -> list[float]:
+    a, b, c = size
+    return [mass * (b * b + c * c) / 12.0, mass * (a * a + c * c) / 12.0, mass * (a * a + b * b) / 12.0]
+
+
+class SapienBackend(Backend):
+    """Grasp trials in SAPIEN 3 (PhysX 5, CPU, single-threaded, no renderer)."""
+
+    name = "sapien"
+    package = "sapien"
+    settings: SapienSettings
+
+    def __init__(self, settings: SapienSettings | None = None, **kwargs: Any):
+        super().__init__(settings=settings, **kwargs)
+        self._scene: Any = None
+        self._builds = 0
+        self._commands: list[tuple[Any, ...]] = []
+
+    @classmethod
+    def default_settings(cls) -> SapienSettings:
+        return SapienSettings()
+
+    @property
+    def version(self) -> str:
+        try:
+            v = importlib.metadata.version("sapien")
+        except importlib.metadata.PackageNotFoundError:  # pragma: no cover
+            v = getattr(sapien, "__version__", "unknown")
+        m = re.search(r"physx-([0-9.]+)", physx.version())
+        return f"sapien {v} (PhysX {m.group(1) if m else physx.version()})"
+
+    # ---- building -----------------------------------------------------------------------------------------
+    def _engine_build(self, obj: RigidObject, gripper: GripperGeometry, pieces: ConvexPieces,
+                      cm: ContactModel) -> None:
+        self._obj_data, self._gripper, self._pieces, self._cm = obj, gripper, pieces, cm
+        # Principal inertia frame at the CoM: PhysX takes a diagonal inertia in the CoM-local pose.
+        _, evecs = np.linalg.eigh(obj.inertia)
+        if np.linalg.det(evecs) < 0:
+            evecs[:, 0] = -evecs[:, 0]
+        self._principal = evecs
+        self._com = obj.com.copy()
+        self._build_scene()
+
+    def _build_scene(self) -> None:
+        """A fresh PhysX scene: nothing cached from earlier runs, so every trial starts identically."""
+        s = self.settings
+        self._scene = None  # release the previous scene first
+        physx.set_scene_config(
+            gravity=[0.0, 0.0, -self.config.gravity_m_s2], bounce_threshold=2.0, enable_pcm=s.pcm,
+            enable_tgs=s.solver == "tgs", enable_ccd=False, enable_enhanced_determinism=s.enhanced_determinism,
+            enable_friction_every_iteration=s.friction_every_iteration, cpu_workers=0)
+        system = physx.PhysxCpuSystem()
+        system.timestep = s.timestep_s
+        self._system = system
+        self._scene = sapien.Scene([system])
+        self._material = physx.PhysxMaterial(self._cm.mu, self._cm.mu, 0.0)
+        self._build_object()
+        self._build_hand()
+        self._builds += 1
+        self._commands = []
+        self._grip: tuple[float, float] | None = None
+        self._mass: tuple[float, bytes] | None = None
+        self._gravity_vec = np.array([0.0, 0.0, -self.config.gravity_m_s2])
+        self._gravity: bytes | None = None
+        self._last_target = np.zeros(3)
+
+    def _shape_setup(self, shape: Any, group: int, affinity: int) -> None:
+        s = self.settings
+        shape.set_collision_groups([group, affinity, 0, 0])
+        shape.set_contact_offset(s.contact_offset_m)
+        shape.set_rest_offset(s.rest_offset_m)
+
+    def _build_object(self) -> None:
+        s = self.settings
+        body = physx.PhysxRigidDynamicComponent()
+        for i, (v, _f) in enumerate(self._pieces.hulls):
+            try:
+                shape = physx.PhysxCollisionShapeConvexMesh(np.ascontiguousarray(v, dtype=np.float32),
+                                                            [1.0, 1.0, 1.0], self._material)
+            except RuntimeError as err:
+                raise UserError(f"{self._obj_data.name}: PhysX could not cook convex piece {i} ({err})") from None
+            self._shape_setup(shape, _OBJECT_GROUP, _FINGER_GROUP)
+            shape.set_patch_radius(0.0)
+            shape.set_min_patch_radius(0.0)
+            body.attach(shape)
+        body.set_linear_damping(0.0)
+        body.set_angular_damping(0.0)
+        body.set_sleep_threshold(0.0)  # never sleep: a sleeping object would ignore a later pulse
+        body.set_solver_position_iterations(s.position_iterations)
+        body.set_solver_velocity_iterations(s.velocity_iterations)
+        entity = sapien.Entity()
+        entity.name = "object"
+        entity.add_component(body)
+        entity.set_pose(sapien.Pose())
+        self._scene.add_entity(entity)
+        self._body = body
+
+    def _build_hand(self) -> None:
+        s, g, cm = self.settings, self._gripper, self._cm
+        root = physx.PhysxArticulationLinkComponent(None)
+        root.set_mass(g.hand_mass_kg)
+        root.set_inertia([_SLIDE_INERTIA] * 3)
+        links = [root]
+        slides = []
+        parent = root
+        for _ in range(3):
+            link = physx.PhysxArticulationLinkComponent(parent)
+            link.set_mass(g.hand_mass_kg / 3.0)
+            link.set_inertia([_SLIDE_INERTIA] * 3)
+            links.append(link)
+            slides.append(link)
+            parent = link
+        w, length, t = g.pad_size_m
+        r = g.point_radius_m
+        fingers = []
+        for _ in g.fingers:
+            link = physx.PhysxArticulationLinkComponent(slides[-1])
+            if g.fingertip == "pad":
+                shape = physx.PhysxCollisionShapeBox([t / 2, w / 2, length / 2], self._material)
+                centre = [-t / 2, 0.0, 0.0]
+            else:
+                shape = physx.PhysxCollisionShapeSphere(r, self._material)
+                centre = [-r, 0.0, 0.0]
+            shape.set_local_pose(sapien.Pose(centre))
+            self._shape_setup(shape, _FINGER_GROUP, _OBJECT_GROUP)
+            if s.torsion == "min_patch_radius":
+                shape.set_patch_radius(0.0)
+                shape.set_min_patch_radius(cm.gamma / cm.mu)
+            else:
+                shape.set_patch_radius(0.0)
+                shape.set_min_patch_radius(0.0)
+            link.attach(shape)
+            link.set_mass(g.finger_mass_kg)
+            link.set_cmass_local_pose(sapien.Pose(centre))
+            link.set_inertia(_box_inertia(g.finger_mass_kg, (t, w, length)))
+            links.append(link)
+            fingers.append(link)
+        entities = []
+        for k, link in enumerate(links):
+            link.set_linear_damping(0.0)
+            link.set_angular_damping(0.0)
+            e = sapien.Entity()
+            e.name = f"hand_{k}"
+            e.add_component(link)
+            entities.append(e)
+        root.joint.type = "fixed"
+        for link, rot in zip(slides, _SLIDE_ROTATIONS):
+            q = _wxyz(rot)
+            link.joint.type = "prismatic"
+            link.joint.pose_in_parent = sapien.Pose([0.0, 0.0, 0.0], q)
+            link.joint.pose_in_child = sapien.Pose([0.0, 0.0, 0.0], q)  # slides keep the world orientation
+            link.joint.limit = [[-_HAND_RANGE_M, _HAND_RANGE_M]]
+        for link, f in zip(fingers, g.fingers):
+            link.joint.type = "prismatic"
+            # joint frame x = closing direction; the link frame is the joint frame (origin = tip reference point)
+            link.joint.pose_in_parent = sapien.Pose(f.tip_start_m.tolist(), _wxyz(f.rotation()))
+            link.joint.pose_in_child = sapien.Pose()
+            link.joint.limit = [[-_JOINT_RANGE_M, _JOINT_RANGE_M]]
+        for e in entities:
+            self._scene.add_entity(e)
+        art = root.articulation
+        art.set_solver_position_iterations(s.position_iterations)
+        art.set_solver_velocity_iterations(s.velocity_iterations)
+        art.set_sleep_threshold(0.0)
+        for link in slides:
+            link.joint.set_drive_properties(s.hand_stiffness_n_m, s.hand_damping_n_s_m, 1e9, "force")
+            link.joint.set_drive_target(0.0)
+            link.joint.set_drive_velocity_target(0.0)
+        for link in fingers[1:]:
+            # equal travel: q_0 - q_i = 0 (the first link of a tendon is its root; its coefficient is unused)
+            art.create_fixed_tendon([slides[-1], fingers[0], link], [0.0, 1.0, -1.0], [0.0, 1.0, -1.0],
+                                    rest_length=0.0, stiffness=s.coupling_stiffness_n_m,
+                                    damping=s.coupling_damping_n_s_m)
+        self._art, self._links, self._slides, self._fingers = art, links, slides, fingers
+
+    # ---- commands (logged so that a restore can replay them exactly) ------------------------------------
+    def _apply(self, cmd: tuple[Any, ...]) -> None:
+        kind = cmd[0]
+        if kind == "grip":
+            _, force_n, speed = cmd
+            damping = force_n / (self.settings.finger_drive_saturation * speed)
+            for link in self._fingers:
+                link.joint.set_drive_properties(0.0, damping, force_n, "force")
+                link.joint.set_drive_velocity_target(speed)
+        elif kind == "mass":
+            _, mass_kg, inertia = cmd
+            diag = np.einsum("ji,jk,ki->i", self._principal, inertia, self._principal)
+            self._body.set_mass(mass_kg)
+            self._body.set_cmass_local_pose(sapien.Pose(self._com.tolist(), _wxyz(self._principal)))
+            self._body.set_inertia(diag.tolist())
+        elif kind == "gravity":
+            on = cmd[1]
+            self._body.set_disable_gravity(not on)
+            for link in self._links:
+                link.set_disable_gravity(not on)
+        elif kind == "step":
+            _, targets, force = cmd
+            self._step(targets, force)
+        else:  # pragma: no cover
+            raise ValueError(f"unknown command {kind!r}")
+
+    def _command(self, cmd: tuple[Any, ...]) -> None:
+        self._apply(cmd)
+        self._commands.append(cmd)
+
+    def _step(self, targets: np.ndarray, force: np.ndarray | None) -> None:
+        dt = self.settings.timestep_s
+        f32 = None if force is None else np.asarray(force, dtype=np.float32)
+        zero = np.zeros(3, dtype=np.float32)
+        for target in targets:
+            if not np.array_equal(target, self._last_target):
+                vel = (target - self._last_target) / dt
+                for k, link in enumerate(self._slides):
+                    link.joint.set_drive_target(float(target[k]))
+                    link.joint.set_drive_velocity_target(float(vel[k]))
+                self._last_target = target.copy()
+            if f32 is not None:
+                self._body.add_force_torque(f32, zero, "force")  # at the CoM; cleared after the step
+            self._scene.step()
+
+    # ---- primitives ---------------------------------------------------------------------------------------
+    def _engine_reset(self) -> None:
+        self._build_scene()
+
+    def _engine_set_grip(self, force_n: float, closing_speed_m_s: float) -> None:
+        key = (float(force_n), float(closing_speed_m_s))
+        if key != self._grip:  # unchanged settings are not re-applied: a restore must not disturb the state
+            self._grip = key
+            self._command(("grip", *key))
+
+    def _engine_set_mass(self, mass_kg: float, inertia_kg_m2: np.ndarray) -> None:
+        inertia = np.array(inertia_kg_m2, dtype=float)
+        key = (float(mass_kg), inertia.tobytes())
+        if key != self._mass:
+            self._mass = key
+            self._command(("mass", float(mass_kg), inertia))
+
+    def _engine_set_gravity(self, gravity_m_s2: np.ndarray) -> None:
+        g = np.asarray(gravity_m_s2, dtype=float)
+        on = bool(np.any(g != 0.0))
+        if on and not np.allclose(g, self._gravity_vec, rtol=0, atol=1e-12):
+            raise ValueError(f"the SAPIEN backend switches gravity between off and {self._gravity_vec.tolist()} "
+                             f"(the trial configuration's); got {g.tolist()}")
+        key = g.tobytes()
+        if key != self._gravity:
+            self._gravity = key
+            self._command(("gravity", on))
+
+    def _engine_step(self, hand_targets_m: np.ndarray, force_n: np.ndarray | None) -> None:
+        targets = np.array(hand_targets_m, dtype=float).reshape(-1, 3)
+        force = None if force_n is None else np.array(force_n, dtype=float).reshape(3)
+        self._command(("step", targets, force))
+
+    def _engine_save(self) -> _State:
+        return _State(commands=tuple(self._commands), packed=bytes(self._system.pack()), build=self._builds)
+
+    def _engine_restore(self, state: Any) -> None:
+        if not isinstance(state, _State):
+            raise ValueError("not a SAPIEN backend state")
+        if self.settings.restore == "state":
+            if state.build != self._builds:
+                raise ValueError("restore='state' needs the scene the snapshot was taken in; it has been "
+                                 "rebuilt (reset) since")
+            self._system.unpack(state.packed)
+            self._reapply_to(state)
+            return
+        self._build_scene()
+        for cmd in state.commands:
+            self._command(cmd)
+        self._sync_keys()
+        if bytes(self._system.pack()) != state.packed:
+            raise RuntimeError("SAPIEN replay did not reproduce the saved state exactly (non-deterministic run)")
+
+    def _reapply_to(self, state: _State) -> None:
+        """restore='state': the drive targets come back with the packed state; grip, mass and gravity
+        settings are re-applied by the base class from its Python-side snapshot. Keep the command log
+        consistent with the restored point."""
+        self._commands = list(state.commands)
+        last = next((c for c in reversed(state.commands) if c[0] == "step"), None)
+        self._last_target = np.zeros(3) if last is None else np.array(last[1][-1], dtype=float)
+
+    def _sync_keys(self) -> None:
+        """After a replay the remembered settings are those of the replayed commands (already set)."""
+        for cmd in self._commands:
+            if cmd[0] == "grip":
+                self._grip = (cmd[1], cmd[2])
+            elif cmd[0] == "mass":
+                self._mass = (cmd[1], np.asarray(cmd[2], dtype=float).tobytes())
+            elif cmd[0] == "gravity":
+                self._gravity = (self._gravity_vec if cmd[1] else np.zeros(3)).tobytes()
+
+    def _engine_object_pose(self) -> Pose:
+        return _pose(self._body.entity.pose)
+
+    def _engine_object_velocity(self) -> tuple[np.ndarray, np.ndarray]:
+        return (np.asarray(self._body.get_linear_velocity(), dtype=float),
+                np.asarray(self._body.get_angular_velocity(), dtype=float))
+
+    def _engine_hand_pose(self) -> Pose:
+        return _pose(self._slides[-1].entity.pose)
+
+    def _engine_fingertips(self) -> np.ndarray:
+        return np.array([link.entity.pose.p for link in self._fingers], dtype=float)
+
+    def _engine_finger_contacts(self) -> list[FingerContact]:
+        n = len(self._fingers)
+        force = np.zeros(n)
+        depth = np.zeros(n)
+        which = {id(link): i for i, link in enumerate(self._fingers)}
+        dt = self.settings.timestep_s
+        for c in self._system.get_contacts():
+            b0, b1 = c.bodies
+            other = b1 if b0 is self._body else (b0 if b1 is self._body else None)
+            i = None if other is None else which.get(id(other))
+            if i is None:
+                continue
+            for p in c.points:
+                force[i] += abs(float(np.dot(p.impulse, p.normal))) / dt
+                depth[i] = max(depth[i], -float(p.separation))
+        return [FingerContact(normal_force_n=float(f), penetration_m=float(d)) for f, d in zip(force, depth)]
+
+    def _engine_close(self) -> None:
+        self._scene = None
+        self._system = None
