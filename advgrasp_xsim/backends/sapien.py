@@ -143,7 +143,7 @@ class SapienBackend(Backend):
             v = importlib.metadata.version("sapien")
         except importlib.metadata.PackageNotFoundError:  # pragma: no cover
             v = getattr(sapien, "__version__", "unknown")
-        m = re.search(r"physx-([0-9.]+)", physx.version())
+        m = re.search(r"physx-(\d+(?:\.\d+)*)", physx.version())
         return f"sapien {v} (PhysX {m.group(1) if m else physx.version()})"
 
     # ---- building -----------------------------------------------------------------------------------------
