@@ -89,6 +89,8 @@ class SapienSettings(EngineSettings):
     hand_damping_n_s_m: float = Field(1e4, gt=0, description="damping of the hand's slide drives")
     coupling_stiffness_n_m: float = Field(1e5, gt=0, description="stiffness of the equal-travel finger tendons")
     coupling_damping_n_s_m: float = Field(1e3, ge=0, description="damping of the equal-travel finger tendons")
+    coupling_tolerance_m: float = Field(0.005, gt=0, description="coupling stretch that counts as a solver failure")
+    coupling_checks: int = Field(3, ge=1, description="consecutive health checks the stretch must last")
     restore: Literal["replay", "state"] = Field(
         "replay", description="replay: rebuild and replay the commands since reset (exact); "
                               "state: SAPIEN pack/unpack of poses and velocities (fast, not bit-exact)")
@@ -101,6 +103,9 @@ class _State:
     commands: tuple[tuple[Any, ...], ...]
     packed: bytes
     build: int
+    last_target: np.ndarray
+    slide_velocity: np.ndarray
+    coupling_bad: int
 
 
 def _wxyz(rot: np.ndarray) -> list[float]:
@@ -180,6 +185,8 @@ class SapienBackend(Backend):
         self._gravity_vec = np.array([0.0, 0.0, -self.config.gravity_m_s2])
         self._gravity: bytes | None = None
         self._last_target = np.zeros(3)
+        self._slide_velocity = np.zeros(3)
+        self._coupling_bad = 0
 
     def _shape_setup(self, shape: Any, group: int, affinity: int) -> None:
         s = self.settings
@@ -289,6 +296,10 @@ class SapienBackend(Backend):
                                     rest_length=0.0, stiffness=s.coupling_stiffness_n_m,
                                     damping=s.coupling_damping_n_s_m)
         self._art, self._links, self._slides, self._fingers = art, links, slides, fingers
+        for k, link in enumerate(links):
+            link.joint.set_name(f"joint_{k}")
+        names = [j.get_name() for j in art.get_active_joints()]
+        self._finger_dofs = np.array([names.index(link.joint.get_name()) for link in fingers])
 
     # ---- commands (logged so that a restore can replay them exactly) ------------------------------------
     def _apply(self, cmd: tuple[Any, ...]) -> None:
@@ -324,16 +335,26 @@ class SapienBackend(Backend):
         dt = self.settings.timestep_s
         f32 = None if force is None else np.asarray(force, dtype=np.float32)
         zero = np.zeros(3, dtype=np.float32)
-        for target in targets:
-            if not np.array_equal(target, self._last_target):
-                vel = (target - self._last_target) / dt
-                for k, link in enumerate(self._slides):
-                    link.joint.set_drive_target(float(target[k]))
-                    link.joint.set_drive_velocity_target(float(vel[k]))
-                self._last_target = target.copy()
+        # Which slide targets change at which step, worked out for the whole chunk at once (cheap per step).
+        prev = np.vstack([self._last_target[None, :], targets[:-1]])
+        changed = targets != prev
+        for k in range(len(targets)):
+            if changed[k].any():
+                vel = (targets[k] - prev[k]) / dt
+                for axis in np.flatnonzero(changed[k] | (self._slide_velocity != 0)):
+                    joint = self._slides[axis].joint
+                    joint.set_drive_target(float(targets[k, axis]))
+                    joint.set_drive_velocity_target(float(vel[axis]))
+                self._slide_velocity = vel
+            elif self._slide_velocity.any():  # the hand came to rest: stop the velocity feed-forward
+                for axis in np.flatnonzero(self._slide_velocity != 0):
+                    self._slides[axis].joint.set_drive_velocity_target(0.0)
+                self._slide_velocity = np.zeros(3)
             if f32 is not None:
                 self._body.add_force_torque(f32, zero, "force")  # at the CoM; cleared after the step
             self._scene.step()
+        if len(targets):
+            self._last_target = targets[-1].copy()
 
     # ---- primitives ---------------------------------------------------------------------------------------
     def _engine_reset(self) -> None:
@@ -369,7 +390,9 @@ class SapienBackend(Backend):
         self._command(("step", targets, force))
 
     def _engine_save(self) -> _State:
-        return _State(commands=tuple(self._commands), packed=bytes(self._system.pack()), build=self._builds)
+        return _State(commands=tuple(self._commands), packed=bytes(self._system.pack()), build=self._builds,
+                      last_target=self._last_target.copy(), slide_velocity=self._slide_velocity.copy(),
+                      coupling_bad=self._coupling_bad)
 
     def _engine_restore(self, state: Any) -> None:
         if not isinstance(state, _State):
@@ -378,23 +401,20 @@ class SapienBackend(Backend):
             if state.build != self._builds:
                 raise ValueError("restore='state' needs the scene the snapshot was taken in; it has been "
                                  "rebuilt (reset) since")
+            # Poses, velocities and drive targets come back with the packed state; grip, mass and gravity are
+            # re-applied by the base class from its Python-side snapshot (only where they differ).
             self._system.unpack(state.packed)
-            self._reapply_to(state)
-            return
-        self._build_scene()
-        for cmd in state.commands:
-            self._command(cmd)
-        self._sync_keys()
-        if bytes(self._system.pack()) != state.packed:
-            raise RuntimeError("SAPIEN replay did not reproduce the saved state exactly (non-deterministic run)")
-
-    def _reapply_to(self, state: _State) -> None:
-        """restore='state': the drive targets come back with the packed state; grip, mass and gravity
-        settings are re-applied by the base class from its Python-side snapshot. Keep the command log
-        consistent with the restored point."""
-        self._commands = list(state.commands)
-        last = next((c for c in reversed(state.commands) if c[0] == "step"), None)
-        self._last_target = np.zeros(3) if last is None else np.array(last[1][-1], dtype=float)
+            self._commands = list(state.commands)
+        else:
+            self._build_scene()
+            for cmd in state.commands:
+                self._command(cmd)
+            self._sync_keys()
+            if bytes(self._system.pack()) != state.packed:
+                raise RuntimeError("SAPIEN replay did not reproduce the saved state exactly (non-deterministic run)")
+        self._last_target = state.last_target.copy()
+        self._slide_velocity = state.slide_velocity.copy()
+        self._coupling_bad = state.coupling_bad
 
     def _sync_keys(self) -> None:
         """After a replay the remembered settings are those of the replayed commands (already set)."""
@@ -405,6 +425,31 @@ class SapienBackend(Backend):
                 self._mass = (cmd[1], np.asarray(cmd[2], dtype=float).tobytes())
             elif cmd[0] == "gravity":
                 self._gravity = (self._gravity_vec if cmd[1] else np.zeros(3)).tobytes()
+
+    # ---- SAPIEN-specific health --------------------------------------------------------------------------
+    def _coupling_stretch(self) -> float:
+        """Largest difference (m) between the first finger's travel and another's (0 for a rigid coupling)."""
+        q = np.asarray(self._art.get_qpos(), dtype=float)[self._finger_dofs]
+        return float(np.max(np.abs(q[1:] - q[0]))) if len(q) > 1 else 0.0
+
+    def _monitor(self) -> None:
+        """The engine-neutral checks, plus one PhysX failure they cannot see.
+
+        Squeezing far beyond what the solver converges for (grip forces of a few kN with 20 iterations)
+        makes TGS push the whole clamp through the object at the closing speed: the equal-travel coupling
+        stretches steadily and the object is carried out of the hand, which would otherwise be counted as
+        a slip. A stretch beyond `coupling_tolerance_m` at `coupling_checks` consecutive checks is reported
+        as invalid. A legitimate axial pulse of 3 kN stretches it past 5 mm for only 4 steps.
+        """
+        super()._monitor()
+        if self._reasons:
+            return
+        stretch = self._coupling_stretch()
+        self._coupling_bad = self._coupling_bad + 1 if stretch > self.settings.coupling_tolerance_m else 0
+        if self._coupling_bad >= self.settings.coupling_checks:
+            self._reasons = [f"t={self.sim_time_s:.3f} s: the fingers' equal-travel coupling is stretched by "
+                             f"{stretch * 1000:.1f} mm: PhysX did not converge on the squeeze (grip force too "
+                             "high for these solver settings)"]
 
     def _engine_object_pose(self) -> Pose:
         return _pose(self._body.entity.pose)
