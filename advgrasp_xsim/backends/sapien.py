@@ -103,6 +103,7 @@ class _State:
     commands: tuple[tuple[Any, ...], ...]
     packed: bytes
     build: int
+    generation: int
     last_target: np.ndarray
     slide_velocity: np.ndarray
     coupling_bad: int
@@ -136,6 +137,7 @@ class SapienBackend(Backend):
         super().__init__(settings=settings, **kwargs)
         self._scene: Any = None
         self._builds = 0
+        self._generation = 0
         self._commands: list[tuple[Any, ...]] = []
 
     @classmethod
@@ -296,6 +298,7 @@ class SapienBackend(Backend):
                                     rest_length=0.0, stiffness=s.coupling_stiffness_n_m,
                                     damping=s.coupling_damping_n_s_m)
         self._art, self._links, self._slides, self._fingers = art, links, slides, fingers
+        self._slide_joints = [link.joint for link in slides]
         for k, link in enumerate(links):
             link.joint.set_name(f"joint_{k}")
         names = [j.get_name() for j in art.get_active_joints()]
@@ -337,27 +340,29 @@ class SapienBackend(Backend):
         zero = np.zeros(3, dtype=np.float32)
         # Which slide targets change at which step, worked out for the whole chunk at once (cheap per step).
         prev = np.vstack([self._last_target[None, :], targets[:-1]])
-        changed = targets != prev
-        for k in range(len(targets)):
-            if changed[k].any():
-                vel = (targets[k] - prev[k]) / dt
-                for axis in np.flatnonzero(changed[k] | (self._slide_velocity != 0)):
-                    joint = self._slides[axis].joint
-                    joint.set_drive_target(float(targets[k, axis]))
-                    joint.set_drive_velocity_target(float(vel[axis]))
-                self._slide_velocity = vel
-            elif self._slide_velocity.any():  # the hand came to rest: stop the velocity feed-forward
-                for axis in np.flatnonzero(self._slide_velocity != 0):
-                    self._slides[axis].joint.set_drive_velocity_target(0.0)
-                self._slide_velocity = np.zeros(3)
+        changed = (targets != prev).tolist()
+        rows = targets.tolist()
+        vels = ((targets - prev) / dt).tolist()
+        moving = [bool(v) for v in self._slide_velocity]
+        for k in range(len(rows)):
+            ch = changed[k]
+            if any(ch) or any(moving):
+                for axis in range(3):
+                    if ch[axis] or moving[axis]:
+                        joint = self._slide_joints[axis]
+                        joint.set_drive_target(rows[k][axis])
+                        joint.set_drive_velocity_target(vels[k][axis])  # 0 once the hand is at rest
+                moving = [bool(v) for v in vels[k]]
             if f32 is not None:
                 self._body.add_force_torque(f32, zero, "force")  # at the CoM; cleared after the step
             self._scene.step()
-        if len(targets):
+        if len(rows):
             self._last_target = targets[-1].copy()
+            self._slide_velocity = np.asarray(vels[-1], dtype=float) if any(moving) else np.zeros(3)
 
     # ---- primitives ---------------------------------------------------------------------------------------
     def _engine_reset(self) -> None:
+        self._generation += 1  # snapshots of the previous trial are refused from now on (as in every engine)
         self._build_scene()
 
     def _engine_set_grip(self, force_n: float, closing_speed_m_s: float) -> None:
@@ -391,12 +396,15 @@ class SapienBackend(Backend):
 
     def _engine_save(self) -> _State:
         return _State(commands=tuple(self._commands), packed=bytes(self._system.pack()), build=self._builds,
+                      generation=self._generation,
                       last_target=self._last_target.copy(), slide_velocity=self._slide_velocity.copy(),
                       coupling_bad=self._coupling_bad)
 
     def _engine_restore(self, state: Any) -> None:
         if not isinstance(state, _State):
             raise ValueError("not a SAPIEN backend state")
+        if state.generation != self._generation:
+            raise ValueError("this snapshot belongs to a trial that has since been reset")
         if self.settings.restore == "state":
             if state.build != self._builds:
                 raise ValueError("restore='state' needs the scene the snapshot was taken in; it has been "
