@@ -175,5 +175,25 @@ def test_squeeze_the_solver_cannot_hold_is_invalid_not_a_slip():
     with _backend() as b:
         b.reset()
         b.set_gravity(False)
-        b.close_fingers(1e5)
-        assert b.health() and "coupling" in b.health()[0] and not b.released
+        b.close_fingers(1e5)  # PhysX pushes the clamp through the box at about the closing speed
+        b.advance(0.3)
+        assert b.health() and "drifting" in b.health()[0] and not b.released
+
+
+def test_fingers_move_on_their_own_until_coupled_then_together():
+    push = np.array([30.0, 0.0, 0.0])  # along the grasp axis, more than one finger's 20 N
+    with _backend() as b:
+        b.reset()
+        b.set_gravity(False)
+        b.set_grip_force(20.0)
+        b.advance(0.4)  # closing, uncoupled: each finger stops where it meets the box
+        x0 = b.object_pose().position[0]
+        b.advance(0.1, force_n=push)
+        free = b.object_pose().position[0] - x0
+        b.close_fingers()  # uncouples (rebuilt scene, same state), re-closes, couples
+        assert b._offsets is not None and not b.stopped
+        x1 = b.object_pose().position[0]
+        b.advance(0.1, force_n=push)
+        locked = b.object_pose().position[0] - x1
+        assert b._coupling_stretch() < 5e-4
+    assert free > 0.01 and abs(locked) < 1e-3, (free, locked)

@@ -4,10 +4,10 @@ Scene: the object is one rigid dynamic body with one convex collision shape per 
 mass, CoM and principal inertia are set explicitly from the watertight mesh (never from the hulls). The
 hand is an articulation with a fixed root, three stiff position-driven slides (x, y, z) and one prismatic
 finger per contact on the last slide; a prismatic joint moves along its joint frame's x axis, which is the
-finger's closing direction. The fingers are coupled to equal travel by PhysX fixed tendons (symmetric
-closing). Each finger joint has a velocity drive whose force is capped at the grip force: while closing
-it approaches at the closing speed, and once it presses on the object the drive saturates, i.e. it pushes
-with exactly F (measured: mean normal force F to within 0.1 %).
+finger's closing direction. Each finger joint has a velocity drive whose force is capped at the grip force:
+while closing it approaches at the closing speed, and once it presses on the object the drive saturates,
+i.e. it pushes with exactly F (measured: mean normal force F to within 0.1 %). The fingers close on their
+own and are coupled from the end of closing (their relative travel locked by PhysX fixed tendons).
 
 Contact model mapping (PhysX's own rules, see docs/ENGINES.md "SAPIEN"):
 - friction: SAPIEN 3.0.3 does not expose PhysX's friction combine mode, so every material keeps the
@@ -89,8 +89,9 @@ class SapienSettings(EngineSettings):
     hand_damping_n_s_m: float = Field(1e4, gt=0, description="damping of the hand's slide drives")
     coupling_stiffness_n_m: float = Field(1e5, gt=0, description="stiffness of the equal-travel finger tendons")
     coupling_damping_n_s_m: float = Field(1e3, ge=0, description="damping of the equal-travel finger tendons")
-    coupling_tolerance_m: float = Field(0.005, gt=0, description="coupling stretch that counts as a solver failure")
-    coupling_checks: int = Field(3, ge=1, description="consecutive health checks the stretch must last")
+    coupling_tolerance_m: float = Field(0.005, gt=0, description="coupled fingers' drift that counts as a "
+                                                                  "solver failure when still growing")
+    coupling_checks: int = Field(3, ge=1, description="consecutive health checks the drift must keep growing")
     restore: Literal["replay", "state"] = Field(
         "replay", description="replay: rebuild and replay the commands since reset (exact); "
                               "state: SAPIEN pack/unpack of poses and velocities (fast, not bit-exact)")
@@ -107,6 +108,8 @@ class _State:
     last_target: np.ndarray
     slide_velocity: np.ndarray
     coupling_bad: int
+    last_stretch: float
+    offsets: np.ndarray | None
 
 
 def _wxyz(rot: np.ndarray) -> list[float]:
@@ -167,6 +170,21 @@ class SapienBackend(Backend):
 
     def _build_scene(self) -> None:
         """A fresh PhysX scene: nothing cached from earlier runs, so every trial starts identically."""
+        self._new_scene()
+        self._builds += 1
+        self._commands = []
+        self._grip: tuple[float, float] | None = None
+        self._mass: tuple[float, bytes] | None = None
+        self._gravity_vec = np.array([0.0, 0.0, -self.config.gravity_m_s2])
+        self._gravity: bytes | None = None
+        self._last_target = np.zeros(3)
+        self._slide_velocity = np.zeros(3)
+        self._coupling_bad = 0
+        self._last_stretch = 0.0
+        self._offsets: np.ndarray | None = None  # locked q_0 - q_k while coupled, None while uncoupled
+
+    def _new_scene(self) -> None:
+        """The PhysX system, object and hand (uncoupled), with nothing simulated yet."""
         s = self.settings
         self._scene = None  # release the previous scene first
         physx.set_scene_config(
@@ -180,15 +198,6 @@ class SapienBackend(Backend):
         self._material = physx.PhysxMaterial(self._cm.mu, self._cm.mu, 0.0)
         self._build_object()
         self._build_hand()
-        self._builds += 1
-        self._commands = []
-        self._grip: tuple[float, float] | None = None
-        self._mass: tuple[float, bytes] | None = None
-        self._gravity_vec = np.array([0.0, 0.0, -self.config.gravity_m_s2])
-        self._gravity: bytes | None = None
-        self._last_target = np.zeros(3)
-        self._slide_velocity = np.zeros(3)
-        self._coupling_bad = 0
 
     def _shape_setup(self, shape: Any, group: int, affinity: int) -> None:
         s = self.settings
@@ -292,11 +301,6 @@ class SapienBackend(Backend):
             link.joint.set_drive_properties(s.hand_stiffness_n_m, s.hand_damping_n_s_m, 1e9, "force")
             link.joint.set_drive_target(0.0)
             link.joint.set_drive_velocity_target(0.0)
-        for link in fingers[1:]:
-            # equal travel: q_0 - q_i = 0 (the first link of a tendon is its root; its coefficient is unused)
-            art.create_fixed_tendon([slides[-1], fingers[0], link], [0.0, 1.0, -1.0], [0.0, 1.0, -1.0],
-                                    rest_length=0.0, stiffness=s.coupling_stiffness_n_m,
-                                    damping=s.coupling_damping_n_s_m)
         self._art, self._links, self._slides, self._fingers = art, links, slides, fingers
         self._slide_joints = [link.joint for link in slides]
         for k, link in enumerate(links):
@@ -324,11 +328,53 @@ class SapienBackend(Backend):
             self._body.set_disable_gravity(not on)
             for link in self._links:
                 link.set_disable_gravity(not on)
+        elif kind == "couple":
+            self._couple(cmd[1])
         elif kind == "step":
             _, targets, force = cmd
             self._step(targets, force)
         else:  # pragma: no cover
             raise ValueError(f"unknown command {kind!r}")
+
+    def _finger_travel(self) -> np.ndarray:
+        return np.asarray(self._art.get_qpos(), dtype=float)[self._finger_dofs]
+
+    def _couple(self, on: bool) -> None:
+        """Lock (or free) the fingers' relative travel where it is now.
+
+        Locking adds one PhysX fixed tendon per finger k > 0 with length q_0 - q_k and that length as its rest
+        length (stiffness `coupling_stiffness_n_m`). PhysX cannot remove a tendon, so freeing them moves the
+        state (SAPIEN pack/unpack) into a rebuilt scene without tendons; the protocols never need this (a
+        trial couples once, after closing), and it is deterministic, so replays stay exact.
+        """
+        if on:
+            if self._offsets is not None:
+                return
+            q = self._finger_travel()
+            self._offsets = q[0] - q[1:]
+            s = self.settings
+            for link, rest in zip(self._fingers[1:], self._offsets):
+                # the first link of a tendon is its root (coefficient unused); length = q_0 - q_k
+                self._art.create_fixed_tendon([self._slides[-1], self._fingers[0], link], [0.0, 1.0, -1.0],
+                                              [0.0, 1.0, -1.0], rest_length=float(rest),
+                                              stiffness=s.coupling_stiffness_n_m, damping=s.coupling_damping_n_s_m)
+            return
+        if self._offsets is None:
+            return
+        packed = self._system.pack()
+        self._new_scene()
+        for cmd in self._settings_commands():
+            self._apply(cmd)
+        self._system.unpack(packed)
+        self._offsets = None
+
+    def _settings_commands(self) -> list[tuple[Any, ...]]:
+        """The latest grip, mass and gravity commands: what a rebuilt scene needs besides the packed state."""
+        latest: dict[str, tuple[Any, ...]] = {}
+        for cmd in self._commands:
+            if cmd[0] in ("grip", "mass", "gravity"):
+                latest[cmd[0]] = cmd
+        return list(latest.values())
 
     def _command(self, cmd: tuple[Any, ...]) -> None:
         self._apply(cmd)
@@ -389,6 +435,10 @@ class SapienBackend(Backend):
             self._gravity = key
             self._command(("gravity", on))
 
+    def _engine_set_coupling(self, coupled: bool) -> None:
+        if coupled != (self._offsets is not None):
+            self._command(("couple", bool(coupled)))
+
     def _engine_step(self, hand_targets_m: np.ndarray, force_n: np.ndarray | None) -> None:
         targets = np.array(hand_targets_m, dtype=float).reshape(-1, 3)
         force = None if force_n is None else np.array(force_n, dtype=float).reshape(3)
@@ -398,7 +448,8 @@ class SapienBackend(Backend):
         return _State(commands=tuple(self._commands), packed=bytes(self._system.pack()), build=self._builds,
                       generation=self._generation,
                       last_target=self._last_target.copy(), slide_velocity=self._slide_velocity.copy(),
-                      coupling_bad=self._coupling_bad)
+                      coupling_bad=self._coupling_bad, last_stretch=self._last_stretch,
+                      offsets=None if self._offsets is None else self._offsets.copy())
 
     def _engine_restore(self, state: Any) -> None:
         if not isinstance(state, _State):
@@ -406,6 +457,8 @@ class SapienBackend(Backend):
         if state.generation != self._generation:
             raise ValueError("this snapshot belongs to a trial that has since been reset")
         if self.settings.restore == "state":
+            if (state.offsets is None) != (self._offsets is None):
+                raise ValueError("restore='state' cannot change whether the fingers are coupled; use 'replay'")
             if state.build != self._builds:
                 raise ValueError("restore='state' needs the scene the snapshot was taken in; it has been "
                                  "rebuilt (reset) since")
@@ -423,6 +476,7 @@ class SapienBackend(Backend):
         self._last_target = state.last_target.copy()
         self._slide_velocity = state.slide_velocity.copy()
         self._coupling_bad = state.coupling_bad
+        self._last_stretch = state.last_stretch
 
     def _sync_keys(self) -> None:
         """After a replay the remembered settings are those of the replayed commands (already set)."""
@@ -436,27 +490,32 @@ class SapienBackend(Backend):
 
     # ---- SAPIEN-specific health --------------------------------------------------------------------------
     def _coupling_stretch(self) -> float:
-        """Largest difference (m) between the first finger's travel and another's (0 for a rigid coupling)."""
-        q = np.asarray(self._art.get_qpos(), dtype=float)[self._finger_dofs]
-        return float(np.max(np.abs(q[1:] - q[0]))) if len(q) > 1 else 0.0
+        """How far (m) the coupled fingers' relative travel has moved from where it was locked (0 if rigid)."""
+        if self._offsets is None or len(self._offsets) == 0:
+            return 0.0
+        q = self._finger_travel()
+        return float(np.max(np.abs((q[0] - q[1:]) - self._offsets)))
 
     def _monitor(self) -> None:
         """The engine-neutral checks, plus one PhysX failure they cannot see.
 
-        Squeezing far beyond what the solver converges for (grip forces of a few kN with 20 iterations)
-        makes TGS push the whole clamp through the object at the closing speed: the equal-travel coupling
-        stretches steadily and the object is carried out of the hand, which would otherwise be counted as
-        a slip. A stretch beyond `coupling_tolerance_m` at `coupling_checks` consecutive checks is reported
-        as invalid. A legitimate axial pulse of 3 kN stretches it past 5 mm for only 4 steps.
+        Squeezing far beyond what the solver converges for (about 2 kN per finger with 20 iterations on the
+        1 kg box) makes TGS push the clamp through the object at about the closing speed: the coupled
+        fingers' relative travel drifts steadily and the object would be carried out of the hand and counted
+        as a slip. A stretch beyond `coupling_tolerance_m` that is still growing at `coupling_checks`
+        consecutive checks is reported as invalid. A static load only stretches the tendons to a constant
+        length, and a legitimate 3 kN axial pulse stretches them past 5 mm for only 4 steps.
         """
         super()._monitor()
         if self._reasons:
             return
         stretch = self._coupling_stretch()
-        self._coupling_bad = self._coupling_bad + 1 if stretch > self.settings.coupling_tolerance_m else 0
+        growing = stretch > self.settings.coupling_tolerance_m and stretch > self._last_stretch + 1e-4
+        self._coupling_bad = self._coupling_bad + 1 if growing else 0
+        self._last_stretch = stretch
         if self._coupling_bad >= self.settings.coupling_checks:
-            self._reasons = [f"t={self.sim_time_s:.3f} s: the fingers' equal-travel coupling is stretched by "
-                             f"{stretch * 1000:.1f} mm: PhysX did not converge on the squeeze (grip force too "
+            self._reasons = [f"t={self.sim_time_s:.3f} s: the coupled fingers' relative travel keeps drifting "
+                             f"({stretch * 1000:.1f} mm): PhysX did not converge on the squeeze (grip force too "
                              "high for these solver settings)"]
 
     def _engine_object_pose(self) -> Pose:
