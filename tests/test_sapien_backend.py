@@ -1,7 +1,7 @@
 """SAPIEN-specific behaviour: how the contact model maps onto PhysX, mass properties, restore, failure flags.
 
 The engine-neutral conformance suite (tests/conformance) covers the trial; these tests pin down the PhysX
-rules the backend relies on (docs/ENGINES_SAPIEN.md), each in well under a second of simulation.
+rules the backend relies on (docs/ENGINES.md, SAPIEN section), each in well under a second of simulation.
 """
 
 from __future__ import annotations
@@ -14,17 +14,18 @@ import numpy as np
 import pytest
 
 from advgrasp_xsim.backends import base as base_mod
-from advgrasp_xsim.backends.base import pose_change
+from advgrasp_xsim.backends.base import Disturbance, pose_change
 from advgrasp_xsim.backends.decomposition import ConvexPieces
 from advgrasp_xsim.backends.registry import get_backend, is_installed
 from advgrasp_xsim.grasps import default_grasp
 from advgrasp_xsim.models import ContactModel, ObjectSpec
 from advgrasp_xsim.objects import load_object
 from advgrasp_xsim.protocols import run_disturbance, settled_hold
-from advgrasp_xsim.backends.base import Disturbance
 
-pytestmark = [pytest.mark.engine,
-              pytest.mark.skipif(not is_installed("sapien"), reason="engine 'sapien' not installed (pip install sapien)")]
+pytestmark = [
+    pytest.mark.engine,
+    pytest.mark.skipif(not is_installed("sapien"), reason="engine 'sapien' not installed (pip install sapien)"),
+]
 
 BOX = load_object("builtin:box")
 GRASP = default_grasp(BOX)
@@ -118,7 +119,7 @@ def test_squeeze_is_the_grip_force_on_average(fingertip):
         assert np.allclose(np.mean(forces, axis=0), 30.0, rtol=0.01)
 
 
-def test_friction_is_exactly_mu_whatever_phsyx_combines():
+def test_friction_is_exactly_mu_whatever_physx_combines():
     """Both materials carry mu, so PhysX's (average) combine gives mu: 2 mu F tangential is the limit."""
     f, mu = 20.0, 0.6
     moved = {}

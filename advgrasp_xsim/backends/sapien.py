@@ -87,8 +87,9 @@ class SapienSettings(EngineSettings):
                                       "the closing speed (drive damping = F / (fraction * speed))")
     hand_stiffness_n_m: float = Field(1e6, gt=0, description="stiffness of the hand's slide drives")
     hand_damping_n_s_m: float = Field(1e4, gt=0, description="damping of the hand's slide drives")
-    coupling_stiffness_n_m: float = Field(1e5, gt=0, description="stiffness of the equal-travel finger tendons")
-    coupling_damping_n_s_m: float = Field(1e3, ge=0, description="damping of the equal-travel finger tendons")
+    coupling_stiffness_n_m: float = Field(1e5, gt=0, description="stiffness of the tendons that lock the fingers' "
+                                                                 "relative travel after closing")
+    coupling_damping_n_s_m: float = Field(1e3, ge=0, description="damping of those tendons")
     coupling_tolerance_m: float = Field(0.005, gt=0, description="coupled fingers' drift that counts as a "
                                                                   "solver failure when still growing")
     coupling_checks: int = Field(3, ge=1, description="consecutive health checks the drift must keep growing")
@@ -125,6 +126,7 @@ def _pose(p: Any) -> Pose:
 
 
 def _box_inertia(mass: float, size: tuple[float, float, float]) -> list[float]:
+    """Principal inertia (kg m^2) of a solid box: the finger body, the same for pad and point tips."""
     a, b, c = size
     return [mass * (b * b + c * c) / 12.0, mass * (a * a + c * c) / 12.0, mass * (a * a + b * b) / 12.0]
 
@@ -337,6 +339,7 @@ class SapienBackend(Backend):
             raise ValueError(f"unknown command {kind!r}")
 
     def _finger_travel(self) -> np.ndarray:
+        """Each finger's joint travel (m) along its closing direction."""
         return np.asarray(self._art.get_qpos(), dtype=float)[self._finger_dofs]
 
     def _couple(self, on: bool) -> None:
