@@ -20,7 +20,7 @@ from advgrasp_xsim.backends.registry import get_backend, is_installed
 from advgrasp_xsim.grasps import default_grasp
 from advgrasp_xsim.models import ContactModel, ObjectSpec
 from advgrasp_xsim.objects import load_object
-from advgrasp_xsim.protocols import run_disturbance, settled_hold
+from advgrasp_xsim.protocols import run_disturbance, run_trial, settled_hold
 
 pytestmark = [
     pytest.mark.engine,
@@ -198,3 +198,34 @@ def test_fingers_move_on_their_own_until_coupled_then_together():
         locked = b.object_pose().position[0] - x1
         assert b._coupling_stretch() < 5e-4
     assert free > 0.01 and abs(locked) < 1e-3, (free, locked)
+
+
+def test_composite_object_pads_hold_and_restore_exactly():
+    """A CoACD-decomposed body (several convex shapes on one rigid body) holds and restores bit-exactly."""
+    obj = load_object("builtin:banana")
+    with get_backend("sapien") as b:
+        b.setup(obj, default_grasp(obj), ContactModel(), "pad")
+        assert b.pieces.method == "coacd" and len(b._body.get_collision_shapes()) == len(b.pieces.hulls) > 1
+        hold, snap = settled_hold(b, 50.0, 1.0)
+        assert hold.held
+        d = Disturbance(force_n=(0.0, 0.0, -60.0))
+        a = run_disturbance(b, snap, d)
+        fresh = run_trial(b, 50.0, 1.0, d)
+    assert a.valid and a.displacement_m == fresh.displacement_m
+
+
+def test_three_fingers_all_touch_when_one_arrives_late(monkeypatch):
+    """Uncoupled closing: a finger starting 1.5 mm farther out still reaches the object before coupling."""
+    real = base_mod.build_gripper
+
+    def late_finger(*args, **kwargs):
+        g = real(*args, **kwargs)
+        f0 = dataclasses.replace(g.fingers[0], tip_start_m=g.fingers[0].tip_start_m - 0.0015 * g.fingers[0].closing)
+        return dataclasses.replace(g, fingers=(f0, *g.fingers[1:]))
+
+    monkeypatch.setattr(base_mod, "build_gripper", late_finger)
+    obj = load_object("builtin:cylinder")
+    with get_backend("sapien") as b:
+        b.setup(obj, default_grasp(obj, "three_finger"), ContactModel(), "point")
+        r = run_trial(b, 20.0, 1.0)
+    assert r.held and min(r.closing_forces_n) > 10.0, r.closing_forces_n
