@@ -61,6 +61,8 @@ def max_external_disturbance(backend: Backend, mode: Mode = "fast", mass_kg: flo
                           step_n, ledger, levels, "<", fixed, base.invalid_reasons, note, extra)
 
     sev = np.zeros(n_directions)
+    disp = np.zeros(n_directions)
+    rot = np.zeros(n_directions)
     order = list(range(n_directions))
 
     def disturb(f: float, i: int) -> TrialResult:
@@ -78,15 +80,17 @@ def max_external_disturbance(backend: Backend, mode: Mode = "fast", mass_kg: flo
             r = ledger.add(disturb(f, i), f"MaxED {f:g} N, direction {i}")
             tried += 1
             sev[i] = severity(r.displacement_m, r.rotation_deg, backend.config)
+            if r.valid:
+                disp[i], rot[i] = r.displacement_m, r.rotation_deg
             if r.outcome != "held":
                 levels.append(LevelRecord(value=f, outcome=r.outcome, trials=tried, displacement_m=r.displacement_m,
                                           rotation_deg=r.rotation_deg, direction=dirs[i].tolist(),
                                           invalid_reasons=r.invalid_reasons))
                 order = sorted(range(n_directions), key=lambda j: (-sev[j], j))
                 return r.outcome  # type: ignore[return-value]
-        worst = int(np.argmax(sev))
+        worst = int(np.argmax(sev))  # every direction was tried at this level: report the closest to slipping
         levels.append(LevelRecord(value=f, outcome="held", trials=tried, direction=dirs[worst].tolist(),
-                                  displacement_m=None, rotation_deg=None))
+                                  displacement_m=float(disp[worst]), rotation_deg=float(rot[worst])))
         order = sorted(range(n_directions), key=lambda j: (-sev[j], j))
         return "held"
 
