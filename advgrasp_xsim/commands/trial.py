@@ -17,10 +17,8 @@ from advgrasp_xsim.backends.grippers import FINGERTIPS
 from advgrasp_xsim.backends.registry import available_engines, get_backend
 from advgrasp_xsim.commands import common
 from advgrasp_xsim.errors import UserError
-from advgrasp_xsim.metrics import evaluate_grasp
-from advgrasp_xsim.protocols import (METRICS, MODES, max_external_disturbance, max_liftable_mass,
-                                     min_grasp_force)
-from advgrasp_xsim.protocols import maxed, maxlm, mingf
+from advgrasp_xsim.protocols import METRICS, MODES, maxed, maxlm, mingf
+from advgrasp_xsim.protocols.measure import MetricOptions, analytic_prediction, measure
 
 
 def _choice(value: str, allowed: tuple[str, ...] | list[str], flag: str) -> str:
@@ -72,8 +70,13 @@ def command(
     force = maxlm.GRIP_N if grip_force is None else grip_force
     if force <= 0:
         raise UserError("--grip-force must be positive")
-    analytic = evaluate_grasp(obj, gr, cm).min_grip_force_n  # for obj.mass; scales linearly with mass
-    analytic_1kg = None if analytic is None else analytic / obj.mass
+    opts = MetricOptions(
+        mass_kg=held_mass, grip_force_n=force,
+        cap_kg=maxlm.CAP_KG if cap is None or metric != "maxlm" else cap,
+        cap_n=maxed.CAP_N if cap is None or metric != "maxed" else cap,
+        n_directions=maxed.N_DIRECTIONS if directions is None else directions,
+    )
+    analytic = analytic_prediction(obj, gr, cm, metric, opts)  # type: ignore[arg-type]
 
     backend = get_backend(engine)
     console = common.console
@@ -86,19 +89,7 @@ def command(
             bar.update(task, completed=n, description=label)
 
         backend.setup(obj, gr, cm, fingertip)  # type: ignore[arg-type]
-        if metric == "mingf":
-            guess = None if analytic_1kg is None else analytic_1kg * held_mass
-            res = min_grasp_force(backend, mode, mass_kg=held_mass, guess_n=guess, progress=progress)  # type: ignore[arg-type]
-        elif metric == "maxlm":
-            guess = None if not analytic_1kg else force / analytic_1kg
-            res = max_liftable_mass(backend, mode, grip_force_n=force, cap_kg=maxlm.CAP_KG if cap is None else cap,  # type: ignore[arg-type]
-                                    guess_kg=guess, progress=progress)
-        else:
-            res = max_external_disturbance(backend, mode, mass_kg=held_mass, grip_force_n=force,  # type: ignore[arg-type]
-                                           cap_n=maxed.CAP_N if cap is None else cap,
-                                           n_directions=maxed.N_DIRECTIONS if directions is None else directions,
-                                           progress=progress)
-    res = res.model_copy(update={"extra": {**res.extra, "analytic_min_grip_force_n_per_kg": analytic_1kg}})
+        res = measure(backend, metric, mode, opts, analytic, progress)  # type: ignore[arg-type]
     if json:
         common.print_json(res.model_dump(mode="json"))
         return
@@ -111,8 +102,9 @@ def command(
     t.add_row("held at start", str(res.held_at_start))
     t.add_row("trials", str(res.trials))
     t.add_row("simulated / wall seconds", f"{res.sim_seconds:.1f} / {res.wall_seconds:.2f}")
-    if analytic_1kg is not None and metric == "mingf":
-        t.add_row("analytic min grip force", f"{analytic_1kg * held_mass:.3f} N")
+    if analytic is not None:
+        t.add_row("analytic prediction" + (" (static bound)" if metric == "maxed" else ""),
+                  f"{analytic:.3f} {res.unit}")
     for r in res.invalid_reasons[:3]:
         t.add_row("invalid", r)
     from rich.console import Console
