@@ -25,6 +25,7 @@ class BackendEntry:
 
 ENGINES: dict[str, BackendEntry] = {
     "pybullet": BackendEntry("advgrasp_xsim.backends.pybullet", "PyBulletBackend", "pybullet", "pybullet"),
+    "mujoco": BackendEntry("advgrasp_xsim.backends.mujoco", "MuJoCoBackend", "mujoco", "mujoco"),
 }
 
 
