@@ -1,4 +1,4 @@
-"""Shared fixtures: the scanned-objects directory (skipped with a reason where absent) and hypothesis profiles."""
+"""Shared fixtures: the engine list (every registered backend), objects, scanned-objects directory, hypothesis profiles."""
 
 from __future__ import annotations
 
@@ -8,25 +8,56 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, settings
 
+from advgrasp_xsim.backends.registry import ENGINES, available_engines, is_installed
+
+SHARED_OBJECTS = Path(__file__).resolve().parents[2] / "shared" / "objects"
+
 settings.register_profile("ci", max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 settings.register_profile("thorough", max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile(os.environ.get("ADVGRASP_HYPOTHESIS_PROFILE", "ci"))
 
-_REPO = Path(__file__).resolve().parents[1]
 
-
-def scanned_objects_dir() -> Path | None:
-    """$ADVGRASP_OBJECTS, else ../shared/objects next to the repository, if it holds a MANIFEST.json."""
+def scanned_root() -> Path | None:
+    """$ADVGRASP_OBJECTS, else ../shared/objects beside the repository, if it exists."""
     env = os.environ.get("ADVGRASP_OBJECTS")
-    for cand in ([Path(env)] if env else []) + [_REPO.parent / "shared" / "objects"]:
-        if (cand / "MANIFEST.json").is_file():
-            return cand
+    for p in ([Path(env)] if env else []) + [SHARED_OBJECTS]:
+        if (p / "MANIFEST.json").is_file():
+            return p
     return None
 
 
 @pytest.fixture(scope="session")
+def objects_root() -> Path:
+    root = scanned_root()
+    if root is None:
+        pytest.skip("scanned objects not found: set ADVGRASP_OBJECTS or provide ../shared/objects")
+    return root
+
+
+def scanned_objects_dir() -> Path | None:
+    """Alias of `scanned_root` (the core tests' name)."""
+    return scanned_root()
+
+
+@pytest.fixture(scope="session")
 def objects_dir() -> Path:
-    d = scanned_objects_dir()
+    d = scanned_root()
     if d is None:
         pytest.skip("scanned objects not available: set ADVGRASP_OBJECTS or place them in ../shared/objects")
     return d
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _isolated_cache(tmp_path_factory: pytest.TempPathFactory) -> None:
+    """Keep test decompositions out of the user's cache unless ADVGRASP_CACHE is set explicitly."""
+    if "ADVGRASP_CACHE" not in os.environ:
+        os.environ["ADVGRASP_CACHE"] = str(tmp_path_factory.mktemp("cache"))
+
+
+@pytest.fixture(params=available_engines())
+def engine(request: pytest.FixtureRequest) -> str:
+    """Every registered engine; one not installed is skipped with the package to install."""
+    name = request.param
+    if not is_installed(name):
+        pytest.skip(f"engine {name!r} not installed (pip install {ENGINES[name].package})")
+    return name

@@ -53,7 +53,7 @@ class TrialConfig(BaseModel):
     gravity_m_s2: float = Field(9.81, gt=0, description="gravity magnitude, along -z")
     slip_distance_m: float = Field(0.02, gt=0, description="slip when the CoM moves more than this in the hand")
     slip_angle_deg: float = Field(10.0, gt=0, description="slip when the object turns more than this in the hand")
-    check_interval_s: float = Field(0.02, gt=0, description="how often health and release are checked")
+    check_interval_s: float = Field(0.04, gt=0, description="how often health and release are checked")
     release_distance_m: float = Field(0.1, gt=0, description="object this far from its place in the hand has "
                                                             "fallen out: the trial ends early as a slip")
     eject_distance_m: float = Field(0.5, gt=0, description="farther than this from the hand: ejected (invalid)")
@@ -75,10 +75,14 @@ def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Rotate vectors v (..., 3) by unit quaternion q (x, y, z, w)."""
+    """Rotate vectors v (..., 3) by unit quaternion q (x, y, z, w). Single vectors take a pure-Python path:
+    this runs a dozen times per health check."""
     x, y, z, w = (float(c) for c in q)
     v = np.asarray(v, dtype=float)
-    vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
+    if v.ndim == 1:
+        vx, vy, vz = v.tolist()
+    else:
+        vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
     tx, ty, tz = 2.0 * (y * vz - z * vy), 2.0 * (z * vx - x * vz), 2.0 * (x * vy - y * vx)
     rx = vx + w * tx + (y * tz - z * ty)
     ry = vy + w * ty + (z * tx - x * tz)
@@ -190,12 +194,14 @@ class Snapshot:
 
     engine_state: Any
     owner: int
+    epoch: int
     steps: int
     gravity_on: bool
     gravity_steps: int
     grip_force_n: float
     mass_kg: float
     hand_offset_m: np.ndarray
+    coupled: bool
     reference: Pose | None
     impulse_ns: float
     released: bool
@@ -224,6 +230,7 @@ class Backend(ABC):
         self.pieces: ConvexPieces | None = None
         self.contact_model: ContactModel | None = None
         self._steps = 0
+        self._epoch = 0
         self._closed = False
 
     # ---- engine primitives ------------------------------------------------------------------------------
@@ -259,13 +266,19 @@ class Backend(ABC):
         """Set the gravity vector (m/s^2)."""
 
     @abstractmethod
+    def _engine_set_coupling(self, coupled: bool) -> None:
+        """Coupled: the fingers' relative travel is locked where it is now (they move on together, equal
+        travel). Uncoupled: each finger moves on its own under its force and speed limit (while closing)."""
+
+    @abstractmethod
     def _engine_step(self, hand_targets_m: np.ndarray, force_n: np.ndarray | None) -> None:
         """Advance len(hand_targets_m) steps; step k drives the hand toward offset hand_targets_m[k] (world, m)
         and, if given, applies `force_n` (N, world) at the object's CoM during every step."""
 
     @abstractmethod
     def _engine_save(self) -> Any:
-        """Save the engine's full dynamic state (bodies, joints, contacts and warm starts where it has them)."""
+        """Save the engine's full dynamic state (bodies, joints, contacts and warm starts where it has them) and
+        whatever it commanded that the engine does not store itself: motor targets, the coupling offsets."""
 
     @abstractmethod
     def _engine_restore(self, state: Any) -> None:
@@ -323,12 +336,14 @@ class Backend(ABC):
         """Fresh start: object at rest in its frame, fingers open, gravity off, no grip force, nominal mass."""
         obj = self._require()
         self._engine_reset()
+        self._epoch += 1
         self._steps = 0
         self._gravity_on = False
         self._gravity_steps = 0
         self._grip_force_n = 0.0
         self._mass_kg = obj.mass
         self._hand_offset = np.zeros(3)
+        self._coupled = False
         self._impulse_ns = 0.0
         self._released = False
         self._reasons: list[str] = []
@@ -336,6 +351,7 @@ class Backend(ABC):
         # Until closing ends, release is judged from the start pose: an object squeezed out of the hand while
         # the fingers close has failed to be grasped (a slip), it is not an ejection.
         self._reference: Pose | None = self.object_pose_in_hand()
+        self._engine_set_coupling(False)
 
     def _require(self) -> RigidObject:
         if self.obj is None or self.gripper is None:
@@ -379,23 +395,26 @@ class Backend(ABC):
         """The full trial state, engine and Python side (gravity flag, force, mass, hand target, time, health)."""
         self._require()
         return Snapshot(
-            engine_state=self._engine_save(), owner=id(self), steps=self._steps, gravity_on=self._gravity_on,
+            engine_state=self._engine_save(), owner=id(self), epoch=self._epoch, steps=self._steps, gravity_on=self._gravity_on,
             gravity_steps=self._gravity_steps, grip_force_n=self._grip_force_n, mass_kg=self._mass_kg,
-            hand_offset_m=self._hand_offset.copy(), reference=self._reference, impulse_ns=self._impulse_ns,
+            hand_offset_m=self._hand_offset.copy(), coupled=self._coupled, reference=self._reference, impulse_ns=self._impulse_ns,
             released=self._released, reasons=tuple(self._reasons),
         )
 
     def restore(self, snap: Snapshot) -> None:
-        """Return exactly to a snapshot taken on this backend."""
+        """Return exactly to a snapshot taken on this backend since its last reset (older ones raise ValueError)."""
         if snap.owner != id(self):
             raise ValueError("a snapshot can only be restored on the backend that took it")
-        self._engine_restore(snap.engine_state)
+        if snap.epoch != self._epoch:
+            raise ValueError("this snapshot was taken before the last reset; take a new one")
+        self._engine_restore(snap.engine_state)  # restores the engine's own coupling offsets too
         self._steps = snap.steps
         self._gravity_on = snap.gravity_on
         self._gravity_steps = snap.gravity_steps
         self._grip_force_n = snap.grip_force_n
         self._mass_kg = snap.mass_kg
         self._hand_offset = snap.hand_offset_m.copy()
+        self._coupled = snap.coupled
         self._reference = snap.reference
         self._impulse_ns = snap.impulse_ns
         self._released = snap.released
@@ -476,10 +495,23 @@ class Backend(ABC):
         return done
 
     def close_fingers(self, force_n: float | None = None) -> None:
-        """Close with the grip force (gravity as set, normally off) for `close_s`, then mark the reference."""
+        """Close with the grip force (gravity as set, normally off) for `close_s`, couple the fingers, then
+        mark the reference.
+
+        While closing, every finger advances at the same speed limit from the same clearance, so the hand
+        closes symmetrically, and each stops where it meets the object. Rigidly coupled travel during closing
+        would let two of three fingers jam the object by friction before the third arrives when the first
+        contacts differ by a fraction of a millimetre (seen on a scanned can). From the end of closing on the
+        fingers are coupled: a push on the object moves them together instead of carrying one finger away.
+        """
         if force_n is not None:
             self.set_grip_force(force_n)
+        if self._coupled:
+            self._coupled = False
+            self._engine_set_coupling(False)
         self.advance(self.config.close_s)
+        self._coupled = True
+        self._engine_set_coupling(True)
         if not self.stopped:
             self.mark_reference()
 
