@@ -70,7 +70,7 @@ class MuJoCoSettings(EngineSettings):
     coupling_solimp: tuple[float, float, float, float, float] = (0.95, 0.99, 0.001, 0.5, 2.0)
     hand_kp_n_m: float = Field(1e6, gt=0.0, description="hand position-servo stiffness, N/m")
     hand_dampratio: float = Field(1.0, gt=0.0, description="hand servo damping as a fraction of critical")
-    finger_armature_kg: float = Field(0.0, ge=0.0, description="reflected drive inertia on each finger slide, kg")
+    finger_armature_kg: float = Field(1.0, ge=0.0, description="reflected drive inertia on each finger slide, kg")
     finger_damping_n_s_m: float = Field(0.0, ge=0.0, description="passive viscous damping on each finger slide")
     multiccd: bool = True
     diagexact: bool = Field(True, description="exact constraint-space diagonal (the object's mass changes at run time)")
@@ -181,8 +181,8 @@ class MuJoCoBackend(Backend):
         out.append("  </contact>")
         out.append("  <equality>")
         for k in range(1, gripper.n_fingers):
-            out.append(f'    <joint joint1="finger{k}" joint2="finger0" polycoef="0 1 0 0 0" '
-                       f'solref="{_fmt(s.coupling_solref)}" solimp="{_fmt(s.coupling_solimp)}"/>')
+            out.append(f'    <joint name="coupling{k}" joint1="finger{k}" joint2="finger0" polycoef="0 1 0 0 0" '
+                       f'active="false" solref="{_fmt(s.coupling_solref)}" solimp="{_fmt(s.coupling_solimp)}"/>')
         out.append("  </equality>")
         out.append("  <actuator>")
         # Critical damping for the hand, fingers and a load of the object's mass plus margin.
@@ -222,6 +222,7 @@ class MuJoCoBackend(Backend):
         m.body_sameframe[self._obj_body] = 0
         self._tip_start = np.array([f.tip_start_m for f in gripper.fingers])
         self._closing = np.array([f.closing for f in gripper.fingers])
+        self._eq = np.array([m.equality(f"coupling{k}").id for k in range(1, n)], dtype=int)
         self._state_spec = mujoco.mjtState.mjSTATE_INTEGRATION
         self._state_size = mujoco.mj_stateSize(m, self._state_spec)
         self._force6 = np.zeros(6)
@@ -253,6 +254,17 @@ class MuJoCoBackend(Backend):
     def _engine_set_gravity(self, gravity_m_s2: np.ndarray) -> None:
         self._m.opt.gravity[:] = gravity_m_s2
 
+    def _engine_set_coupling(self, coupled: bool) -> None:
+        # Joint equality q_k = offset_k + q_0, with offset_k the travel difference reached now; the
+        # offsets live in the model (eq_data) and are saved with every snapshot, the flags in the state.
+        if len(self._eq) == 0:
+            return
+        d = self._d
+        if coupled:
+            q = d.qpos[self._finger_qadr]
+            self._m.eq_data[self._eq, 0] = q[1:] - q[0]
+        d.eq_active[self._eq] = 1 if coupled else 0
+
     def _engine_step(self, hand_targets_m: np.ndarray, force_n: np.ndarray | None) -> None:
         m, d = self._m, self._d
         xfrc = d.xfrc_applied[self._obj_body]
@@ -275,9 +287,11 @@ class MuJoCoBackend(Backend):
     def _engine_save(self) -> Any:
         state = np.empty(self._state_size)
         mujoco.mj_getState(self._m, self._d, state, self._state_spec)
-        return state
+        return state, self._m.eq_data[self._eq, 0].copy()
 
-    def _engine_restore(self, state: Any) -> None:
+    def _engine_restore(self, saved: Any) -> None:
+        state, offsets = saved
+        self._m.eq_data[self._eq, 0] = offsets
         mujoco.mj_setState(self._m, self._d, state, self._state_spec)
         mujoco.mj_forward(self._m, self._d)  # contacts and poses for observation
         mujoco.mj_setState(self._m, self._d, state, self._state_spec)  # warm start exactly as saved
