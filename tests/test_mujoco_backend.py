@@ -15,7 +15,7 @@ from advgrasp_xsim.backends.mujoco import MuJoCoBackend, MuJoCoSettings  # noqa:
 from advgrasp_xsim.grasps import default_grasp  # noqa: E402
 from advgrasp_xsim.models import ContactModel  # noqa: E402
 from advgrasp_xsim.objects import load_object  # noqa: E402
-from advgrasp_xsim.protocols import run_disturbance, settled_hold  # noqa: E402
+from advgrasp_xsim.protocols import run_disturbance, run_trial, settled_hold  # noqa: E402
 
 pytestmark = pytest.mark.engine
 
@@ -82,12 +82,26 @@ def test_fingers_move_together_after_closing():
         assert abs((q[1] - q[0]) - locked) < 5e-4
 
 
-def test_three_fingers_close_independently_and_all_press():
+def test_three_fingers_close_independently_and_all_press(monkeypatch):
+    """Fingers are uncoupled while closing: one starting 1.5 mm too far out still arrives and presses with F."""
+    import dataclasses
+
+    import advgrasp_xsim.backends.base as base_mod
+
+    real = base_mod.build_gripper
+
+    def late_finger(*args, **kwargs):
+        g = real(*args, **kwargs)
+        f0 = dataclasses.replace(g.fingers[0], tip_start_m=g.fingers[0].tip_start_m - 0.0015 * g.fingers[0].closing)
+        return dataclasses.replace(g, fingers=(f0, *g.fingers[1:]))
+
+    monkeypatch.setattr(base_mod, "build_gripper", late_finger)
     obj = load_object("builtin:cylinder")
     with MuJoCoBackend() as b:
         b.setup(obj, default_grasp(obj, "three_finger"), ContactModel(), "point")
         b.close_fingers(30.0)
         assert [c.normal_force_n for c in b.finger_contacts()] == pytest.approx([30.0] * 3, rel=1e-2)
+        assert np.all(b._d.eq_active[b._eq] == 1)  # coupled from the end of closing on
 
 
 def test_results_record_engine_version_and_settings():
@@ -105,3 +119,18 @@ def test_missing_package_gives_one_line_message():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     msg = out.stdout.strip()
     assert "\n" not in msg and "pip install mujoco" in msg
+
+
+def test_composite_object_pads_hold_and_restore_exactly():
+    """A non-convex object becomes one mesh geom per CoACD piece, each paired with every fingertip."""
+    obj = load_object("builtin:banana")
+    with MuJoCoBackend() as b:
+        b.setup(obj, default_grasp(obj), ContactModel(), "pad")
+        assert b.pieces.method == "coacd" and len(b.pieces.hulls) > 1
+        assert b._m.npair == 2 * len(b.pieces.hulls)
+        hold, snap = settled_hold(b, 50.0, 1.0)
+        assert hold.held
+        d = Disturbance(force_n=(0.0, 0.0, -60.0))
+        a = run_disturbance(b, snap, d)
+        fresh = run_trial(b, 50.0, 1.0, d)
+    assert a.displacement_m == fresh.displacement_m

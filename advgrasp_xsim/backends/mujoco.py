@@ -6,10 +6,12 @@ Scene (world frame = object frame at the start of a trial, gravity along -z):
 - the hand is a body on three slide joints (x, y, z) held by stiff position servos (a servo, not mocap:
   a mocap body has zero velocity in the contact Jacobians, so friction could not carry the object during the
   lift). Hand and fingers are gravity-compensated (the arm carries them);
-- each finger is a child body on a slide joint along its closing direction, pushed by a motor with
-  ctrl = F; joint equality constraints keep every finger's travel equal to finger 0's (symmetric closing);
-  the closing speed limit v is a viscous joint damping F / v, integrated implicitly, which is zero at rest,
-  so a finger pressing on a still object pushes with exactly F;
+- each finger is a child body on a slide joint along its closing direction, driven by a velocity servo
+  toward the closing speed limit with its force clamped to [-F, F]: it saturates, i.e. pushes with exactly
+  F, whenever the finger presses on the object. The fingers close independently; at the end of closing
+  joint equalities lock their relative travel (q_k = offset_k + q_0), so afterwards they move together;
+- the trial runs under the `discrete` integrator, which solves the contacts in the same metric as the
+  implicit step; with `implicitfast` the stiff servos' damping made pads chatter and the hold slip;
 - every fingertip/piece pair is an explicit `<pair>` (all geoms have contype = conaffinity = 0), so the
   contact gets exactly the ContactModel: condim 4, friction (mu, mu, gamma), nothing mixed from geoms.
 
@@ -64,15 +66,18 @@ class MuJoCoSettings(EngineSettings):
     noslip_iterations: int = Field(20, ge=0, description="NoSlip post-pass sweeps (removes soft-friction creep)")
     noslip_tolerance: float = Field(1e-8, gt=0.0)
     impratio: float = Field(10.0, gt=0.0, description="friction-to-normal impedance ratio (elliptic cones)")
-    contact_solref: tuple[float, float] = (0.004, 1.0)
-    contact_solimp: tuple[float, float, float, float, float] = (0.95, 0.99, 0.001, 0.5, 2.0)
-    coupling_solref: tuple[float, float] = (0.004, 1.0)
-    coupling_solimp: tuple[float, float, float, float, float] = (0.95, 0.99, 0.001, 0.5, 2.0)
-    hand_kp_n_m: float = Field(1e6, gt=0.0, description="hand position-servo stiffness, N/m")
+    contact_solref: tuple[float, float] = Field((0.004, 1.0), description="finger contacts: (time constant s, "
+                                                                          "damping ratio)")
+    contact_solimp: tuple[float, float, float, float, float] = Field(
+        (0.95, 0.99, 0.001, 0.5, 2.0), description="finger contacts: (d0, dwidth, width m, midpoint, power)")
+    coupling_solref: tuple[float, float] = Field((0.004, 1.0), description="finger coupling equalities")
+    coupling_solimp: tuple[float, float, float, float, float] = Field((0.95, 0.99, 0.001, 0.5, 2.0),
+                                                                      description="finger coupling equalities")
+    hand_kp_n_m: float = Field(1e7, gt=0.0, description="hand position-servo stiffness, N/m")
     hand_dampratio: float = Field(1.0, gt=0.0, description="hand servo damping as a fraction of critical")
     finger_armature_kg: float = Field(1.0, ge=0.0, description="reflected drive inertia on each finger slide, kg")
     finger_damping_n_s_m: float = Field(0.0, ge=0.0, description="passive viscous damping on each finger slide")
-    multiccd: bool = True
+    multiccd: bool = Field(True, description="several contacts per flat pad/face pair (pads get their corners)")
     diagexact: bool = Field(True, description="exact constraint-space diagonal (the object's mass changes at run time)")
 
 
@@ -185,7 +190,7 @@ class MuJoCoBackend(Backend):
                        f'active="false" solref="{_fmt(s.coupling_solref)}" solimp="{_fmt(s.coupling_solimp)}"/>')
         out.append("  </equality>")
         out.append("  <actuator>")
-        # Critical damping for the hand, fingers and a load of the object's mass plus margin.
+        # Critical damping for the hand with its fingers and the object (nominal mass).
         load = gripper.hand_mass_kg + gripper.n_fingers * gripper.finger_mass_kg + obj.mass
         kv = 2.0 * s.hand_dampratio * math.sqrt(s.hand_kp_n_m * load)
         for name in ("hand_x", "hand_y", "hand_z"):
@@ -222,6 +227,7 @@ class MuJoCoBackend(Backend):
         m.body_sameframe[self._obj_body] = 0
         self._tip_start = np.array([f.tip_start_m for f in gripper.fingers])
         self._closing = np.array([f.closing for f in gripper.fingers])
+        self._com = np.asarray(obj.com, dtype=float).copy()
         self._eq = np.array([m.equality(f"coupling{k}").id for k in range(1, n)], dtype=int)
         self._state_spec = mujoco.mjtState.mjSTATE_INTEGRATION
         self._state_size = mujoco.mj_stateSize(m, self._state_spec)
@@ -307,11 +313,12 @@ class MuJoCoBackend(Backend):
     def _engine_object_velocity(self) -> tuple[np.ndarray, np.ndarray]:
         if self._diverged:
             return np.full(3, np.nan), np.full(3, np.nan)
-        qv = self._d.qvel[self._obj_vadr:self._obj_vadr + 6]
-        pose = self._engine_object_pose()
-        rot = pose.rotation()
-        w = rot.apply(np.array(qv[3:]))  # free-joint angular velocity is in the body frame
-        v = np.array(qv[:3]) + np.cross(w, rot.apply(self.obj.com if self.obj is not None else np.zeros(3)))
+        d, a = self._d, self._obj_vadr
+        quat = d.qpos[self._obj_qadr + 3:self._obj_qadr + 7]
+        w, r = np.empty(3), np.empty(3)
+        mujoco.mju_rotVecQuat(w, d.qvel[a + 3:a + 6], quat)  # free-joint angular velocity is in the body frame
+        mujoco.mju_rotVecQuat(r, self._com, quat)
+        v = d.qvel[a:a + 3] + (w[1] * r[2] - w[2] * r[1], w[2] * r[0] - w[0] * r[2], w[0] * r[1] - w[1] * r[0])
         return v, w
 
     def _engine_hand_pose(self) -> Pose:
