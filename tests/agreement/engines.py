@@ -1,0 +1,50 @@
+"""Which engines the agreement properties run in, and how many examples each property draws.
+
+Every property is parametrised over the engines the issue names plus any other registered one; an engine that
+is not registered yet (its backend is still on its branch) or not installed is skipped with that reason, so a
+backend joins the suite by registering itself in `advgrasp_xsim/backends/registry.py`.
+"""
+
+from __future__ import annotations
+
+import pytest
+from hypothesis import HealthCheck, settings
+
+from advgrasp_xsim.backends.registry import ENGINES, available_engines, is_installed
+
+EXPECTED_ENGINES = ("pybullet", "mujoco", "sapien")
+
+
+def engine_params() -> list:
+    out = []
+    for name in sorted(set(EXPECTED_ENGINES) | set(available_engines())):
+        marks = [pytest.mark.engine]
+        if name not in ENGINES:
+            marks.append(pytest.mark.skip(reason=f"engine {name!r} is not registered in backends/registry.py yet"))
+        elif not is_installed(name):
+            marks.append(pytest.mark.skip(reason=f"engine {name!r} is not installed: pip install {ENGINES[name].package}"))
+        out.append(pytest.param(name, marks=marks, id=name))
+    return out
+
+
+#: Each property's share of the active profile's max_examples (ci 25, thorough 300), chosen so that a ci run of
+#: every property in three engines stays within a few minutes on 2 cores (docs/AGREEMENT.md has the timing).
+FRACTIONS = {"lift": 0.32, "lift-bounds": 0.2, "order": 0.12, "closure": 0.16, "no-closure": 0.16, "attack": 0.08}
+
+
+def examples(prop: str, max_examples: int) -> int:
+    """How many examples property `prop` draws under a profile with `max_examples`."""
+    return max(1, round(max_examples * FRACTIONS[prop]))
+
+
+def property_settings(prop: str) -> settings:
+    """The active profile's settings with this property's share of its examples (`FRACTIONS`).
+
+    Derandomised: the examples follow from the test's code, so every engine (and every CI run) checks the same
+    examples and the attack property can share one attack per example across engines. Fresh examples come from
+    `benchmarks/agreement.py --seed N`.
+    """
+    base = settings.default
+    return settings(base, max_examples=examples(prop, base.max_examples), derandomize=True, deadline=None,
+                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much,
+                                           HealthCheck.differing_executors])

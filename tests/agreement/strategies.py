@@ -1,0 +1,291 @@
+"""Hypothesis strategies for the agreement properties: objects, grasps and contact models (SI units).
+
+Everything is drawn on readable grids (millimetres, centi-kilograms, hundredths of mu, tenths of a
+millimetre of gamma) so that a shrunk counterexample prints as a short, exact recipe (`Case.describe()`).
+
+- Objects: built-in boxes, cylinders and capsules whose grasped width fits the Robotiq 2F-85 stroke
+  (85 mm; widths up to 75 mm leave the fingers their start clearance), mass 0.2 to 2 kg, the CoM moved
+  anywhere inside the central 60 % of the object (`ObjectSpec.com`).
+- Grasps, always with `point` fingertips (a 5 mm sphere: one contact, the analytic one):
+  two-finger grasps across a box side thinner than the stroke, closing horizontally, the closing line
+  within 15 mm of the CoM and at least 7 mm from every edge of the faces it meets; two-finger grasps across
+  a cylinder or the straight part of a capsule through its axis; three-finger grasps around cylinders and
+  capsules, 120 degrees apart, closing toward the axis. The approach is top-down.
+- Contact model: mu 0.3 to 1.0, gamma 1 to 50 mm (the method's 0.3 m would make torsion never bind).
+
+`no_closure_cases()` draws grasps without force closure on purpose: no torsion (gamma = 0) with the CoM off
+the grasp axis, and closing lines whose contact normals lie outside the friction cone (a line off the axis of
+a cylinder, or across a capsule's dome).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+from hypothesis import strategies as st
+
+from advgrasp_xsim.models import ContactModel, Grasp, ObjectSpec
+from advgrasp_xsim.objects import RigidObject, load_object
+
+#: The sphere fingertip's radius plus a margin: closing lines stay this far from the edges of a flat face (m).
+EDGE_MARGIN_M = 0.007
+MAX_WIDTH_MM = 75
+MU = st.integers(30, 100).map(lambda v: v / 100)
+GAMMA_M = st.integers(10, 500).map(lambda v: v / 10_000)  # 1 to 50 mm
+MASS_KG = st.integers(20, 200).map(lambda v: v / 100)
+
+
+@dataclass(frozen=True)
+class Case:
+    """One generated object + grasp + contact model; hashable so that objects and results can be cached."""
+
+    shape: str  # box, cylinder, capsule
+    dims_m: tuple[float, ...]  # box (x, y, z) size; cylinder and capsule (radius, height of the straight part)
+    mass_kg: float
+    com_m: tuple[float, float, float] | None  # None: uniform density
+    gripper: str
+    contacts_m: tuple[tuple[float, float, float], ...]
+    closing: tuple[tuple[float, float, float], ...]
+    mu: float
+    gamma_m: float
+    label: str = ""  # how the grasp was made (shown in reports)
+    approach: tuple[float, float, float] = (0.0, 0.0, -1.0)
+    extra: tuple[tuple[str, float], ...] = field(default=())
+
+    @property
+    def source(self) -> str:
+        if self.shape == "box":
+            return "builtin:box?size=" + ",".join(f"{v:g}" for v in self.dims_m)
+        r, h = self.dims_m
+        return f"builtin:{self.shape}?radius={r:g}&height={h:g}"
+
+    @property
+    def spec(self) -> ObjectSpec:
+        return ObjectSpec(source=self.source, mass=self.mass_kg, com=self.com_m)
+
+    @property
+    def grasp(self) -> Grasp:
+        return Grasp(gripper=self.gripper, contacts=list(self.contacts_m), closing=list(self.closing),
+                     approach=self.approach)
+
+    @property
+    def contact_model(self) -> ContactModel:
+        return ContactModel(mu=self.mu, gamma=self.gamma_m)
+
+    def object(self) -> RigidObject:
+        return _load(self.source, self.mass_kg, self.com_m)
+
+    def with_grasp(self, other: Case) -> Case:
+        """This object and contact model with `other`'s grasp."""
+        return Case(self.shape, self.dims_m, self.mass_kg, self.com_m, other.gripper, other.contacts_m,
+                    other.closing, self.mu, self.gamma_m, other.label, other.approach)
+
+    def describe(self) -> str:
+        """A readable, exact recipe of the case (what a shrunk counterexample prints)."""
+        def v(p: tuple[float, ...], scale: float = 1000.0) -> str:
+            return "(" + ", ".join(f"{x * scale:.4g}" for x in p) + ")"
+
+        pts = ", ".join(v(p) for p in self.contacts_m)
+        dirs = ", ".join(v(d, 1.0) for d in self.closing)
+        com = "uniform density" if self.com_m is None else f"CoM {v(self.com_m)} mm"
+        return (f"object {self.source}, mass {self.mass_kg:g} kg, {com}; "
+                f"{self.gripper} grasp [{self.label}] through {pts} mm closing {dirs}; "
+                f"mu {self.mu:g}, gamma {self.gamma_m * 1000:g} mm; point fingertips")
+
+
+@lru_cache(maxsize=64)
+def _load(source: str, mass: float, com: tuple[float, float, float] | None) -> RigidObject:
+    return load_object(ObjectSpec(source=source, mass=mass, com=com))
+
+
+#: Faces around the built-in cylinder (32) and capsule (24): grasp lines aim at face centres, so no line meets
+#: an edge between two faces, where the mesh normal (one face's) and the sphere tip's contact (the edge) differ.
+SECTIONS = {"cylinder": 32, "capsule": 24}
+
+
+def _mm(lo: float, hi: float) -> st.SearchStrategy[float]:
+    """A length in metres on a 1 mm grid within [lo, hi] metres (shrinks toward 0 when 0 is inside)."""
+    a, b = math.ceil(lo * 1000 - 1e-9), math.floor(hi * 1000 + 1e-9)
+    if a > b:
+        a = b = round((lo + hi) * 500)
+    return st.integers(a, b).map(lambda k: k / 1000)
+
+
+def _clip(x: float, lim: float) -> float:
+    return max(-lim, min(lim, x))
+
+
+# ------------------------------------------------------------------------------------------------ objects
+@st.composite
+def objects(draw, shapes: tuple[str, ...] = ("box", "cylinder", "capsule"), three_finger: bool = False):
+    """(shape, dims, com) for one object; boxes have a horizontal side no wider than 75 mm."""
+    shape = draw(st.sampled_from([s for s in shapes if not (three_finger and s == "box")]))
+    if shape == "box":
+        narrow = draw(_mm(0.030, MAX_WIDTH_MM / 1000))
+        other = draw(_mm(0.030, 0.120))
+        height = draw(_mm(0.030, 0.120))
+        dims = (narrow, other, height) if draw(st.booleans()) else (other, narrow, height)
+        com = tuple(draw(_mm(-0.3 * d, 0.3 * d)) for d in dims)
+    else:
+        r = draw(_mm(0.015, MAX_WIDTH_MM / 2000))
+        h = draw(_mm(0.040, 0.120))
+        dims = (r, h)
+        com = (draw(_mm(-0.4 * r, 0.4 * r)), draw(_mm(-0.4 * r, 0.4 * r)), draw(_mm(-0.3 * h, 0.3 * h)))
+    return shape, dims, com
+
+
+# ------------------------------------------------------------------------------------------------- grasps
+def _unit(a: float) -> tuple[float, float, float]:
+    return (round(math.cos(a), 12), round(math.sin(a), 12), 0.0)
+
+
+@st.composite
+def two_finger_grasps(draw, shape: str, dims: tuple[float, ...], com: tuple[float, ...]):
+    """(contacts, closing, label) of a horizontal parallel-jaw grasp near the CoM."""
+    if shape == "box":
+        axes = [k for k in (0, 1) if dims[k] <= MAX_WIDTH_MM / 1000 + 1e-9]
+        k = draw(st.sampled_from(axes))
+        u = 1 - k
+        p = [0.0, 0.0, 0.0]
+        p[u] = _clip(com[u] + draw(_mm(-0.015, 0.015)), dims[u] / 2 - EDGE_MARGIN_M)
+        p[2] = _clip(com[2] + draw(_mm(-0.015, 0.015)), dims[2] / 2 - EDGE_MARGIN_M)
+        e = [0.0, 0.0, 0.0]
+        e[k] = 1.0
+        half = dims[k] / 2
+        a = tuple(p[i] + half * e[i] for i in range(3))
+        b = tuple(p[i] - half * e[i] for i in range(3))
+        return (a, b), (tuple(-x for x in e), tuple(e)), f"box across {'xy'[k]}"
+    r, h = dims
+    n = SECTIONS[shape]
+    ang = math.radians((draw(st.integers(0, n // 2 - 1)) + 0.5) * 360 / n)  # through opposite face centres
+    z = _clip(com[2] + draw(_mm(-0.015, 0.015)), h / 2 - EDGE_MARGIN_M)
+    e = _unit(ang)
+    a = (r * e[0], r * e[1], z)
+    b = (-r * e[0], -r * e[1], z)
+    return (a, b), (tuple(-x for x in e), e), f"across the axis at {math.degrees(ang):.0f} deg"
+
+
+@st.composite
+def three_finger_grasps(draw, shape: str, dims: tuple[float, ...], com: tuple[float, ...]):
+    """(contacts, closing, label) of three fingers 120 degrees apart around a cylinder or capsule."""
+    r, h = dims
+    n = SECTIONS[shape]
+    a0 = math.radians((draw(st.integers(0, n // 3 - 1)) + 0.5) * 360 / n)  # the first finger on a face centre
+    z = _clip(com[2] + draw(_mm(-0.015, 0.015)), h / 2 - EDGE_MARGIN_M)
+    dirs = [_unit(a0 + math.radians(120 * i)) for i in range(3)]
+    pts = tuple((r * d[0], r * d[1], z) for d in dirs)
+    closing = tuple(tuple(-x for x in d) for d in dirs)
+    return pts, closing, f"three fingers from {math.degrees(a0):.0f} deg"
+
+
+#: A "centred" grasp has the CoM within this distance (m, per coordinate) of the grasp centre horizontally:
+#: along the closing axis for two fingers (any offset across it, held by torsion), from the axis for three.
+CENTRED_M = 0.001
+
+
+@st.composite
+def cases(draw, gripper: str | None = None, gamma: st.SearchStrategy[float] = GAMMA_M, centred: bool = False,
+          shapes: tuple[str, ...] = ("box", "cylinder", "capsule")):
+    """A grasp with point fingertips on a random object: the population of the lift and order properties.
+
+    `centred`: the grasp is placed so that gravity needs no moment about a horizontal axis through the grasp
+    centre other than what torsion carries (see `CENTRED_M`); the CoM stays random otherwise (vertically, and
+    across a two-finger grasp's closing axis)."""
+    g = gripper or draw(st.sampled_from(["two_finger", "three_finger"]))
+    shape, dims, com = draw(objects(shapes, three_finger=g == "three_finger"))
+    make = two_finger_grasps if g == "two_finger" else three_finger_grasps
+    contacts, closing, label = draw(make(shape, dims, com))
+    if centred:
+        small = _mm(-CENTRED_M, CENTRED_M)
+        if g == "two_finger":
+            e = closing[1]
+            mid = [(contacts[0][i] + contacts[1][i]) / 2 for i in range(3)]
+            along = sum((com[i] - mid[i]) * e[i] for i in range(3))
+            shift = draw(small) - along
+            com = tuple(round(com[i] + shift * e[i], 6) for i in range(3))
+        else:
+            com = (draw(small), draw(small), com[2])
+        label += ", centred"
+    return Case(shape, dims, draw(MASS_KG), com, g, contacts, closing, draw(MU), draw(gamma), label)
+
+
+#: Torsion lengths for grasp pairs: small enough that moving the closing line off the CoM changes the force.
+PAIR_GAMMA_M = st.integers(10, 100).map(lambda v: v / 10_000)  # 1 to 10 mm
+
+
+@st.composite
+def grasp_pairs(draw):
+    """Two centred two-finger grasps on the same box, mass, CoM and contact model, along the same closing axis
+    (so both are centred on the CoM along it), their closing lines at different distances from the CoM: the
+    grasps differ by what torsion must carry."""
+    first = draw(cases(gripper="two_finger", gamma=PAIR_GAMMA_M, centred=True, shapes=("box",)))
+    k = next(i for i in range(2) if first.closing[1][i] != 0.0)
+    u = 1 - k
+    lim_u, lim_z = first.dims_m[u] / 2 - EDGE_MARGIN_M, first.dims_m[2] / 2 - EDGE_MARGIN_M
+    pu = _clip(first.com_m[u] + draw(_mm(-0.015, 0.015)), lim_u)
+    pz = _clip(first.com_m[2] + draw(_mm(-0.015, 0.015)), lim_z)
+    contacts = []
+    for c in first.contacts_m:
+        p = list(c)
+        p[u], p[2] = pu, pz
+        contacts.append(tuple(p))
+    second = Case(first.shape, first.dims_m, first.mass_kg, first.com_m, first.gripper, tuple(contacts),
+                  first.closing, first.mu, first.gamma_m, first.label)
+    return first, second
+
+
+NO_CLOSURE_KINDS = ("no torsion", "outside the cone (cylinder)", "outside the cone (capsule dome)")
+
+
+@st.composite
+def no_closure_cases(draw, kinds: tuple[str, ...] = NO_CLOSURE_KINDS):
+    """Two-finger grasps without force closure (GS = 0), by one of the `kinds` of construction."""
+    kind = draw(st.sampled_from(kinds))
+    mass, mu = draw(MASS_KG), draw(st.integers(30, 60).map(lambda v: v / 100))
+    if kind == "no torsion":
+        base = draw(cases(gripper="two_finger", gamma=st.just(0.0)))
+        return Case(base.shape, base.dims_m, mass, base.com_m, base.gripper, base.contacts_m, base.closing, mu,
+                    0.0, "no torsion, " + base.label)
+    gamma = draw(GAMMA_M)
+    ang = math.radians(draw(st.integers(0, 179)))
+    e = _unit(ang)
+    n = (-e[1], e[0], 0.0)
+    cone = math.atan(mu)
+    if kind == "outside the cone (cylinder)":
+        shape = "cylinder"
+        r = draw(_mm(0.020, MAX_WIDTH_MM / 2000))
+        h = draw(_mm(0.040, 0.120))
+        # the line passes at distance s from the axis: contact normals tilt by asin(s / r) from the line
+        tilt = math.radians(draw(st.integers(math.ceil(math.degrees(cone)) + 8, 70)))
+        s = r * math.sin(tilt)
+        z = draw(_mm(-h / 2 + EDGE_MARGIN_M, h / 2 - EDGE_MARGIN_M))
+        c = (s * n[0], s * n[1], z)
+        half = r
+        com = (0.0, 0.0, draw(_mm(-0.3 * h, 0.3 * h)))
+    else:
+        shape = "capsule"
+        r = draw(_mm(0.020, MAX_WIDTH_MM / 2000))
+        h = draw(_mm(0.040, 0.120))
+        # a horizontal line through the dome at height z above the dome's centre: normals tilt by asin(z / r)
+        tilt = math.radians(draw(st.integers(math.ceil(math.degrees(cone)) + 8, 70)))
+        z = h / 2 + r * math.sin(tilt)
+        c = (0.0, 0.0, z)
+        half = r
+        com = (0.0, 0.0, draw(_mm(-0.3 * h, 0.3 * h)))
+    a = tuple(c[i] + half * e[i] for i in range(3))
+    b = tuple(c[i] - half * e[i] for i in range(3))
+    closing = (tuple(-x for x in e), e)
+    return Case(shape, (r, h), mass, com, "two_finger", (a, b), closing, mu, gamma,
+                f"{kind}, normals {math.degrees(tilt):.0f} deg off the closing line, cone {math.degrees(cone):.0f} deg")
+
+
+@st.composite
+def attack_cases(draw):
+    """Two-finger grasps through the centre region of uniform-density objects (the attack recomputes the CoM of
+    the deformed solid, so the original has its own uniform-density CoM, the primitive's centre)."""
+    base = draw(cases(gripper="two_finger"))
+    contacts, closing, label = draw(two_finger_grasps(base.shape, base.dims_m, (0.0, 0.0, 0.0)))
+    return Case(base.shape, base.dims_m, base.mass_kg, None, "two_finger", contacts, closing, base.mu,
+                base.gamma_m, label)
