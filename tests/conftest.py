@@ -1,5 +1,4 @@
-"""Shared fixtures: hypothesis profiles, the engine list (every registered backend), the scanned-objects
-directory (skipped with a reason where absent)."""
+"""Shared fixtures: the engine list (every registered backend), objects, scanned-objects directory, hypothesis profiles."""
 
 from __future__ import annotations
 
@@ -16,13 +15,13 @@ settings.register_profile("thorough", max_examples=300, deadline=None, suppress_
 settings.load_profile(os.environ.get("ADVGRASP_HYPOTHESIS_PROFILE", "ci"))
 
 _REPO = Path(__file__).resolve().parents[1]
-SHARED_OBJECTS = _REPO.parent / "shared" / "objects"
+SHARED_OBJECTS = Path(__file__).resolve().parents[2] / "shared" / "objects"
 
 
 def scanned_objects_dir() -> Path | None:
     """$ADVGRASP_OBJECTS, else ../shared/objects next to the repository, if it holds a MANIFEST.json."""
     env = os.environ.get("ADVGRASP_OBJECTS")
-    for cand in ([Path(env)] if env else []) + [SHARED_OBJECTS]:
+    for cand in ([Path(env)] if env else []) + [_REPO.parent / "shared" / "objects"]:
         if (cand / "MANIFEST.json").is_file():
             return cand
     return None
@@ -30,7 +29,11 @@ def scanned_objects_dir() -> Path | None:
 
 def scanned_root() -> Path | None:
     """$ADVGRASP_OBJECTS, else ../shared/objects beside the repository, if it exists."""
-    return scanned_objects_dir()
+    env = os.environ.get("ADVGRASP_OBJECTS")
+    for p in ([Path(env)] if env else []) + [SHARED_OBJECTS]:
+        if (p / "MANIFEST.json").is_file():
+            return p
+    return None
 
 
 @pytest.fixture(scope="session")
