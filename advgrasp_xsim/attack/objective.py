@@ -19,8 +19,9 @@ in column-wise (F,) arithmetic (~0.2 ms for 4,000 faces; the CoM of a closed mes
 terms), the Laplacian is one sparse product, and ray casting only visits the faces that can meet a closing
 line: faces whose centroid is within (face radius + slack) of a line, rebuilt when a vertex has moved by
 more than a third of the slack since the last build (so no face outside the set can have reached a line).
-An optional displacement budget rejects shapes with a vertex farther than `max_displacement_m` from its
-original position (not part of the paper's method; off by default).
+A displacement budget rejects shapes with a vertex farther than `max_displacement_m` from its original
+position (not part of the paper's method; the driver sets it to 2% of the bounding-box diagonal by
+default, None here turns it off).
 LC reuses the compiled Clarabel problem of `metrics.lift`; GS is only computed when the objective uses it.
 """
 
@@ -123,23 +124,28 @@ class ShapeEvaluator:
     # -- geometry -------------------------------------------------------------------------------------
     def _normals(self, xt: np.ndarray) -> np.ndarray:
         """Unnormalised face normals (3, F), twice the face areas in length."""
-        x, y, z = xt
-        ax, ay, az = x[self.f0], y[self.f0], z[self.f0]
-        e1x, e1y, e1z = x[self.f1] - ax, y[self.f1] - ay, z[self.f1] - az
-        e2x, e2y, e2z = x[self.f2] - ax, y[self.f2] - ay, z[self.f2] - az
-        return np.stack([e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x])
+        return np.stack(self._geometry(xt)[1])
 
-    def mass_properties(self, xt: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-        """Volume (m^3), uniform-density CoM (m) and face normals (3, F) of vertices (3, V)."""
+    def _geometry(self, xt: np.ndarray) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+        """Face corners a (x, y, z columns, each (F,)) and unnormalised normals (b - a) x (c - a)."""
         x, y, z = xt
-        n = self._normals(xt)
-        ax, ay, az = x[self.f0], y[self.f0], z[self.f0]
+        f0, f1, f2 = self.f0, self.f1, self.f2
+        ax, ay, az = x[f0], y[f0], z[f0]
+        bx, by, bz = x[f1], y[f1], z[f1]
+        cx, cy, cz = x[f2], y[f2], z[f2]
+        e1x, e1y, e1z = bx - ax, by - ay, bz - az
+        e2x, e2y, e2z = cx - ax, cy - ay, cz - az
+        n = (e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x)
+        return (ax, ay, az, bx + cx, by + cy, bz + cz), n
+
+    def mass_properties(self, xt: np.ndarray) -> tuple[float, np.ndarray, tuple[np.ndarray, ...]]:
+        """Volume (m^3), uniform-density CoM (m) and face normals (x, y, z columns) of vertices (3, V)."""
+        (ax, ay, az, bcx, bcy, bcz), n = self._geometry(xt)
         vol6 = ax * n[0] + ay * n[1] + az * n[2]  # a . ((b - a) x (c - a)) = a . (b x c)
         volume = float(vol6.sum()) / 6.0
-        sx = ax + x[self.f1] + x[self.f2]
-        sy = ay + y[self.f1] + y[self.f2]
-        sz = az + z[self.f1] + z[self.f2]
-        com = np.array([vol6 @ sx, vol6 @ sy, vol6 @ sz]) / (24.0 * volume) if volume > 0 else np.full(3, np.nan)
+        if not volume > 0:
+            return volume, np.full(3, np.nan), n
+        com = np.array([vol6 @ (ax + bcx), vol6 @ (ay + bcy), vol6 @ (az + bcz)]) / (24.0 * volume)
         return volume, com, n
 
     def _candidate_faces(self, xt: np.ndarray) -> np.ndarray:
@@ -164,11 +170,6 @@ class ShapeEvaluator:
             px, py, pz = rx - along * d[0], ry - along * d[1], rz - along * d[2]
             near |= px * px + py * py + pz * pz <= radius * radius
         return np.flatnonzero(near)
-
-    def set_slack(self, slack_m: float) -> None:
-        """Margin (m) of the candidate faces for ray casting; larger means fewer rebuilds, more faces per cast."""
-        self._slack = float(slack_m)
-        self._cand_ref = None
 
     def contacts(self, xt: np.ndarray) -> Contacts:
         """Cast the grasp's closing lines on vertices (3, V); FingerMissError if a finger misses."""
@@ -199,7 +200,8 @@ class ShapeEvaluator:
         return self.method in ("alc", "advgrasp"), self.method in ("ags", "advgrasp")
 
     def evaluate(self, xt: np.ndarray, full: bool = False) -> Evaluation | str:
-        """Score vertices (3, V); returns the reason ('miss', 'flip', 'volume', 'budget') if the shape is rejected.
+        """Score vertices (3, V); returns the reason ('miss', 'flip', 'volume', 'budget',
+        'solver') if the shape is rejected.
 
         `full` computes LC and GS whatever the objective needs (for reports).
         """
@@ -221,8 +223,11 @@ class ShapeEvaluator:
         need_lc, need_gs = self.terms_needed()
         lc = gs = None
         if need_lc or full:
-            lc, _ = lift_capability(contacts.points, contacts.normals, com, self.mass, self.gravity,
-                                    self.cm.mu, self.cm.gamma)
+            try:
+                lc, _ = lift_capability(contacts.points, contacts.normals, com, self.mass, self.gravity,
+                                        self.cm.mu, self.cm.gamma)
+            except RuntimeError:  # the conic solver did not converge on this shape: do not score it
+                return "solver"
         if need_gs or full:
             gs = grasp_stability(contacts, com, self.cm)
         lap = laplacian_energy(self.laplacian, xt)

@@ -8,8 +8,9 @@ Per cycle c (cage size s_c = s_0 * shrink^c, 0.04 m halved by default):
 3. compute their mean value coordinates once (exact: the normalising total comes from the box's closed
    form, so only the triangles around the active points are evaluated);
 4. anneal with epsilon = epsilon_factor * s_c;
-5. check the cycle's best shape for self-intersection (exact predicates) and fall back to the most recent
-   earlier best that passes, or to the cycle's start, if it fails.
+5. a proposal that would become the best is checked for self-intersection (exact predicates) and
+   rejected if it fails, so every cycle's result is free of self-intersection. A mesh that already
+   self-intersects (some scans do) may keep its own intersecting face pairs, but no new pair is accepted.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from advgrasp_xsim.attack.annealing import anneal, n_steps, patches
 from advgrasp_xsim.attack.cage import MAX_CAGE_POINTS, box_cage, cage_counts, mean_value_total, surface_point_count
 from advgrasp_xsim.attack.mvc import mean_value_coordinates
 from advgrasp_xsim.attack.objective import Evaluation, Method, ShapeEvaluator
-from advgrasp_xsim.attack.validity import is_watertight, self_intersects
+from advgrasp_xsim.attack.validity import is_watertight, self_intersection_pairs, self_intersects
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.metrics.deformation import Deformation, deformation
 from advgrasp_xsim.metrics.evaluate import GRAVITY
@@ -56,9 +57,9 @@ class AttackParams(BaseModel):
     max_cage_points: int = Field(MAX_CAGE_POINTS, ge=8, description="largest cage allowed (control points)")
     min_area_ratio: float = Field(0.1, gt=0.0, lt=1.0, description="a face's area projected on its original "
                                                                    "normal must stay above this fraction")
-    max_displacement: float | None = Field(None, gt=0.0, description="optional budget: no vertex may move farther "
-                                                                     "than this fraction of the bounding-box "
-                                                                     "diagonal (not in the paper; off by default)")
+    max_displacement: float = Field(0.02, ge=0.0, description="displacement budget: no vertex may move farther "
+                                                               "than this fraction of the bounding-box diagonal "
+                                                               "(not in the paper, see docs/ATTACK.md; 0 = off)")
     check_self_intersection: bool = True
     mvc_memory_mb: float = Field(64.0, gt=0.0, description="temporaries budget of the MVC computation")
 
@@ -82,7 +83,6 @@ class CycleStats(BaseModel):
     best_objective: float
     lc: float | None
     gs: float | None
-    self_intersection_fallbacks: int
     weights_mib: float
     mvc_seconds: float
     anneal_seconds: float
@@ -116,6 +116,8 @@ class AttackResult(BaseModel):
     mvc_seconds: float
     watertight: bool
     self_intersecting: bool
+    self_intersecting_before: bool
+    new_self_intersections: int
     vertices: int
     faces: int
     volume_before_m3: float
@@ -173,11 +175,18 @@ def run_attack(
     _check_cage_sizes(x0, params)
     com_uniform, _ = mass_properties(mesh, obj.mass)
     diag = float(np.linalg.norm(x0.max(axis=0) - x0.min(axis=0)))
-    budget = None if params.max_displacement is None else params.max_displacement * diag
+    budget = params.max_displacement * diag if params.max_displacement > 0 else None
     evaluator = ShapeEvaluator(mesh, grasp, obj.mass, cm, g, params.method, params.lambda1, params.lambda2,
                                com_offset=obj.com - com_uniform, min_area_ratio=params.min_area_ratio,
                                max_displacement_m=budget)
     xt0 = np.ascontiguousarray(x0.T)
+    base_pairs = self_intersection_pairs(x0, faces)
+
+    def no_new_intersection(xt_: np.ndarray) -> bool:
+        if not base_pairs:
+            return not self_intersects(xt_.T, faces)
+        return not (self_intersection_pairs(xt_.T, faces) - base_pairs)
+
     first = evaluator.evaluate(xt0, full=True)
     if isinstance(first, str):
         raise UserError(f"{obj.name}: the grasp cannot be executed on the original object ({first})")
@@ -189,7 +198,7 @@ def run_attack(
     xt, cur = xt0, first
     cycles: list[CycleStats] = []
     evaluations = 0
-    rejected = {"miss": 0, "flip": 0, "volume": 0, "budget": 0}
+    rejected = {"miss": 0, "flip": 0, "volume": 0, "budget": 0, "solver": 0, "intersect": 0}
     mvc_total = 0.0
 
     bar = _progress(progress, params.cycles * steps)
@@ -209,28 +218,17 @@ def run_attack(
             t_a = time.perf_counter()
             on_step = None if bar is None else _advance(bar, c + 1, params.cycles)
             out = anneal(evaluator, xt, cur, weights_t, patch_list, params.epsilon_factor * size, params.t0,
-                         params.t_min, params.alpha, rng, on_step)
+                         params.t_min, params.alpha, rng, on_step,
+                         best_check=no_new_intersection if params.check_self_intersection else None)
             evaluations += out.steps
             for k, v in out.rejected_invalid.items():
                 rejected[k] += v
-            best_xt, best = out.best_xt, out.best
-            fallbacks = 0
-            if params.check_self_intersection and best_xt is not xt and self_intersects(best_xt.T, faces):
-                best_xt, best = xt, cur
-                for cand in reversed(out.history[:-1]):
-                    fallbacks += 1
-                    if not self_intersects(cand.T, faces):
-                        ev = evaluator.evaluate(cand)
-                        assert not isinstance(ev, str)
-                        best_xt, best = cand, ev
-                        break
-                fallbacks = max(fallbacks, 1)
-            xt, cur = best_xt, best
+            xt, cur = out.best_xt, out.best
             cycles.append(CycleStats(
                 cycle=c + 1, cage_size_m=size, epsilon_m=params.epsilon_factor * size, cage_cells=list(cage.counts),
                 control_points=cage.n_points, active_points=len(active), steps=out.steps, accepted=out.accepted,
                 improved=out.improved, rejected_invalid=out.rejected_invalid, best_objective=cur.objective,
-                lc=cur.lc, gs=cur.gs, self_intersection_fallbacks=fallbacks,
+                lc=cur.lc, gs=cur.gs,
                 weights_mib=weights_t.nbytes / 2**20, mvc_seconds=t_mvc, anneal_seconds=time.perf_counter() - t_a,
                 best_trace=out.trace))
     finally:
@@ -241,6 +239,7 @@ def run_attack(
     assert not isinstance(final, str)
     x_adv = np.ascontiguousarray(xt.T)
     adv = trimesh.Trimesh(x_adv, faces, process=False)
+    final_pairs = self_intersection_pairs(x_adv, faces)
     dfm = deformation(x0, x_adv)
     seconds = time.perf_counter() - t_start
     result = AttackResult(
@@ -250,7 +249,8 @@ def run_attack(
         lap_after=final.lap, chamfer=dfm.chamfer, hausdorff=dfm.hausdorff, l2=dfm.l2, deformation=dfm,
         evaluations=evaluations, rejected_invalid=rejected, seconds=seconds,
         evaluations_per_second=evaluations / seconds, mvc_seconds=mvc_total,
-        watertight=is_watertight(x_adv, faces), self_intersecting=self_intersects(x_adv, faces),
+        watertight=is_watertight(x_adv, faces), self_intersecting=bool(final_pairs),
+        self_intersecting_before=bool(base_pairs), new_self_intersections=len(final_pairs - base_pairs),
         vertices=len(x_adv), faces=len(faces), volume_before_m3=first.volume, volume_after_m3=final.volume,
         com_before=first.com.tolist(), com_after=final.com.tolist(),
         contacts_before=first.contacts.points.tolist(), contacts_after=final.contacts.points.tolist(),
