@@ -9,10 +9,7 @@ engines (max - min of the engines' values, and that relative to their mean).
 from __future__ import annotations
 
 import math
-import multiprocessing as mp
 import os
-import queue
-from concurrent.futures import Future, ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -21,16 +18,17 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from advgrasp_xsim.backends.decomposition import convex_pieces
 from advgrasp_xsim.backends.grippers import FINGERTIPS
-from advgrasp_xsim.backends.registry import ENGINES, available_engines, get_backend, is_installed
+from advgrasp_xsim.backends.registry import ENGINES, available_engines, is_installed
 from advgrasp_xsim.commands import common
 from advgrasp_xsim.errors import UserError
-from advgrasp_xsim.models import ContactModel, Grasp
-from advgrasp_xsim.objects import RigidObject
-from advgrasp_xsim.protocols.measure import UNITS, MetricOptions, analytic_prediction, measure
+from advgrasp_xsim.protocols.measure import UNITS, MetricOptions, analytic_prediction
 from advgrasp_xsim.protocols.result import METRICS
 from advgrasp_xsim.protocols.sweep import MODES
+from advgrasp_xsim.reports.crossengine import Job, run_job, run_jobs, spread
+from advgrasp_xsim.reports.crossengine import short as _short
+
+__all__ = ["command", "run_job", "spread"]
 
 
 def _split(text: str, allowed: tuple[str, ...] | list[str], flag: str) -> list[str]:
@@ -43,56 +41,14 @@ def _split(text: str, allowed: tuple[str, ...] | list[str], flag: str) -> list[s
     return list(dict.fromkeys(items))  # keep order, drop repeats
 
 
-def run_job(engine: str, metric: str, mode: str, obj: RigidObject, grasp: Grasp, cm: ContactModel,
-            fingertip: str, opts: MetricOptions, analytic: float | None, job: int,
-            updates: Any | None = None) -> dict[str, Any]:
-    """One metric in one engine, in whatever process it is called: the result as JSON data, or an error."""
-    def progress(n: int, label: str) -> None:
-        if updates is not None:
-            updates.put((job, n, label))
-
-    try:
-        backend = get_backend(engine)
-        with backend:
-            backend.setup(obj, grasp, cm, fingertip)  # type: ignore[arg-type]
-            guess = analytic if metric != "maxed" else None
-            res = measure(backend, metric, mode, opts, guess, progress)  # type: ignore[arg-type]
-            return {"result": res.model_dump(mode="json")}
-    except UserError as err:
-        return {"error": str(err)}
-    except Exception as err:  # noqa: BLE001 - one engine failing must not stop the others; reported, not hidden
-        return {"error": f"{engine} failed: {type(err).__name__}: {err}"}
-
-
 class _BarSink:
     """Routes (job, trials, label) progress messages to the job's progress bar."""
 
     def __init__(self, bar: Progress, tasks: dict[int, Any], jobs: list[tuple[str, str]]):
         self.bar, self.tasks, self.jobs = bar, tasks, jobs
 
-    def put(self, item: tuple[int, int, str]) -> None:
-        job, n, label = item
+    def __call__(self, job: int, n: int, label: str) -> None:
         self.bar.update(self.tasks[job], trials=n, description=f"{self.jobs[job][0]} {label}")
-
-
-def _short(res: dict[str, Any] | None, error: str | None) -> str:
-    if error is not None:
-        return "error"
-    assert res is not None
-    if res["status"] == "ok":
-        return f"{res['value']:g}"
-    if res["status"] == "invalid":
-        return "invalid"
-    return f"{res['bound']} {res['bound_value']:g}"
-
-
-def spread(values: list[float]) -> tuple[float | None, float | None]:
-    """max - min and (max - min) / mean of the engines' values (None with fewer than two values)."""
-    if len(values) < 2:
-        return None, None
-    lo, hi = min(values), max(values)
-    mean = sum(values) / len(values)
-    return hi - lo, ((hi - lo) / mean if mean > 0 else None)
 
 
 def command(
@@ -130,8 +86,6 @@ def command(
         if not is_installed(e):
             errors[e] = f"engine {e!r} is not installed: pip install {ENGINES[e].package}"
     jobs = [(e, m) for e in engine_list if e not in errors for m in metric_list]
-    if jobs:
-        convex_pieces(obj)  # decompose once here, so parallel jobs read the cache instead of racing to build it
     n_workers = workers if workers is not None else min(len(jobs), os.cpu_count() or 1)
     if n_workers < 1:
         raise UserError("--workers must be at least 1")
@@ -141,30 +95,14 @@ def command(
                   TimeElapsedColumn(), console=console, transient=True,
                   disable=json or not console.is_terminal) as bar:
         tasks = {i: bar.add_task(f"{e} {m}: waiting", total=None, trials=0) for i, (e, m) in enumerate(jobs)}
-        sink = _BarSink(bar, tasks, jobs)
-        if n_workers <= 1 or len(jobs) <= 1:
-            for i, (e, m) in enumerate(jobs):
-                results[(e, m)] = run_job(e, m, mode, obj, gr, cm, fingertip, opts, analytic[m], i, sink)
-                bar.update(tasks[i], total=1, completed=1, description=f"{e} {m}: done")
-        else:
-            ctx = mp.get_context("spawn")  # engines are not fork-safe in general; the parent imported none
-            with ctx.Manager() as manager, ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx) as pool:
-                updates = manager.Queue()
-                futures: dict[Future, tuple[int, str, str]] = {
-                    pool.submit(run_job, e, m, mode, obj, gr, cm, fingertip, opts, analytic[m], i, updates): (i, e, m)
-                    for i, (e, m) in enumerate(jobs)
-                }
-                pending = set(futures)
-                while pending:
-                    try:
-                        sink.put(updates.get(timeout=0.2))
-                    except queue.Empty:
-                        pass
-                    for f in [f for f in pending if f.done()]:
-                        i, e, m = futures[f]
-                        pending.discard(f)
-                        results[(e, m)] = f.result()
-                        bar.update(tasks[i], total=1, completed=1, description=f"{e} {m}: done")
+
+        def done(i: int, _: dict[str, Any]) -> None:
+            e, m = jobs[i]
+            bar.update(tasks[i], total=1, completed=1, description=f"{e} {m}: done")
+
+        specs = [Job(e, m, mode, obj, gr, cm, fingertip, opts, analytic[m]) for e, m in jobs]
+        for (e, m), r in zip(jobs, run_jobs(specs, n_workers, _BarSink(bar, tasks, jobs), done)):
+            results[(e, m)] = r
 
     data = _report(obj, gr, cm, fingertip, mode, engine_list, metric_list, analytic, results, errors)
     if json:
