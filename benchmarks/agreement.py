@@ -59,9 +59,13 @@ def run_property(name: str, strategy, check: Callable[[str, Any], checks.Record]
     records: list[checks.Record] = []
     pool = draw(strategy, 20 * n, seed_value)
     applicable = 0
-    for k, case in enumerate(pool):
+    seen: set[Any] = set()
+    for case in pool:
         if applicable >= n:
             break
+        if case in seen:  # the generate phase can repeat a value; count each case once
+            continue
+        seen.add(case)
         if pre is not None and not pre(case):
             continue
         first = check(engines[0], case)
@@ -113,6 +117,8 @@ def summarise(records: list[checks.Record], engines: list[str]) -> dict[str, Any
         groups: dict[str, dict[str, int]] = defaultdict(lambda: {"examples": 0, "agree": 0, "invalid": 0})
         for r in none:
             key = f"{r.numbers['kind']}, LC {'= 0' if r.numbers['lc'] == 0 else '> 0'}"
+            if "swing_to_rest_deg" in r.numbers and r.numbers["lc"] == 0:
+                key += ", swing to rest " + ("> 20 deg (tested)" if r.numbers["swing_to_rest_deg"] > 20 else "<= 20 deg")
             groups[key]["examples"] += 1
             groups[key]["agree"] += bool(r.ok)
             groups[key]["invalid"] += r.numbers.get("hold") == "invalid" or "invalid" in r.numbers
@@ -159,6 +165,8 @@ def main() -> None:
         r.prop = "no-closure"
         r.numbers["kind"] = case.label.split(",")[0]
         r.numbers["lc"] = checks.lift_capability_of(case)
+        if case.gamma_m == 0.0:
+            r.numbers["swing_to_rest_deg"] = checks.swing_to_rest_deg(case)
         return r
 
     plan = {

@@ -254,6 +254,22 @@ def order_agreement(engine: str, first: Case, second: Case) -> Record:
 
 
 # ----------------------------------------------------------------------------------- 3. closure agreement
+def swing_to_rest_deg(case: Case) -> float:
+    """Two fingers without torsion are a pivot: how far (degrees) the object must turn about the grasp axis until
+    its CoM hangs straight below it (180 when the CoM is above the axis it falls over; 0 on the axis)."""
+    obj = case.object()
+    c = resolve_contacts(obj.mesh, case.grasp).points
+    axis = (c[0] - c[1]) / np.linalg.norm(c[0] - c[1])
+    r = obj.com - c.mean(axis=0)
+    r = r - axis * float(r @ axis)  # the CoM's offset from the axis, in the plane normal to it
+    if np.linalg.norm(r) < 1e-9:
+        return 0.0
+    down = np.array([0.0, 0.0, -1.0])
+    down = down - axis * float(down @ axis)
+    cosang = float(r @ down) / (np.linalg.norm(r) * np.linalg.norm(down))
+    return float(np.degrees(np.arccos(np.clip(cosang, -1.0, 1.0))))
+
+
 def lift_capability_of(case: Case) -> float:
     """Analytic LC of the case's grasp (0: no contact forces balance gravity)."""
     return evaluate_grasp(case.object(), case.grasp, case.contact_model).lc
