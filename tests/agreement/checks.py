@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from advgrasp_xsim.backends.base import Disturbance
 from advgrasp_xsim.backends.registry import get_backend
 from advgrasp_xsim.contacts import resolve_contacts
 from advgrasp_xsim.errors import UserError
@@ -29,6 +30,7 @@ from advgrasp_xsim.protocols import maxlm, mingf
 from advgrasp_xsim.protocols.fibonacci import fibonacci_sphere
 from advgrasp_xsim.protocols.measure import MetricOptions, measure
 from advgrasp_xsim.protocols.result import ProtocolResult
+from advgrasp_xsim.protocols.trial import run_disturbance, settled_hold
 from advgrasp_xsim.reports.agreement import analytic_min_force, lift_gravity, lift_tolerance_n
 
 from .strategies import Case
@@ -285,9 +287,6 @@ def _bounds(obj: RigidObject, grasp: Grasp, cm: ContactModel, mass: float, gravi
 def closure_agreement(engine: str, case: Case) -> Record:
     """GS = 0: fails to hold at 50 N, or slips under a small pulse (20 % of the grip force) along some direction.
     Clear closure (GS > 1e-3): holds, along every direction, a pulse as large as the analytic static bound."""
-    from advgrasp_xsim.backends.base import Disturbance
-    from advgrasp_xsim.protocols.trial import run_disturbance, settled_hold
-
     t0 = time.perf_counter()
     obj, gr, cm = case.object(), case.grasp, case.contact_model
     gs = evaluate_grasp(obj, gr, cm).gs
@@ -398,8 +397,9 @@ def attack_agreement(engine: str, case: Case, seed: int = 0) -> Record:
     if not result.lc_after < (1.0 - ATTACK_LC_MARGIN) * result.lc_before:
         return Record("attack", engine, case.describe(), None, nums, "the attack lowered LC by 10 % or less")
     b = _backend(engine, obj, gr, cm)
+    cfg = b.config
     try:
-        f_orig = analytic_min_force(obj, gr, cm, obj.mass, lift_gravity(b.config))
+        f_orig = analytic_min_force(obj, gr, cm, obj.mass, lift_gravity(cfg))
         nums["analytic_before_n"] = f_orig
         if not _measurable(f_orig):
             return Record("attack", engine, case.describe(), None, nums, "the original needs more than MinGF measures")
@@ -407,7 +407,7 @@ def attack_agreement(engine: str, case: Case, seed: int = 0) -> Record:
     finally:
         b.close()
     try:
-        f_adv = analytic_min_force(adv, gr, cm, adv.mass, lift_gravity(b.config))
+        f_adv = analytic_min_force(adv, gr, cm, adv.mass, lift_gravity(cfg))
     except UserError:
         f_adv = math.inf
     nums["analytic_after_n"] = f_adv

@@ -21,7 +21,7 @@ a cylinder, or across a capsule's dome).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import lru_cache
 
 from hypothesis import strategies as st
@@ -52,7 +52,6 @@ class Case:
     gamma_m: float
     label: str = ""  # how the grasp was made (shown in reports)
     approach: tuple[float, float, float] = (0.0, 0.0, -1.0)
-    extra: tuple[tuple[str, float], ...] = field(default=())
 
     @property
     def source(self) -> str:
