@@ -15,10 +15,25 @@ from advgrasp_xsim.backends.registry import ENGINES, available_engines, is_insta
 EXPECTED_ENGINES = ("pybullet", "mujoco", "sapien")
 
 
-def engine_params() -> list:
+#: Measured deviations of an engine from the analytic model that a property cannot absorb (docs/AGREEMENT.md,
+#: Findings). Such a property is not run in that engine (xfail, run=False) and the deviation itself is asserted by
+#: tests/agreement/test_engine_deviations.py, which fails (telling us to re-enable the property) if it goes away.
+KNOWN_DEVIATIONS: dict[tuple[str, str], str] = {
+    (engine, prop): (
+        "MuJoCo's condim-4 elliptic cone couples sliding and torsional friction, "
+        "(f_t / mu f_n)^2 + (tau / gamma f_n)^2 <= 1, where the analytic soft-finger model bounds them separately: "
+        "the simulated MinGF is sqrt(F_friction^2 + F_torsion^2), up to 41 % above the analytic max(...) "
+        "(measured: 4.0 N vs 3.46 N for a 0.2 kg box, mu 0.3, gamma 1 mm, line 2 mm off the CoM)")
+    for engine, prop in (("mujoco", "lift"), ("mujoco", "lift-bounds"))
+}
+
+
+def engine_params(prop: str | None = None) -> list:
     out = []
     for name in sorted(set(EXPECTED_ENGINES) | set(available_engines())):
         marks = [pytest.mark.engine]
+        if prop is not None and (name, prop) in KNOWN_DEVIATIONS:
+            marks.append(pytest.mark.xfail(run=False, reason=KNOWN_DEVIATIONS[(name, prop)]))
         if name not in ENGINES:
             marks.append(pytest.mark.skip(reason=f"engine {name!r} is not registered in backends/registry.py yet"))
         elif not is_installed(name):

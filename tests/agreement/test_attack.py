@@ -12,7 +12,7 @@ from .engines import engine_params, property_settings
 from .strategies import attack_cases
 
 
-@pytest.mark.parametrize("engine", engine_params())
+@pytest.mark.parametrize("engine", engine_params("attack"))
 @property_settings("attack")
 @given(case=attack_cases())
 def test_attack_does_not_make_the_grasp_easier(engine, case):

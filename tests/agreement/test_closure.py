@@ -23,7 +23,7 @@ from .strategies import cases, no_closure_cases
 SLIP_ANGLE_DEG = TrialConfig().slip_angle_deg
 
 
-@pytest.mark.parametrize("engine", engine_params())
+@pytest.mark.parametrize("engine", engine_params("closure"))
 @property_settings("closure")
 @given(case=cases())
 def test_clear_closure_holds_the_analytic_bound(engine, case):
@@ -33,7 +33,7 @@ def test_clear_closure_holds_the_analytic_bound(engine, case):
     assert rec.ok, rec.text()
 
 
-@pytest.mark.parametrize("engine", engine_params())
+@pytest.mark.parametrize("engine", engine_params("no-closure"))
 @property_settings("no-closure")
 @given(case=no_closure_cases(kinds=("no torsion",)))
 def test_no_closure_fails_to_hold(engine, case):

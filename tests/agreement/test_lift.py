@@ -19,7 +19,7 @@ from .engines import engine_params, property_settings
 from .strategies import cases
 
 
-@pytest.mark.parametrize("engine", engine_params())
+@pytest.mark.parametrize("engine", engine_params("lift"))
 @property_settings("lift")
 @given(case=cases(centred=True))
 def test_lift_agreement(engine, case):
@@ -29,7 +29,7 @@ def test_lift_agreement(engine, case):
     assert rec.ok, rec.text()
 
 
-@pytest.mark.parametrize("engine", engine_params())
+@pytest.mark.parametrize("engine", engine_params("lift-bounds"))
 @property_settings("lift-bounds")
 @given(case=cases())
 def test_lift_bounds_any_com(engine, case):

@@ -15,7 +15,7 @@ from .engines import engine_params, property_settings
 from .strategies import grasp_pairs
 
 
-@pytest.mark.parametrize("engine", engine_params())
+@pytest.mark.parametrize("engine", engine_params("order"))
 @property_settings("order")
 @given(pair=grasp_pairs())
 def test_order_agreement(engine, pair):
