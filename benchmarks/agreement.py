@@ -53,11 +53,10 @@ def draw(strategy, n: int, seed_value: int) -> list[Any]:
     return out
 
 
-def run_property(name: str, strategy, check: Callable[[str, Any], checks.Record], engines: list[str], n: int,
-                 seed_value: int, log, pre: Callable[[Any], bool] | None = None) -> list[checks.Record]:
-    """Draw cases until `n` are applicable (or 20 n were drawn); each applicable case runs in every engine."""
+def run_property(name: str, pool: list[Any], check: Callable[[str, Any], checks.Record], engines: list[str], n: int,
+                 log, pre: Callable[[Any], bool] | None = None) -> list[checks.Record]:
+    """Take drawn cases until `n` are applicable; each applicable case runs in every engine."""
     records: list[checks.Record] = []
-    pool = draw(strategy, 20 * n, seed_value)
     applicable = 0
     seen: set[Any] = set()
     for case in pool:
@@ -182,9 +181,13 @@ def main() -> None:
     for prop in props:
         if prop not in plan:
             sys.exit(f"error: unknown property {prop!r}; choose from {', '.join(plan)}")
-        strat, fn, pre, share = plan[prop]
+    # Every pool is drawn before any case runs (agreement.engines imported every backend already): hypothesis
+    # draws from constants of the loaded modules, so the cases depend only on the seed, not on the engines run.
+    pools = {prop: draw(plan[prop][0], 20 * n_for(plan[prop][3]), args.seed) for prop in props}
+    for prop in props:
+        _, fn, pre, share = plan[prop]
         t = time.perf_counter()
-        recs = run_property(prop, strat, fn, engines, n_for(share), args.seed, log, pre)
+        recs = run_property(prop, pools[prop], fn, engines, n_for(share), log, pre)
         records += recs
         timings[prop] = time.perf_counter() - t
     summary = {

@@ -10,9 +10,21 @@ from __future__ import annotations
 import pytest
 from hypothesis import HealthCheck, settings
 
-from advgrasp_xsim.backends.registry import ENGINES, available_engines, is_installed
+from advgrasp_xsim.backends.registry import ENGINES, available_engines, backend_class, is_installed
 
 EXPECTED_ENGINES = ("pybullet", "mujoco", "sapien")
+
+
+def import_installed_backends() -> None:
+    """Import every installed backend module now. Hypothesis draws from constants it finds in the loaded local
+    modules, so examples would otherwise change as engines are imported lazily: with all of them loaded up front,
+    every engine and every run (whichever engines it runs) sees the same examples."""
+    for name in available_engines():
+        if is_installed(name):
+            backend_class(name)
+
+
+import_installed_backends()
 
 
 #: Measured deviations of an engine from the analytic model that a property cannot absorb (docs/AGREEMENT.md,
