@@ -22,9 +22,9 @@ def _root() -> None:
 
 
 app.command("metrics")(metrics.command)
+app.command("attack")(attack.command)
 app.command("trial")(trial.command)
 app.command("xsim")(xsim.command)
-app.command("attack")(attack.command)
 app.command("demo")(demo.command)
 
 

@@ -1,4 +1,4 @@
-"""Shared fixtures: the engine list (every registered backend), objects, scanned-objects directory, hypothesis profiles."""
+"""Shared fixtures: every registered engine, the scanned-objects directory, an isolated cache, hypothesis profiles."""
 
 from __future__ import annotations
 
@@ -15,7 +15,6 @@ settings.register_profile("thorough", max_examples=300, deadline=None, suppress_
 settings.load_profile(os.environ.get("ADVGRASP_HYPOTHESIS_PROFILE", "ci"))
 
 _REPO = Path(__file__).resolve().parents[1]
-SHARED_OBJECTS = Path(__file__).resolve().parents[2] / "shared" / "objects"
 
 
 def scanned_objects_dir() -> Path | None:
@@ -27,29 +26,12 @@ def scanned_objects_dir() -> Path | None:
     return None
 
 
-def scanned_root() -> Path | None:
-    """$ADVGRASP_OBJECTS, else ../shared/objects beside the repository, if it exists."""
-    env = os.environ.get("ADVGRASP_OBJECTS")
-    for p in ([Path(env)] if env else []) + [SHARED_OBJECTS]:
-        if (p / "MANIFEST.json").is_file():
-            return p
-    return None
-
-
 @pytest.fixture(scope="session")
 def objects_dir() -> Path:
     d = scanned_objects_dir()
     if d is None:
         pytest.skip("scanned objects not available: set ADVGRASP_OBJECTS or place them in ../shared/objects")
     return d
-
-
-@pytest.fixture(scope="session")
-def objects_root() -> Path:
-    root = scanned_root()
-    if root is None:
-        pytest.skip("scanned objects not found: set ADVGRASP_OBJECTS or provide ../shared/objects")
-    return root
 
 
 @pytest.fixture(autouse=True, scope="session")

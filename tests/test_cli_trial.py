@@ -59,9 +59,9 @@ def test_user_errors_are_one_line(args, message):
 
 @needs_pybullet
 @pytest.mark.scanned
-def test_trial_on_a_scanned_object(objects_root):
+def test_trial_on_a_scanned_object(objects_dir):
     """chips_can is a convex hull: no decomposition, so this stays quick (see the PyBullet pad test for CoACD)."""
-    p = _run("--object", "objects:chips_can", "--objects-dir", str(objects_root), "--metric", "mingf",
+    p = _run("--object", "objects:chips_can", "--objects-dir", str(objects_dir), "--metric", "mingf",
              "--json")
     assert p.returncode == 0, p.stderr
     d = json.loads(p.stdout)
