@@ -154,6 +154,32 @@ def _moment_free_force(case: Case, gravity_m_s2: float) -> float:
     return float(f)
 
 
+def coupled_min_force(case: Case, gravity_m_s2: float) -> float:
+    """The minimal grip force (N) if sliding and torsional friction shared one elliptic cone per contact,
+    ||(f_t1, f_t2, (mu / gamma) tau)|| <= mu f_n (MuJoCo's condim-4 contact), instead of the analytic model's two
+    separate bounds. A cvxpy problem (reference speed; only used to pick the cases where the two models agree)."""
+    import cvxpy as cp
+
+    from advgrasp_xsim.metrics.lift import gravity_wrench
+    from advgrasp_xsim.metrics.wrench import contact_maps
+
+    obj, cm = case.object(), case.contact_model
+    c = resolve_contacts(obj.mesh, case.grasp)
+    G = contact_maps(c.points, c.normals, obj.com)
+    n = len(c.points)
+    x = cp.Variable((n, 4))
+    w = gravity_wrench(obj.mass, np.array([0.0, 0.0, -gravity_m_s2]))
+    cons = [sum(G[i] @ x[i] for i in range(n)) == -w]
+    for i in range(n):
+        if cm.gamma > 0:
+            cons.append(cp.norm(cp.hstack([x[i, 1], x[i, 2], (cm.mu / cm.gamma) * x[i, 3]])) <= cm.mu * x[i, 0])
+        else:
+            cons += [cp.norm(x[i, 1:3]) <= cm.mu * x[i, 0], x[i, 3] == 0]
+    prob = cp.Problem(cp.Minimize(cp.max(x[:, 0])), cons)
+    prob.solve(solver=cp.CLARABEL)
+    return float(prob.value) if prob.status in ("optimal", "optimal_inaccurate") else math.inf
+
+
 def lift_bounds(engine: str, case: Case) -> Record:
     """Any CoM: moment-free analytic force - tolerance <= simulated MinGF <= analytic force + tolerance."""
     t0 = time.perf_counter()

@@ -27,25 +27,22 @@ def import_installed_backends() -> None:
 import_installed_backends()
 
 
-#: Measured deviations of an engine from the analytic model that a property cannot absorb (docs/AGREEMENT.md,
-#: Findings). Such a property is not run in that engine (xfail, run=False) and the deviation itself is asserted by
-#: tests/agreement/test_engine_deviations.py, which fails (telling us to re-enable the property) if it goes away.
-KNOWN_DEVIATIONS: dict[tuple[str, str], str] = {
-    (engine, prop): (
-        "MuJoCo's condim-4 elliptic cone couples sliding and torsional friction, "
-        "(f_t / mu f_n)^2 + (tau / gamma f_n)^2 <= 1, where the analytic soft-finger model bounds them separately: "
-        "the simulated MinGF is sqrt(F_friction^2 + F_torsion^2), up to 41 % above the analytic max(...) "
-        "(measured: 4.0 N vs 3.46 N for a 0.2 kg box, mu 0.3, gamma 1 mm, line 2 mm off the CoM)")
-    for engine, prop in (("mujoco", "lift"), ("mujoco", "lift-bounds"))
+#: Engines whose contact couples sliding and torsional friction in one elliptic cone (docs/AGREEMENT.md, Finding 5):
+#: the lift properties run there only on cases where that changes the analytic minimal force by at most
+#: `COUPLING_MARGIN` (checks.coupled_min_force); tests/agreement/test_engine_deviations.py asserts the coupling itself,
+#: and fails, telling us to drop the engine from this list, when the engine stops coupling them.
+COUPLED_FRICTION = {
+    "mujoco": "MuJoCo's condim-4 elliptic cone: (f_t / mu f_n)^2 + (tau / gamma f_n)^2 <= 1",
 }
+COUPLING_MARGIN = 0.02
 
 
 def engine_params(prop: str | None = None) -> list:
+    """pytest params for every expected or registered engine (`prop` names the property, for the record)."""
+    del prop
     out = []
     for name in sorted(set(EXPECTED_ENGINES) | set(available_engines())):
         marks = [pytest.mark.engine]
-        if prop is not None and (name, prop) in KNOWN_DEVIATIONS:
-            marks.append(pytest.mark.xfail(run=False, reason=KNOWN_DEVIATIONS[(name, prop)]))
         if name not in ENGINES:
             marks.append(pytest.mark.skip(reason=f"engine {name!r} is not registered in backends/registry.py yet"))
         elif not is_installed(name):

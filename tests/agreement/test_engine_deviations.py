@@ -1,7 +1,7 @@
-"""Measured deviations of an engine from the analytic contact model, asserted as they are (engines.KNOWN_DEVIATIONS).
+"""Measured deviations of an engine from the analytic contact model, asserted as they are (engines.COUPLED_FRICTION).
 
 If one of these tests fails, the engine now behaves like the analytic model (or differently again): update
-KNOWN_DEVIATIONS so that the property runs in that engine again, and docs/AGREEMENT.md.
+COUPLED_FRICTION so that the lift properties run on every case in that engine again, and docs/AGREEMENT.md.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import pytest
 from advgrasp_xsim.backends.registry import available_engines, is_installed
 from advgrasp_xsim.reports.agreement import lift_gravity, lift_tolerance_n
 
-from .checks import lift_agreement
+from .checks import coupled_min_force, lift_agreement
 from .strategies import Case
 
 
@@ -37,6 +37,7 @@ def test_mujoco_couples_sliding_and_torsional_friction(offset_mm):
     friction = load / (2 * case.mu)  # each finger carries half the load in friction
     torsion = load * (offset_mm / 1000) / (2 * case.gamma_m)  # and half the moment in torsion
     coupled = math.hypot(friction, torsion)
+    assert coupled_min_force(case, lift_gravity(TrialConfig())) == pytest.approx(coupled, rel=1e-3)
     rec = lift_agreement("mujoco", case)
     sim = rec.numbers["simulated_n"]
     analytic = rec.numbers["analytic_n"]

@@ -14,15 +14,29 @@ from __future__ import annotations
 import pytest
 from hypothesis import assume, given, note
 
-from .checks import lift_agreement, lift_bounds
-from .engines import engine_params, property_settings
-from .strategies import cases
+from advgrasp_xsim.backends.base import TrialConfig
+from advgrasp_xsim.reports.agreement import analytic_min_force, lift_gravity
+
+from .checks import coupled_min_force, lift_agreement, lift_bounds
+from .engines import COUPLED_FRICTION, COUPLING_MARGIN, engine_params, property_settings
+from .strategies import Case, cases
+
+
+def _assume_engine_contact_model_agrees(engine: str, case: Case) -> None:
+    """In an engine that couples sliding and torsional friction, only cases where coupling them changes the
+    analytic minimal force by at most COUPLING_MARGIN (Finding 5; the coupling itself is asserted in
+    test_engine_deviations.py)."""
+    if engine in COUPLED_FRICTION:
+        g = lift_gravity(TrialConfig())
+        f = analytic_min_force(case.object(), case.grasp, case.contact_model, case.mass_kg, g)
+        assume(coupled_min_force(case, g) <= (1 + COUPLING_MARGIN) * f)
 
 
 @pytest.mark.parametrize("engine", engine_params("lift"))
 @property_settings("lift")
 @given(case=cases(centred=True))
 def test_lift_agreement(engine, case):
+    _assume_engine_contact_model_agrees(engine, case)
     rec = lift_agreement(engine, case)
     note(rec.text())
     assume(rec.ok is not None)
@@ -36,6 +50,7 @@ def test_lift_bounds_any_com(engine, case):
     """Any CoM inside the object: the analytic force always suffices (simulated MinGF <= analytic + tolerance),
     and no grasp holds with less friction than gravity needs (>= the force with the CoM moved onto the grasp
     centre, minus the tolerance)."""
+    _assume_engine_contact_model_agrees(engine, case)
     rec = lift_bounds(engine, case)
     note(rec.text())
     assume(rec.ok is not None)
