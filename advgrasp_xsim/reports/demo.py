@@ -28,7 +28,7 @@ from advgrasp_xsim.grasps import default_grasp
 from advgrasp_xsim.metrics.evaluate import evaluate_grasp
 from advgrasp_xsim.models import ContactModel, ObjectSpec
 from advgrasp_xsim.objects import load_object
-from advgrasp_xsim.protocols.measure import UNITS, MetricOptions, analytic_prediction
+from advgrasp_xsim.protocols.measure import MetricOptions, analytic_prediction
 from advgrasp_xsim.protocols.result import METRICS, NAMES
 from advgrasp_xsim.reports.agreement import lift_gravity
 from advgrasp_xsim.reports.crossengine import Job, run_jobs, short
@@ -257,5 +257,4 @@ def _steps(params: dict[str, Any]) -> int:
     return AttackParams(**params).steps_per_cycle()
 
 
-__all__ = ["DEFAULT_OBJECT", "DemoCallbacks", "DemoOptions", "run_demo", "summary_markdown", "table_rows",
-           "UNITS"]
+__all__ = ["DEFAULT_OBJECT", "DemoCallbacks", "DemoOptions", "run_demo", "summary_markdown", "table_rows"]
