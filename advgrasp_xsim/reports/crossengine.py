@@ -55,8 +55,7 @@ def run_job(engine: str, metric: str, mode: str, obj: RigidObject, grasp: Grasp,
         backend = get_backend(engine)
         with backend:
             backend.setup(obj, grasp, cm, fingertip)  # type: ignore[arg-type]
-            guess = analytic if metric != "maxed" else None
-            res = measure(backend, metric, mode, opts, guess, progress)  # type: ignore[arg-type]
+            res = measure(backend, metric, mode, opts, analytic, progress)  # type: ignore[arg-type]
             return {"result": res.model_dump(mode="json")}
     except UserError as err:
         return {"error": str(err)}
