@@ -48,3 +48,21 @@ def engine(request: pytest.FixtureRequest) -> str:
     if not is_installed(name):
         pytest.skip(f"engine {name!r} not installed (pip install {ENGINES[name].package})")
     return name
+
+
+@pytest.fixture
+def late_first_finger(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Grippers are built with finger 0 starting 1.5 mm farther out than estimated (a late first contact)."""
+    import dataclasses
+
+    import advgrasp_xsim.backends.base as base_mod
+
+    real = base_mod.build_gripper
+
+    def late(*args, **kwargs):
+        g = real(*args, **kwargs)
+        f0 = g.fingers[0]
+        f0 = dataclasses.replace(f0, tip_start_m=f0.tip_start_m - 0.0015 * f0.closing)
+        return dataclasses.replace(g, fingers=(f0, *g.fingers[1:]))
+
+    monkeypatch.setattr(base_mod, "build_gripper", late)

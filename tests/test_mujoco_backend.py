@@ -82,20 +82,8 @@ def test_fingers_move_together_after_closing():
         assert abs((q[1] - q[0]) - locked) < 5e-4
 
 
-def test_three_fingers_close_independently_and_all_press(monkeypatch):
+def test_three_fingers_close_independently_and_all_press(late_first_finger):
     """Fingers are uncoupled while closing: one starting 1.5 mm too far out still arrives and presses with F."""
-    import dataclasses
-
-    import advgrasp_xsim.backends.base as base_mod
-
-    real = base_mod.build_gripper
-
-    def late_finger(*args, **kwargs):
-        g = real(*args, **kwargs)
-        f0 = dataclasses.replace(g.fingers[0], tip_start_m=g.fingers[0].tip_start_m - 0.0015 * g.fingers[0].closing)
-        return dataclasses.replace(g, fingers=(f0, *g.fingers[1:]))
-
-    monkeypatch.setattr(base_mod, "build_gripper", late_finger)
     obj = load_object("builtin:cylinder")
     with MuJoCoBackend() as b:
         b.setup(obj, default_grasp(obj, "three_finger"), ContactModel(), "point")

@@ -81,26 +81,3 @@ def test_composite_object_pads_hold_and_restore_exactly():
         a = run_disturbance(b, snap, d)
         fresh = run_trial(b, 50.0, 1.0, d)
     assert a.displacement_m == fresh.displacement_m
-
-
-def test_three_fingers_all_touch_when_one_arrives_late(monkeypatch):
-    """Regression: with rigidly coupled closing, two fingers jammed a scanned can by friction when the third
-    finger's first contact was 0.3 mm farther than estimated. Here finger 0 starts 1.5 mm too far out."""
-    import dataclasses
-
-    import advgrasp_xsim.backends.base as base_mod
-
-    real = base_mod.build_gripper
-
-    def late_finger(*args, **kwargs):
-        g = real(*args, **kwargs)
-        f0 = g.fingers[0]
-        f0 = dataclasses.replace(f0, tip_start_m=f0.tip_start_m - 0.0015 * f0.closing)
-        return dataclasses.replace(g, fingers=(f0, *g.fingers[1:]))
-
-    monkeypatch.setattr(base_mod, "build_gripper", late_finger)
-    obj = load_object("builtin:cylinder")
-    with PyBulletBackend() as b:
-        b.setup(obj, default_grasp(obj, "three_finger"), ContactModel(mu=0.8), "point")
-        r = run_trial(b, 50.0, 1.0)
-    assert r.held and min(r.closing_forces_n) > 45.0, r.closing_forces_n

@@ -212,20 +212,3 @@ def test_composite_object_pads_hold_and_restore_exactly():
         a = run_disturbance(b, snap, d)
         fresh = run_trial(b, 50.0, 1.0, d)
     assert a.valid and a.displacement_m == fresh.displacement_m
-
-
-def test_three_fingers_all_touch_when_one_arrives_late(monkeypatch):
-    """Uncoupled closing: a finger starting 1.5 mm farther out still reaches the object before coupling."""
-    real = base_mod.build_gripper
-
-    def late_finger(*args, **kwargs):
-        g = real(*args, **kwargs)
-        f0 = dataclasses.replace(g.fingers[0], tip_start_m=g.fingers[0].tip_start_m - 0.0015 * g.fingers[0].closing)
-        return dataclasses.replace(g, fingers=(f0, *g.fingers[1:]))
-
-    monkeypatch.setattr(base_mod, "build_gripper", late_finger)
-    obj = load_object("builtin:cylinder")
-    with get_backend("sapien") as b:
-        b.setup(obj, default_grasp(obj, "three_finger"), ContactModel(), "point")
-        r = run_trial(b, 20.0, 1.0)
-    assert r.held and min(r.closing_forces_n) > 10.0, r.closing_forces_n

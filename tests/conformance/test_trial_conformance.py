@@ -198,3 +198,16 @@ def test_result_records_engine_and_settings(engine):
     assert r.engine == engine and engine in r.engine_version
     assert r.settings["timestep_s"] > 0 and r.trial_config["slip_distance_m"] == 0.02
     assert r.status == "capped" and r.bound == ">=" and r.bound_value == 1.5 and r.value is None
+
+
+@pytest.mark.parametrize("mu, grip_n, min_closing_n", [(0.8, 50.0, 45.0), (0.6, 20.0, 10.0)])
+def test_three_fingers_all_touch_when_one_arrives_late(engine, late_first_finger, mu, grip_n, min_closing_n):
+    """Regression: with rigidly coupled closing, two fingers jammed a scanned can by friction when the third
+    finger's first contact was 0.3 mm farther than estimated. Here finger 0 starts 1.5 mm too far out; the
+    fingers close independently, so all three still press with the grip force before they are coupled."""
+    obj = load_object("builtin:cylinder")
+    b = get_backend(engine)
+    with b:
+        b.setup(obj, default_grasp(obj, "three_finger"), ContactModel(mu=mu), "point")
+        r = run_trial(b, grip_n, 1.0)
+    assert r.held and min(r.closing_forces_n) > min_closing_n, r.closing_forces_n
