@@ -117,6 +117,12 @@ class _Template:
         self.settings.tol_gap_abs = 1e-9
         self.settings.tol_gap_rel = 1e-9
         self.settings.tol_feas = 1e-9
+        self._fallback_settings = clarabel.DefaultSettings()
+        self._fallback_settings.verbose = False
+        self._fallback_settings.presolve_enable = False
+        self._fallback_settings.max_iter = 1000
+        self._fallback_settings.tol_gap_abs = self._fallback_settings.tol_gap_rel = 1e-7
+        self._fallback_settings.tol_feas = 1e-7
 
     def matrix(self, G: np.ndarray, mu: float, gamma: float, direction: np.ndarray | None = None) -> sp.csc_matrix:
         vals = self._values.copy()
@@ -129,17 +135,25 @@ class _Template:
 
     def solve(self, G: np.ndarray, mu: float, gamma: float, w_ext: np.ndarray,
               direction: np.ndarray | None = None, grip_n: float = 0.0) -> ForceSolution | None:
-        A = self.matrix(G, mu, gamma, direction)
+        # Torsion as a fraction of the normal force (tau = gamma * s, |s| <= f_n): the problem stays well scaled
+        # for any gamma, including tiny ones where |tau| <= gamma f_n made the interior-point method stall.
+        G = G.copy()
+        G[:, 3:, 3] *= gamma
+        A = self.matrix(G, mu, 1.0, direction)
         b = np.zeros(self.m)
         b[:6] = -w_ext
         b[self._grip_rows] = grip_n
         sol = clarabel.DefaultSolver(self.P, self.q, A, b, self.cones, self.settings).solve()
+        if sol.status not in _SOLVED and sol.status not in _INFEASIBLE:
+            # Rare borderline cases stall at the tight default tolerances: retry once, looser and longer.
+            sol = clarabel.DefaultSolver(self.P, self.q, A, b, self.cones, self._fallback_settings).solve()
         if sol.status in _INFEASIBLE:
             return None
         if sol.status not in _SOLVED:
             raise RuntimeError(f"Clarabel failed on the balance problem: {sol.status}")
         z = np.asarray(sol.x)
-        local = z[: 4 * self.n].reshape(self.n, 4)
+        local = z[: 4 * self.n].reshape(self.n, 4).copy()
+        local[:, 3] *= gamma  # back to N m
         return ForceSolution(normal_forces=local[:, 0].copy(), local=local, value=float(z[-1]))
 
 
