@@ -8,7 +8,7 @@ reports MaxLM >= cap rather than looping on. Mass changes scale the inertia with
 from __future__ import annotations
 
 from advgrasp_xsim.backends.base import Backend
-from advgrasp_xsim.protocols.result import Ledger, LevelRecord, Progress, ProtocolResult, from_sweep
+from advgrasp_xsim.protocols.result import Ledger, LevelRecord, Progress, ProtocolResult, from_sweep, record_level
 from advgrasp_xsim.protocols.sweep import Mode, Outcome, grid_last, grid_value, search
 from advgrasp_xsim.protocols.trial import run_trial
 
@@ -30,10 +30,8 @@ def max_liftable_mass(backend: Backend, mode: Mode = "fast", grip_force_n: float
         return grid_value(start_kg, step_kg, k)
 
     def test(k: int) -> Outcome:
-        r = ledger.add(run_trial(backend, grip_force_n, value(k)), f"MaxLM {value(k):g} kg")
-        levels.append(LevelRecord(value=value(k), outcome=r.outcome, trials=1, displacement_m=r.displacement_m,
-                                  rotation_deg=r.rotation_deg, invalid_reasons=r.invalid_reasons))
-        return r.outcome  # type: ignore[return-value]
+        r = run_trial(backend, grip_force_n, value(k))
+        return record_level(ledger, levels, r, value(k), f"MaxLM {value(k):g} kg")  # type: ignore[return-value]
 
     guess = None if guess_kg is None else round((guess_kg - start_kg) / step_kg)
     out = search(test, last, mode, guess)

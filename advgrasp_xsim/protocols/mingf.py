@@ -8,7 +8,7 @@ minimal grip force). Every trial is fresh (reset, close, lift, hold): the grip f
 from __future__ import annotations
 
 from advgrasp_xsim.backends.base import Backend
-from advgrasp_xsim.protocols.result import Ledger, LevelRecord, Progress, ProtocolResult, from_sweep
+from advgrasp_xsim.protocols.result import Ledger, LevelRecord, Progress, ProtocolResult, from_sweep, record_level
 from advgrasp_xsim.protocols.sweep import Mode, Outcome, grid_last, grid_value, search
 from advgrasp_xsim.protocols.trial import run_trial
 
@@ -30,10 +30,8 @@ def min_grasp_force(backend: Backend, mode: Mode = "fast", mass_kg: float = MASS
         return grid_value(start_n, -step_n, k)
 
     def test(k: int) -> Outcome:
-        r = ledger.add(run_trial(backend, value(k), mass_kg), f"MinGF {value(k):g} N")
-        levels.append(LevelRecord(value=value(k), outcome=r.outcome, trials=1, displacement_m=r.displacement_m,
-                                  rotation_deg=r.rotation_deg, invalid_reasons=r.invalid_reasons))
-        return r.outcome  # type: ignore[return-value]
+        r = run_trial(backend, value(k), mass_kg)
+        return record_level(ledger, levels, r, value(k), f"MinGF {value(k):g} N")  # type: ignore[return-value]
 
     guess = None if guess_n is None else round((start_n - guess_n) / step_n)
     out = search(test, last, mode, guess)

@@ -90,6 +90,14 @@ class Ledger:
         return time.perf_counter() - self.t0
 
 
+def record_level(ledger: Ledger, levels: list[LevelRecord], r: TrialResult, value: float, label: str) -> str:
+    """Count one single-trial grid level (MinGF, MaxLM), keep its record, and return its outcome."""
+    ledger.add(r, label)
+    levels.append(LevelRecord(value=value, outcome=r.outcome, trials=1, displacement_m=r.displacement_m,
+                              rotation_deg=r.rotation_deg, invalid_reasons=r.invalid_reasons))
+    return r.outcome
+
+
 def base_fields(backend: Backend) -> dict[str, Any]:
     """What every result records about the engine, object, gripper and settings."""
     assert backend.obj is not None and backend.gripper is not None and backend.contact_model is not None
