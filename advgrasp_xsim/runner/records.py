@@ -1,0 +1,125 @@
+"""The benchmark's result records: what the store holds for each finished job and what reports read.
+
+This module is the contract between the runner (which writes these records) and the report builders (which
+read them and never recompute a number differently). Fields may be added; none is renamed or removed without
+bumping `RECORDS_VERSION`. Units: forces N, masses kg, lengths m, times s; LC and GS dimensionless.
+
+A *variant* is the object a grasp is measured on: `origin` (the suite mesh) or the adversarial mesh an attack
+method made for that very grasp (`alc`, `ags`, `advgrasp`). A grasp is named by (object, family, rank).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, Field
+
+RECORDS_VERSION = 1
+
+Variant = Literal["origin", "alc", "ags", "advgrasp"]
+VARIANTS: tuple[str, ...] = ("origin", "alc", "ags", "advgrasp")
+ATTACK_METHODS: tuple[str, ...] = ("alc", "ags", "advgrasp")
+#: mingf / maxlm / maxed are the protocols; `hold` is the DNN-vs-physics verdict (50 N, 1 kg, bad beyond
+#: 0.03 m or 10 degrees).
+MeasureKind = Literal["mingf", "maxlm", "maxed", "hold"]
+JobStatus = Literal["pending", "running", "done", "failed", "invalid"]
+
+
+class GraspRef(BaseModel):
+    """Which suite grasp: object name, family, rank; and its gripper."""
+
+    object: str
+    family: str
+    rank: int
+    gripper: str
+
+
+class AttackRecord(BaseModel):
+    """One finished attack job: the adversarial mesh for (grasp, method, seed, settings)."""
+
+    key: str = Field(..., description="sha256 of every input of the job")
+    grasp: GraspRef
+    method: str
+    seed: int
+    settings_hash: str
+    status: JobStatus
+    reason: str | None = None
+    mesh_sha256: str | None = Field(None, description="the adversarial mesh, stored as meshes/<sha>.obj beside "
+                                                      "the store")
+    lc_before: float | None = None
+    lc_after: float | None = None
+    gs_before: float | None = None
+    gs_after: float | None = None
+    chamfer_m: float | None = None
+    hausdorff_m: float | None = None
+    l2_m: float | None = None
+    diagonal_m: float | None = Field(None, description="the original's bounding-box diagonal")
+    evaluations: int | None = None
+    seconds: float | None = None
+    package_version: str = ""
+    result: dict[str, Any] = Field(default_factory=dict, description="the full attack.json (AttackResult)")
+
+
+class MeasurementRecord(BaseModel):
+    """One finished measurement job: a metric of a grasp on a variant in one engine."""
+
+    key: str
+    grasp: GraspRef
+    variant: str
+    attack_key: str | None = Field(None, description="the attack job whose mesh this measured (None for origin)")
+    engine: str
+    engine_version: str | None = None
+    metric: MeasureKind
+    mode: str
+    fingertip: str
+    contact_model: dict[str, Any] = Field(default_factory=dict)
+    settings_hash: str
+    seed: int
+    status: JobStatus = Field(..., description="done: a valid result; invalid: the simulation went bad; failed: "
+                                               "the job raised, crashed its worker or timed out")
+    reason: str | None = None
+    value: float | None = Field(None, description="the measured value (unit), None when only a bound is known")
+    bound: str | None = Field(None, description="'=', '>', '<', ... as ProtocolResult.bound")
+    bound_value: float | None = None
+    protocol_status: str | None = Field(None, description="ProtocolResult.status: ok, not_held_at_start, capped, "
+                                                          "invalid; for hold: held / slipped")
+    unit: str = ""
+    resolution: float | None = Field(None, description="the protocol's grid step (0.2 N, 0.1 kg, 1 N)")
+    analytic: float | None = Field(None, description="the analytic prediction of the same metric")
+    held: bool | None = Field(None, description="hold kind only: physics' verdict")
+    trials: int | None = None
+    wall_seconds: float | None = None
+    package_version: str = ""
+    result: dict[str, Any] = Field(default_factory=dict, description="the full ProtocolResult / TrialResult JSON")
+
+
+class ClassifierRecord(BaseModel):
+    """One classifier job: a learned classifier's judgement of a grasp on a variant."""
+
+    key: str
+    grasp: GraspRef
+    variant: str
+    attack_key: str | None = None
+    classifier: str = Field(..., description="pointnetgpd or package.module:callable")
+    status: JobStatus
+    reason: str | None = None
+    score: float | None = Field(None, description="probability that the grasp is good, in [0, 1]")
+    good: bool | None = Field(None, description="score >= threshold")
+    threshold: float = 0.5
+    seed: int = 0
+    package_version: str = ""
+    result: dict[str, Any] = Field(default_factory=dict)
+
+
+class BenchmarkData(BaseModel):
+    """Everything a report reads from one store."""
+
+    store: str
+    suite_file: str | None = None
+    suite_sha256: str | None = None
+    package_version: str = ""
+    run_settings: dict[str, Any] = Field(default_factory=dict, description="the bench run's arguments")
+    jobs_by_status: dict[str, int] = Field(default_factory=dict, description="pending / running / ... counts")
+    attacks: list[AttackRecord] = Field(default_factory=list)
+    measurements: list[MeasurementRecord] = Field(default_factory=list)
+    classifications: list[ClassifierRecord] = Field(default_factory=list)
