@@ -1,4 +1,4 @@
-"""Agreement figures: the property generators of tests/agreement run directly (no pytest), per engine.
+"""Agreement figures: the property generators of advgrasp_xsim.testing run directly (no pytest), per engine.
 
 For every property the same hypothesis strategy as the test draws cases from `--seed`; each case runs in every
 engine (the same cases in all engines), until the property has its number of applicable examples (the test's
@@ -32,7 +32,7 @@ sys.path[:0] = [str(_REPO), str(_REPO / "tests")]  # this checkout, never an ins
 from hypothesis import HealthCheck, Phase, given, seed, settings  # noqa: E402
 
 from advgrasp_xsim.backends.registry import available_engines, get_backend, is_installed  # noqa: E402
-from agreement import checks, strategies  # noqa: E402
+from advgrasp_xsim.testing import checks, strategies  # noqa: E402
 from agreement.engines import EXPECTED_ENGINES, examples  # noqa: E402
 
 PROFILES = {"ci": 25, "thorough": 300}  # max_examples of the two profiles in tests/conftest.py

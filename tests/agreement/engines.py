@@ -10,31 +10,22 @@ from __future__ import annotations
 import pytest
 from hypothesis import HealthCheck, settings
 
-from advgrasp_xsim.backends.registry import ENGINES, available_engines, backend_class, is_installed
+from advgrasp_xsim.backends.deviations import COUPLED_FRICTION
+from advgrasp_xsim.backends.registry import ENGINES, available_engines, is_installed
+from advgrasp_xsim.testing.checks import COUPLING_MARGIN
+from advgrasp_xsim.testing.engines import import_installed_backends
 
 EXPECTED_ENGINES = ("pybullet", "mujoco", "sapien")
 
-
-def import_installed_backends() -> None:
-    """Import every installed backend module now. Hypothesis draws from constants it finds in the loaded local
-    modules, so examples would otherwise change as engines are imported lazily: with all of them loaded up front,
-    every engine and every run (whichever engines it runs) sees the same examples."""
-    for name in available_engines():
-        if is_installed(name):
-            backend_class(name)
-
-
 import_installed_backends()
 
-
-#: Engines whose contact couples sliding and torsional friction in one elliptic cone (docs/AGREEMENT.md, Finding 5):
-#: the lift properties run there only on cases where that changes the analytic minimal force by at most
-#: `COUPLING_MARGIN` (checks.coupled_min_force); tests/agreement/test_engine_deviations.py asserts the coupling itself,
-#: and fails, telling us to drop the engine from this list, when the engine stops coupling them.
-COUPLED_FRICTION = {
-    "mujoco": "MuJoCo's condim-4 elliptic cone: (f_t / mu f_n)^2 + (tau / gamma f_n)^2 <= 1",
-}
-COUPLING_MARGIN = 0.02
+#: COUPLED_FRICTION (advgrasp_xsim/backends/deviations.py): engines whose contact couples sliding and torsional
+#: friction in one elliptic cone (docs/AGREEMENT.md, Finding 5): the lift properties run there only on cases where
+#: that changes the analytic minimal force by at most COUPLING_MARGIN (checks.coupled_min_force);
+#: tests/agreement/test_engine_deviations.py asserts the coupling itself, and fails, telling us to drop the engine
+#: from the registry, when the engine stops coupling them.
+__all__ = ["COUPLED_FRICTION", "COUPLING_MARGIN", "EXPECTED_ENGINES", "engine_params", "examples",
+           "import_installed_backends", "property_settings"]
 
 
 def engine_params(prop: str | None = None) -> list:

@@ -7,9 +7,10 @@ from __future__ import annotations
 import pytest
 from hypothesis import assume, given, note
 
-from .checks import attack_agreement
+from advgrasp_xsim.testing.checks import attack_agreement
+from advgrasp_xsim.testing.strategies import attack_cases
+
 from .engines import engine_params, property_settings
-from .strategies import attack_cases
 
 
 @pytest.mark.parametrize("engine", engine_params("attack"))

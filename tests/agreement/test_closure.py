@@ -16,9 +16,10 @@ from hypothesis import assume, given, note
 
 from advgrasp_xsim.backends.base import TrialConfig
 
-from .checks import closure_agreement, lift_capability_of, swing_to_rest_deg
+from advgrasp_xsim.testing.checks import closure_agreement, lift_capability_of, swing_to_rest_deg
+from advgrasp_xsim.testing.strategies import cases, no_closure_cases
+
 from .engines import engine_params, property_settings
-from .strategies import cases, no_closure_cases
 
 SLIP_ANGLE_DEG = TrialConfig().slip_angle_deg
 

@@ -1,7 +1,7 @@
-"""Measured deviations of an engine from the analytic contact model, asserted as they are (engines.COUPLED_FRICTION).
+"""Measured deviations of an engine from the analytic contact model, asserted as they are (backends.deviations).
 
 If one of these tests fails, the engine now behaves like the analytic model (or differently again): update
-COUPLED_FRICTION so that the lift properties run on every case in that engine again, and docs/AGREEMENT.md.
+advgrasp_xsim/backends/deviations.py so that the lift properties run on every case in that engine again, and docs/AGREEMENT.md.
 """
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ import pytest
 from advgrasp_xsim.backends.registry import available_engines, is_installed
 from advgrasp_xsim.reports.agreement import lift_gravity, lift_tolerance_n
 
-from .checks import coupled_min_force, lift_agreement
-from .strategies import Case
+from advgrasp_xsim.testing.cases import Case
+from advgrasp_xsim.testing.checks import coupled_min_force, lift_agreement
 
 
 def _box_case(offset_m: float) -> Case:

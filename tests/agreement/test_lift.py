@@ -16,10 +16,11 @@ from hypothesis import assume, given, note
 
 from advgrasp_xsim.backends.base import TrialConfig
 from advgrasp_xsim.reports.agreement import analytic_min_force, lift_gravity
+from advgrasp_xsim.testing.cases import Case
+from advgrasp_xsim.testing.checks import coupled_min_force, lift_agreement, lift_bounds
+from advgrasp_xsim.testing.strategies import cases
 
-from .checks import coupled_min_force, lift_agreement, lift_bounds
 from .engines import COUPLED_FRICTION, COUPLING_MARGIN, engine_params, property_settings
-from .strategies import Case, cases
 
 
 def _assume_engine_contact_model_agrees(engine: str, case: Case) -> None:

@@ -10,9 +10,10 @@ from __future__ import annotations
 import pytest
 from hypothesis import assume, given, note
 
-from .checks import order_agreement
+from advgrasp_xsim.testing.checks import order_agreement
+from advgrasp_xsim.testing.strategies import grasp_pairs
+
 from .engines import engine_params, property_settings
-from .strategies import grasp_pairs
 
 
 @pytest.mark.parametrize("engine", engine_params("order"))

@@ -14,8 +14,8 @@ from advgrasp_xsim.contacts import resolve_contacts
 from advgrasp_xsim.metrics.evaluate import evaluate_grasp
 from advgrasp_xsim.reports.agreement import lift_gravity, lift_tolerance_n, peak_lift_acceleration
 
-from .checks import swing_to_rest_deg
-from .strategies import CENTRED_M, cases, grasp_pairs, no_closure_cases
+from advgrasp_xsim.testing.checks import swing_to_rest_deg
+from advgrasp_xsim.testing.strategies import CENTRED_M, cases, grasp_pairs, no_closure_cases
 
 FAST = settings(max_examples=30, deadline=None)
 

@@ -1,5 +1,5 @@
 """The agreement properties as plain functions: run one generated case in one engine, return the numbers and
-the verdict. Used by the hypothesis tests (tests/agreement/test_*.py) and, without pytest, by
+the verdict. Used by the hypothesis tests (tests/agreement/test_*.py, users' tests), the `check` command and
 `benchmarks/agreement.py`. No pytest or hypothesis imports here.
 
 Every check returns a `Record`: `ok` is True or False when the property applies to the case and None when
@@ -33,7 +33,7 @@ from advgrasp_xsim.protocols.result import ProtocolResult
 from advgrasp_xsim.protocols.trial import run_disturbance, settled_hold
 from advgrasp_xsim.reports.agreement import analytic_min_force, lift_gravity, lift_tolerance_n
 
-from .strategies import Case
+from advgrasp_xsim.testing.cases import AnyCase, Case
 
 FINGERTIP = "point"
 #: Order agreement applies to two grasps whose analytic minimal forces differ by more than this factor.
@@ -48,6 +48,9 @@ CLOSURE_DIRECTIONS = 16
 SMALL_FORCE_FRACTION = 0.2
 #: Attack agreement applies when the attack lowered LC by more than this fraction.
 ATTACK_LC_MARGIN = 0.10
+#: Lift properties in an engine that couples sliding and torsional friction (backends.deviations.COUPLED_FRICTION)
+#: apply where coupling them changes the analytic minimal force by at most this fraction (`coupled_min_force`).
+COUPLING_MARGIN = 0.02
 
 
 @dataclass

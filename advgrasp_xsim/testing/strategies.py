@@ -21,82 +21,31 @@ a cylinder, or across a capsule's dome).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from functools import lru_cache
 
 from hypothesis import strategies as st
 
-from advgrasp_xsim.models import ContactModel, Grasp, ObjectSpec
-from advgrasp_xsim.objects import RigidObject, load_object
+from advgrasp_xsim.testing.cases import Case
 
 #: The sphere fingertip's radius plus a margin: closing lines stay this far from the edges of a flat face (m).
 EDGE_MARGIN_M = 0.007
 MAX_WIDTH_MM = 75
-MU = st.integers(30, 100).map(lambda v: v / 100)
-GAMMA_M = st.integers(10, 500).map(lambda v: v / 10_000)  # 1 to 50 mm
-MASS_KG = st.integers(20, 200).map(lambda v: v / 100)
 
 
-@dataclass(frozen=True)
-class Case:
-    """One generated object + grasp + contact model; hashable so that objects and results can be cached."""
+def _grid(lo: float, hi: float, per_unit: int) -> st.SearchStrategy[float]:
+    """Values lo..hi on a grid of 1 / per_unit (the integer k drawn is the value times per_unit).
 
-    shape: str  # box, cylinder, capsule
-    dims_m: tuple[float, ...]  # box (x, y, z) size; cylinder and capsule (radius, height of the straight part)
-    mass_kg: float
-    com_m: tuple[float, float, float] | None  # None: uniform density
-    gripper: str
-    contacts_m: tuple[tuple[float, float, float], ...]
-    closing: tuple[tuple[float, float, float], ...]
-    mu: float
-    gamma_m: float
-    label: str = ""  # how the grasp was made (shown in reports)
-    approach: tuple[float, float, float] = (0.0, 0.0, -1.0)
-
-    @property
-    def source(self) -> str:
-        if self.shape == "box":
-            return "builtin:box?size=" + ",".join(f"{v:g}" for v in self.dims_m)
-        r, h = self.dims_m
-        return f"builtin:{self.shape}?radius={r:g}&height={h:g}"
-
-    @property
-    def spec(self) -> ObjectSpec:
-        return ObjectSpec(source=self.source, mass=self.mass_kg, com=self.com_m)
-
-    @property
-    def grasp(self) -> Grasp:
-        return Grasp(gripper=self.gripper, contacts=list(self.contacts_m), closing=list(self.closing),
-                     approach=self.approach)
-
-    @property
-    def contact_model(self) -> ContactModel:
-        return ContactModel(mu=self.mu, gamma=self.gamma_m)
-
-    def object(self) -> RigidObject:
-        return _load(self.source, self.mass_kg, self.com_m)
-
-    def with_grasp(self, other: Case) -> Case:
-        """This object and contact model with `other`'s grasp."""
-        return Case(self.shape, self.dims_m, self.mass_kg, self.com_m, other.gripper, other.contacts_m,
-                    other.closing, self.mu, self.gamma_m, other.label, other.approach)
-
-    def describe(self) -> str:
-        """A readable, exact recipe of the case (what a shrunk counterexample prints)."""
-        def v(p: tuple[float, ...], scale: float = 1000.0) -> str:
-            return "(" + ", ".join(f"{x * scale:.4g}" for x in p) + ")"
-
-        pts = ", ".join(v(p) for p in self.contacts_m)
-        dirs = ", ".join(v(d, 1.0) for d in self.closing)
-        com = "uniform density" if self.com_m is None else f"CoM {v(self.com_m)} mm"
-        return (f"object {self.source}, mass {self.mass_kg:g} kg, {com}; "
-                f"{self.gripper} grasp [{self.label}] through {pts} mm closing {dirs}; "
-                f"mu {self.mu:g}, gamma {self.gamma_m * 1000:g} mm; point fingertips")
+    Why the bounds are computed and not written as integers: hypothesis also draws integers from the constants it
+    finds in loaded local modules (|k| >= 100 only), so an integer literal such as 500 in this module would change
+    every derandomised example of the repository's agreement tests. tests/test_testing_api.py checks that this
+    package adds no such constant."""
+    return st.integers(round(lo * per_unit), round(hi * per_unit)).map(lambda v: v / per_unit)
 
 
-@lru_cache(maxsize=64)
-def _load(source: str, mass: float, com: tuple[float, float, float] | None) -> RigidObject:
-    return load_object(ObjectSpec(source=source, mass=mass, com=com))
+#: Degrees in a half turn, a full turn and a third of one (floats: see `_grid`).
+HALF_TURN_DEG, FULL_TURN_DEG, THIRD_TURN_DEG = 180.0, 360.0, 120.0
+MU = _grid(0.30, 1.00, 100)
+GAMMA_M = _grid(0.001, 0.050, 10_000)  # 1 to 50 mm
+MASS_KG = _grid(0.20, 2.00, 100)
 
 
 #: Faces around the built-in cylinder (32) and capsule (24): grasp lines aim at face centres, so no line meets
@@ -108,7 +57,7 @@ def _mm(lo: float, hi: float) -> st.SearchStrategy[float]:
     """A length in metres on a 1 mm grid within [lo, hi] metres (shrinks toward 0 when 0 is inside)."""
     a, b = math.ceil(lo * 1000 - 1e-9), math.floor(hi * 1000 + 1e-9)
     if a > b:
-        a = b = round((lo + hi) * 500)
+        a = b = round((lo + hi) * 1000 / 2)
     return st.integers(a, b).map(lambda k: k / 1000)
 
 
@@ -158,7 +107,7 @@ def two_finger_grasps(draw, shape: str, dims: tuple[float, ...], com: tuple[floa
         return (a, b), (tuple(-x for x in e), tuple(e)), f"box across {'xy'[k]}"
     r, h = dims
     n = SECTIONS[shape]
-    ang = math.radians((draw(st.integers(0, n // 2 - 1)) + 0.5) * 360 / n)  # through opposite face centres
+    ang = math.radians((draw(st.integers(0, n // 2 - 1)) + 0.5) * FULL_TURN_DEG / n)  # through opposite face centres
     z = _clip(com[2] + draw(_mm(-0.015, 0.015)), h / 2 - EDGE_MARGIN_M)
     e = _unit(ang)
     a = (r * e[0], r * e[1], z)
@@ -171,9 +120,9 @@ def three_finger_grasps(draw, shape: str, dims: tuple[float, ...], com: tuple[fl
     """(contacts, closing, label) of three fingers 120 degrees apart around a cylinder or capsule."""
     r, h = dims
     n = SECTIONS[shape]
-    a0 = math.radians((draw(st.integers(0, n // 3 - 1)) + 0.5) * 360 / n)  # the first finger on a face centre
+    a0 = math.radians((draw(st.integers(0, n // 3 - 1)) + 0.5) * FULL_TURN_DEG / n)  # the first finger on a face centre
     z = _clip(com[2] + draw(_mm(-0.015, 0.015)), h / 2 - EDGE_MARGIN_M)
-    dirs = [_unit(a0 + math.radians(120 * i)) for i in range(3)]
+    dirs = [_unit(a0 + math.radians(THIRD_TURN_DEG * i)) for i in range(3)]
     pts = tuple((r * d[0], r * d[1], z) for d in dirs)
     closing = tuple(tuple(-x for x in d) for d in dirs)
     return pts, closing, f"three fingers from {math.degrees(a0):.0f} deg"
@@ -211,7 +160,7 @@ def cases(draw, gripper: str | None = None, gamma: st.SearchStrategy[float] = GA
 
 
 #: Torsion lengths for grasp pairs: small enough that moving the closing line off the CoM changes the force.
-PAIR_GAMMA_M = st.integers(10, 100).map(lambda v: v / 10_000)  # 1 to 10 mm
+PAIR_GAMMA_M = _grid(0.001, 0.010, 10_000)  # 1 to 10 mm
 
 
 @st.composite
@@ -242,13 +191,13 @@ NO_CLOSURE_KINDS = ("no torsion", "outside the cone (cylinder)", "outside the co
 def no_closure_cases(draw, kinds: tuple[str, ...] = NO_CLOSURE_KINDS):
     """Two-finger grasps without force closure (GS = 0), by one of the `kinds` of construction."""
     kind = draw(st.sampled_from(kinds))
-    mass, mu = draw(MASS_KG), draw(st.integers(30, 60).map(lambda v: v / 100))
+    mass, mu = draw(MASS_KG), draw(_grid(0.30, 0.60, 100))
     if kind == "no torsion":
         base = draw(cases(gripper="two_finger", gamma=st.just(0.0)))
         return Case(base.shape, base.dims_m, mass, base.com_m, base.gripper, base.contacts_m, base.closing, mu,
                     0.0, "no torsion, " + base.label)
     gamma = draw(GAMMA_M)
-    ang = math.radians(draw(st.integers(0, 179)))
+    ang = math.radians(draw(st.integers(0, int(HALF_TURN_DEG) - 1)))
     e = _unit(ang)
     n = (-e[1], e[0], 0.0)
     cone = math.atan(mu)
