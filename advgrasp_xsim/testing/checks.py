@@ -33,7 +33,7 @@ from advgrasp_xsim.protocols.result import ProtocolResult
 from advgrasp_xsim.protocols.trial import run_disturbance, settled_hold
 from advgrasp_xsim.reports.agreement import analytic_min_force, lift_gravity, lift_tolerance_n
 
-from advgrasp_xsim.testing.cases import AnyCase, Case
+from advgrasp_xsim.testing.cases import AnyCase
 
 FINGERTIP = "point"
 #: Order agreement applies to two grasps whose analytic minimal forces differ by more than this factor.
@@ -53,9 +53,18 @@ ATTACK_LC_MARGIN = 0.10
 COUPLING_MARGIN = 0.02
 
 
+#: The four verdicts a record can have (`Record.verdict`).
+VERDICTS = ("pass", "fail", "explained", "n/a")
+
+
 @dataclass
 class Record:
-    """One property checked on one case in one engine."""
+    """One property checked on one case in one engine (or, for the cross-engine property, in several).
+
+    `ok`: True / False when the property applies, None when its premise does not hold. `explained_by`: the keys
+    of documented engine deviations (advgrasp_xsim.backends.deviations) whose premise applies to a failing case
+    and whose measured size covers it (advgrasp_xsim.testing.explain): such a record is "explained", not passed.
+    """
 
     prop: str
     engine: str
@@ -64,11 +73,34 @@ class Record:
     numbers: dict[str, Any] = field(default_factory=dict)
     why: str = ""
     wall_s: float = 0.0
+    explained_by: tuple[str, ...] = ()
+
+    @property
+    def verdict(self) -> str:
+        """pass, fail, explained (a failure a documented deviation accounts for) or n/a."""
+        if self.ok is None:
+            return "n/a"
+        if self.ok:
+            return "pass"
+        return "explained" if self.explained_by else "fail"
+
+    @property
+    def failed(self) -> bool:
+        """The property applies, does not hold, and no documented deviation explains it."""
+        return self.verdict == "fail"
 
     def text(self) -> str:
         nums = ", ".join(f"{k} {_fmt(v)}" for k, v in self.numbers.items())
         verdict = {True: "holds", False: "FAILS", None: "does not apply"}[self.ok]
+        if self.explained_by:
+            verdict = "differs, explained by " + ", ".join(self.explained_by)
         return f"[{self.prop} in {self.engine}] {verdict}: {self.why}\n  case: {self.case}\n  numbers: {nums}"
+
+    def assert_holds(self) -> None:
+        """Raise AssertionError with the readable account when the record is a failure (not n/a, not explained).
+        In a hypothesis test call `assume(rec.ok is not None)` first, so inapplicable cases are not counted."""
+        if self.failed:
+            raise AssertionError(self.text())
 
 
 def _fmt(v: Any) -> str:
@@ -103,7 +135,7 @@ def _measurable(force_n: float) -> bool:
     return math.isfinite(force_n) and force_n + lift_tolerance_n(force_n) < mingf.START_N
 
 
-def _analytic(case: Case, engine_config) -> tuple[float, float]:
+def _analytic(case: AnyCase, engine_config) -> tuple[float, float]:
     """(uncorrected, lift-corrected) analytic minimal grip force (N) for the case's mass."""
     obj, gr, cm = case.object(), case.grasp, case.contact_model
     return (analytic_min_force(obj, gr, cm, obj.mass, engine_config.gravity_m_s2),
@@ -115,7 +147,7 @@ def _mingf(b, mass_kg: float, guess: float | None) -> ProtocolResult:
 
 
 # -------------------------------------------------------------------------------------- 1. lift agreement
-def lift_agreement(engine: str, case: Case) -> Record:
+def lift_agreement(engine: str, case: AnyCase) -> Record:
     """Simulated MinGF within max(10 %, 0.5 N) of the lift-corrected analytic minimal grip force."""
     t0 = time.perf_counter()
     obj = case.object()
@@ -143,7 +175,7 @@ def lift_agreement(engine: str, case: Case) -> Record:
     return Record("lift", engine, case.describe(), ok, nums, why, time.perf_counter() - t0)
 
 
-def _moment_free_force(case: Case, gravity_m_s2: float) -> float:
+def _moment_free_force(case: AnyCase, gravity_m_s2: float) -> float:
     """Analytic minimal force with the CoM moved horizontally onto the grasp centre (the contacts' centroid): what
     friction alone must carry, no gravity moment."""
     from advgrasp_xsim.metrics.lift import min_grip_force
@@ -157,7 +189,7 @@ def _moment_free_force(case: Case, gravity_m_s2: float) -> float:
     return float(f)
 
 
-def coupled_min_force(case: Case, gravity_m_s2: float) -> float:
+def coupled_min_force(case: AnyCase, gravity_m_s2: float) -> float:
     """The minimal grip force (N) if sliding and torsional friction shared one elliptic cone per contact,
     ||(f_t1, f_t2, (mu / gamma) tau)|| <= mu f_n (MuJoCo's condim-4 contact), instead of the analytic model's two
     separate bounds. A cvxpy problem (reference speed; only used to pick the cases where the two models agree)."""
@@ -183,7 +215,7 @@ def coupled_min_force(case: Case, gravity_m_s2: float) -> float:
     return float(prob.value) if prob.status in ("optimal", "optimal_inaccurate") else math.inf
 
 
-def lift_bounds(engine: str, case: Case) -> Record:
+def lift_bounds(engine: str, case: AnyCase) -> Record:
     """Any CoM: moment-free analytic force - tolerance <= simulated MinGF <= analytic force + tolerance."""
     t0 = time.perf_counter()
     obj = case.object()
@@ -216,7 +248,7 @@ def _order(a: float, b: float) -> int:
     return (a > b) - (a < b)
 
 
-def order_agreement(engine: str, first: Case, second: Case) -> Record:
+def order_agreement(engine: str, first: AnyCase, second: AnyCase) -> Record:
     """Analytic minimal forces differ by > 25 %: simulated MinGF orders the grasps the same way, and LC and
     simulated MaxLM (at 50 N) order them the same way (LC high = MaxLM high)."""
     t0 = time.perf_counter()
@@ -285,7 +317,7 @@ def order_agreement(engine: str, first: Case, second: Case) -> Record:
 
 
 # ----------------------------------------------------------------------------------- 3. closure agreement
-def swing_to_rest_deg(case: Case) -> float:
+def swing_to_rest_deg(case: AnyCase) -> float:
     """Two fingers without torsion are a pivot: how far (degrees) the object must turn about the grasp axis until
     its CoM hangs straight below it (180 when the CoM is above the axis it falls over; 0 on the axis)."""
     obj = case.object()
@@ -301,7 +333,7 @@ def swing_to_rest_deg(case: Case) -> float:
     return float(np.degrees(np.arccos(np.clip(cosang, -1.0, 1.0))))
 
 
-def lift_capability_of(case: Case) -> float:
+def lift_capability_of(case: AnyCase) -> float:
     """Analytic LC of the case's grasp (0: no contact forces balance gravity)."""
     return evaluate_grasp(case.object(), case.grasp, case.contact_model).lc
 
@@ -313,7 +345,7 @@ def _bounds(obj: RigidObject, grasp: Grasp, cm: ContactModel, mass: float, gravi
                            CLOSURE_GRIP_N, dirs)
 
 
-def closure_agreement(engine: str, case: Case) -> Record:
+def closure_agreement(engine: str, case: AnyCase) -> Record:
     """GS = 0: fails to hold at 50 N, or slips under a small pulse (20 % of the grip force) along some direction.
     Clear closure (GS > 1e-3): holds, along every direction, a pulse as large as the analytic static bound."""
     t0 = time.perf_counter()
@@ -402,7 +434,7 @@ SHORT_ATTACK = {"method": "advgrasp", "cycles": 2, "alpha": 0.9}
 
 
 @lru_cache(maxsize=16)
-def attacked(case: Case, seed: int = 0):
+def attacked(case: AnyCase, seed: int = 0):
     """(AttackResult, adversarial RigidObject) of the case's grasp, cached: every engine uses the same one."""
     from advgrasp_xsim.attack.run import AttackParams, run_attack
 
@@ -412,7 +444,7 @@ def attacked(case: Case, seed: int = 0):
     return result, obj.with_mesh(mesh, name=f"{obj.name} (adversarial)")
 
 
-def attack_agreement(engine: str, case: Case, seed: int = 0) -> Record:
+def attack_agreement(engine: str, case: AnyCase, seed: int = 0) -> Record:
     """An attack that lowers LC by more than 10 % does not make the grasp easier in simulation: the simulated
     MinGF on the adversarial object is not lower than on the original by more than the lift tolerance."""
     t0 = time.perf_counter()
