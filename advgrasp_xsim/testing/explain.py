@@ -24,7 +24,7 @@ model, not a difference between engines: the cross-engine property uses only eng
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 
 from advgrasp_xsim.backends.base import TrialConfig
 from advgrasp_xsim.backends.deviations import COUPLED_FRICTION, DEVIATIONS, Deviation
@@ -59,7 +59,7 @@ class Forces:
         return self.moment_free_n < (1 - TORSION_BINDS_MARGIN) * self.analytic_n
 
 
-@lru_cache(maxsize=256)
+@cache
 def forces(case: AnyCase) -> Forces:
     """The case's analytic forces under the default trial's lift (what every backend's TrialConfig uses)."""
     g = lift_gravity(TrialConfig())

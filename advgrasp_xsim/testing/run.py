@@ -109,23 +109,34 @@ def run_checks(cases: list[tuple[str, AnyCase]], engines: list[str], properties:
     for cid, case in cases:
         if "lift" in properties:
             for e in engines:
-                rec = explain_lift(checks.lift_agreement(e, case), case)
+                rec = guarded("lift", e, case, lambda: explain_lift(checks.lift_agreement(e, case), case))
                 lift.setdefault(cid, {})[e] = rec
                 add(cid, rec)
         if "closure" in properties:
             for e in engines:
-                add(cid, checks.closure_agreement(e, case))
+                add(cid, guarded("closure", e, case, lambda: checks.closure_agreement(e, case)))
         if "engines" in properties:
+            label = ",".join(engines)
             if len(engines) < 2:
-                add(cid, Record("engines", ",".join(engines), case.describe(), None, {},
+                add(cid, Record("engines", label, case.describe(), None, {},
                                 "the cross-engine property needs two engines"))
             else:
-                add(cid, engines_agreement(engines, case, lift.get(cid)))
+                add(cid, guarded("engines", label, case, lambda: engines_agreement(engines, case, lift.get(cid))))
     if "order" in properties:
         for (ia, ca), (ib, cb) in order_pairs(cases):
             for e in engines:
-                add(f"{ia}+{ib}", explain_order(checks.order_agreement(e, ca, cb), ca, cb))
+                add(f"{ia}+{ib}", guarded("order", e, ca, lambda: explain_order(checks.order_agreement(e, ca, cb),
+                                                                                ca, cb)))
     return out
+
+
+def guarded(prop: str, engine: str, case: AnyCase, run: Callable[[], Record]) -> Record:
+    """The check's record; a grasp the toolkit refuses to execute (UserError, e.g. the gripper cannot reach it)
+    becomes an n/a record that says why, so nothing asked for is dropped silently."""
+    try:
+        return run()
+    except UserError as err:
+        return Record(prop, engine, case.describe(), None, {}, f"cannot run this case: {err}")
 
 
 def summary(results: list[Checked]) -> dict[str, dict[str, dict[str, int]]]:

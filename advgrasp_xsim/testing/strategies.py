@@ -13,6 +13,10 @@ millimetre of gamma) so that a shrunk counterexample prints as a short, exact re
   capsules, 120 degrees apart, closing toward the axis. The approach is top-down.
 - Contact model: mu 0.3 to 1.0, gamma 1 to 50 mm (the method's 0.3 m would make torsion never bind).
 
+For your own objects and grasps: `grasps_on_mesh` (antipodal-ish lines through a mesh within the stroke),
+`from_grasps` (your planner's list), `contact_models` (mu and gamma within given ranges) and `mesh_cases`, which
+combines them into `MeshCase`s the checks take.
+
 `no_closure_cases()` draws grasps without force closure on purpose: no torsion (gamma = 0) with the CoM off
 the grasp axis, and closing lines whose contact normals lie outside the friction cone (a line off the axis of
 a cylinder, or across a capsule's dome).
@@ -21,10 +25,16 @@ a cylinder, or across a capsule's dome).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from typing import Any
 
+import numpy as np
+import trimesh
 from hypothesis import strategies as st
 
-from advgrasp_xsim.testing.cases import Case
+from advgrasp_xsim.models import ContactModel, Grasp, ObjectSpec
+from advgrasp_xsim.objects import RigidObject, load_object
+from advgrasp_xsim.testing.cases import Case, MeshCase
 
 #: The sphere fingertip's radius plus a margin: closing lines stay this far from the edges of a flat face (m).
 EDGE_MARGIN_M = 0.007
@@ -237,3 +247,89 @@ def attack_cases(draw):
     contacts, closing, label = draw(two_finger_grasps(base.shape, base.dims_m, (0.0, 0.0, 0.0)))
     return Case(base.shape, base.dims_m, base.mass_kg, None, "two_finger", contacts, closing, base.mu,
                 base.gamma_m, label)
+
+
+# ------------------------------------------------------------------------------- the user's objects and grasps
+#: How many surface points `grasps_on_mesh` tries (written as a power: see `_grid`).
+MESH_CANDIDATES = 2**8
+#: A mesh line is "antipodal-ish" when the surface normal at its far end lies within this angle of the line.
+ANTIPODAL_DEG = 30.0
+
+
+def contact_models(mu: tuple[float, float] = (0.3, 1.0),
+                   gamma_m: tuple[float, float] = (0.001, 0.05)) -> st.SearchStrategy[ContactModel]:
+    """Contact models with mu in [lo, hi] on a 0.01 grid and gamma (m) in [lo, hi] on a 0.1 mm grid.
+
+    A single value is a range of one: `contact_models(mu=(0.6, 0.6))`."""
+    for name, (lo, hi) in (("mu", mu), ("gamma_m", gamma_m)):
+        if not lo <= hi:
+            raise ValueError(f"{name} range must be (low, high), got {(lo, hi)}")
+    return st.builds(lambda m, g: ContactModel(mu=m, gamma=g), _grid(mu[0], mu[1], 100),
+                     _grid(gamma_m[0], gamma_m[1], 10_000))
+
+
+def from_grasps(grasps: Sequence[Grasp]) -> st.SearchStrategy[Grasp]:
+    """One of the given grasps (e.g. your planner's output); shrinks toward the first."""
+    items = list(grasps)
+    if not items:
+        raise ValueError("from_grasps needs at least one grasp")
+    return st.sampled_from(items)
+
+
+def mesh_lines(mesh: trimesh.Trimesh, max_width_m: float = MAX_WIDTH_MM / 1000, min_width_m: float = 0.005,
+               antipodal_deg: float = ANTIPODAL_DEG, candidates: int = MESH_CANDIDATES,
+               seed: int = 0) -> list[Grasp]:
+    """Two-finger grasps along surface normals through the mesh: from a surface point p (area-weighted sample,
+    reproducible from `seed`), along the inward normal, to where the line leaves the solid (q). Kept when the
+    width |pq| lies in [min_width_m, max_width_m] (the 2F-85's 85 mm stroke less the fingers' start clearance)
+    and the normal at q is within `antipodal_deg` of the line; sorted by that angle, then width (the most
+    antipodal first). Vectorised ray casts (trimesh)."""
+    pts, faces = trimesh.sample.sample_surface(mesh, candidates, seed=seed)
+    inward = -mesh.face_normals[faces]
+    origins = pts + inward * 1e-6
+    locs, rays, tris = mesh.ray.intersects_location(origins, inward, multiple_hits=True)
+    lines = []
+    for i in range(len(pts)):
+        hit = rays == i
+        if not hit.any():
+            continue
+        d = np.linalg.norm(locs[hit] - pts[i], axis=1)
+        k = np.argmin(np.where(d > 1e-5, d, np.inf))
+        width = float(d[k])
+        if not (min_width_m <= width <= max_width_m):
+            continue
+        n_q = mesh.face_normals[tris[hit][k]]
+        angle = float(np.degrees(np.arccos(np.clip(n_q @ inward[i], -1.0, 1.0))))
+        if angle > antipodal_deg:
+            continue
+        q = locs[hit][k]
+        e = tuple(float(x) for x in inward[i])
+        lines.append((round(angle, 6), round(width, 6), i, Grasp(
+            gripper="two_finger", contacts=[tuple(float(x) for x in pts[i]), tuple(float(x) for x in q)],
+            closing=[e, tuple(-x for x in e)])))
+    lines.sort(key=lambda t: t[:3])
+    return [g for *_, g in lines]
+
+
+def grasps_on_mesh(obj: RigidObject | trimesh.Trimesh | str, objects_dir: str | None = None,
+                   **kwargs: Any) -> st.SearchStrategy[Grasp]:
+    """Two-finger grasps drawn on a mesh (`mesh_lines`; the keyword arguments are its). `obj`: a RigidObject, a
+    trimesh or an object source string (mesh file, builtin:..., objects:NAME). ValueError if no line fits."""
+    mesh = obj if isinstance(obj, trimesh.Trimesh) else (
+        obj.mesh if isinstance(obj, RigidObject) else load_object(ObjectSpec(source=obj), objects_dir).mesh)
+    lines = mesh_lines(mesh, **kwargs)
+    if not lines:
+        raise ValueError("no grasp line through this mesh fits the stroke and the antipodal angle; "
+                         "raise max_width_m or antipodal_deg")
+    return st.sampled_from(lines)
+
+
+def mesh_cases(source: str, grasps: st.SearchStrategy[Grasp] | None = None,
+               models: st.SearchStrategy[ContactModel] | None = None, mass_kg: float = 1.0,
+               com_m: tuple[float, float, float] | None = None, objects_dir: str | None = None,
+               label: str = "user grasp") -> st.SearchStrategy[MeshCase]:
+    """Cases on your object: `grasps` (default: `grasps_on_mesh(source)`), contact models (default:
+    `contact_models()`), your mass (kg) and CoM (m; None: uniform density)."""
+    g = grasps if grasps is not None else grasps_on_mesh(source, objects_dir)
+    m = models if models is not None else contact_models()
+    return st.builds(lambda gr, cm: MeshCase.make(source, gr, cm, mass_kg, com_m, label, objects_dir), g, m)
