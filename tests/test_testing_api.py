@@ -121,6 +121,7 @@ def test_mesh_lines_are_executable_two_finger_grasps():
         e = np.asarray(g.closing[0])
         assert np.linalg.norm(a - b) <= 0.075 + 1e-9
         assert np.allclose(np.asarray(g.closing[1]), -e) and np.linalg.norm(e) == pytest.approx(1.0)
+        assert abs(e[2]) <= math.sin(math.radians(strategies.MAX_TILT_DEG)) + 1e-9
         c = resolve_contacts(obj.mesh, g)
         assert np.allclose(c.points, [a, b], atol=1e-6)
         angles.append(math.degrees(math.acos(np.clip(-c.normals[1] @ e, -1, 1))))
@@ -128,6 +129,8 @@ def test_mesh_lines_are_executable_two_finger_grasps():
     assert angles == sorted(angles)  # the most antipodal first: what a shrunk example shows
     with pytest.raises(ValueError, match="no grasp line"):
         strategies.grasps_on_mesh(obj, max_width_m=0.01)
+    steep = strategies.mesh_lines(obj.mesh, max_tilt_deg=None)
+    assert any(abs(g.closing[0][2]) > 0.99 for g in steep)  # the box's vertical lines, left out by default
 
 
 @settings(max_examples=20, deadline=None)

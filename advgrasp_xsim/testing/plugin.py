@@ -26,6 +26,8 @@ def pytest_addoption(parser: pytest.Parser) -> None:
 def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line("markers", f"{MARKER}: a slow physics-engine test (advgrasp-xsim); deselect with "
                                        f"-m 'not {MARKER}'")
+    if config.getoption(OPTION) is not None:
+        selected_engines(config)  # a wrong engine name is a usage error before collection
 
 
 def selected_engines(config: pytest.Config) -> list[str]:

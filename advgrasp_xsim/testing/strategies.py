@@ -254,6 +254,10 @@ def attack_cases(draw):
 MESH_CANDIDATES = 2**8
 #: A mesh line is "antipodal-ish" when the surface normal at its far end lies within this angle of the line.
 ANTIPODAL_DEG = 30.0
+#: Steepest closing line kept by default (degrees above the horizontal): on a steep line the lower finger carries
+#: the weight through the hand's rigidity, not the squeeze, so MinGF measures something else (docs/TESTING.md:
+#: vertical lines on the 6 x 10 x 6 cm box, 1 kg: analytic 13.9 N, PyBullet holds from 8.4 N).
+MAX_TILT_DEG = 30.0
 
 
 def contact_models(mu: tuple[float, float] = (0.3, 1.0),
@@ -277,15 +281,19 @@ def from_grasps(grasps: Sequence[Grasp]) -> st.SearchStrategy[Grasp]:
 
 
 def mesh_lines(mesh: trimesh.Trimesh, max_width_m: float = MAX_WIDTH_MM / 1000, min_width_m: float = 0.005,
-               antipodal_deg: float = ANTIPODAL_DEG, candidates: int = MESH_CANDIDATES,
-               seed: int = 0) -> list[Grasp]:
+               antipodal_deg: float = ANTIPODAL_DEG, max_tilt_deg: float | None = MAX_TILT_DEG,
+               candidates: int = MESH_CANDIDATES, seed: int = 0) -> list[Grasp]:
     """Two-finger grasps along surface normals through the mesh: from a surface point p (area-weighted sample,
     reproducible from `seed`), along the inward normal, to where the line leaves the solid (q). Kept when the
     width |pq| lies in [min_width_m, max_width_m] (the 2F-85's 85 mm stroke less the fingers' start clearance)
-    and the normal at q is within `antipodal_deg` of the line; sorted by that angle, then width (the most
+    and the normal at q is within `antipodal_deg` of the line, and the line rises at most `max_tilt_deg` above
+    the horizontal (None: any direction); sorted by that angle, then width (the most
     antipodal first). Vectorised ray casts (trimesh)."""
     pts, faces = trimesh.sample.sample_surface(mesh, candidates, seed=seed)
     inward = -mesh.face_normals[faces]
+    if max_tilt_deg is not None:
+        steep = np.degrees(np.arcsin(np.clip(np.abs(inward[:, 2]), 0.0, 1.0))) > max_tilt_deg
+        inward, pts = inward[~steep], pts[~steep]
     origins = pts + inward * 1e-6
     locs, rays, tris = mesh.ray.intersects_location(origins, inward, multiple_hits=True)
     lines = []
