@@ -74,6 +74,10 @@ def test_coupled_cone_explains_mujoco_only_near_the_coupled_force():
     assert explain.explaining("pybullet", case, 4.6) == ()
     assert "mujoco-coupled-cone" not in explain.explaining("mujoco", case, f.analytic_n)  # not higher
     assert "mujoco-coupled-cone" not in explain.explaining("mujoco", case, 9.0)  # far beyond the coupled force
+    # against the other engines (all lowered alike, e.g. by a tilt): above them by at most the coupling's increase
+    assert "mujoco-coupled-cone" in explain.explaining("mujoco", case, 4.0, reference_n=3.0)
+    assert explain.explaining("mujoco", case, 3.0, reference_n=4.0) == ()
+    assert explain.explaining("mujoco", case, 6.0, reference_n=3.0) == ()
 
 
 def test_off_centre_tilt_explains_a_lower_force_within_the_moment_free_bound():
@@ -82,7 +86,7 @@ def test_off_centre_tilt_explains_a_lower_force_within_the_moment_free_bound():
     assert f.moment_needs_force
     assert "off-centre-tilt" in explain.explaining("pybullet", case, 13.6)
     assert "off-centre-tilt" not in explain.explaining("pybullet", case, 0.5 * f.moment_free_n)
-    assert "off-centre-tilt" not in explain.explaining("pybullet", case, 13.6, engine_specific=True)
+    assert "off-centre-tilt" not in explain.explaining("pybullet", case, 13.6, reference_n=13.0)  # between engines
     rec = explain.explain_lift(Record("lift", "sapien", "", False, {"simulated_n": 13.6}), case)
     assert rec.verdict == "explained"
 

@@ -87,8 +87,8 @@ def engines_agreement(engines: list[str], case: AnyCase, lift_records: dict[str,
     outliers = [e for e in eff if abs(eff[e] - med) > tol / 2] or list(eff)
     if len(eff) == 2:
         outliers = list(eff)
-    explanations: dict[str, tuple[str, ...]] = {e: explaining(e, case, eff[e], engine_specific=True)
-                                                 for e in outliers}
+    explanations: dict[str, tuple[str, ...]] = {
+        e: explaining(e, case, eff[e], statistics.median(v for k, v in eff.items() if k != e)) for e in outliers}
     nums["outside"] = outliers
     rec = Record("engines", label, case.describe(), False, nums,
                  f"MinGF {shown}: spread {hi - lo:.3g} N beyond {tol:.3g} N{left_out}", time.perf_counter() - t0)

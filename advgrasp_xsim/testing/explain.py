@@ -7,11 +7,12 @@ record is reported as "explained", never as passed. Premises (all forces lift-co
 
 - mujoco-coupled-cone: MuJoCo, and coupling sliding and torsional friction in one cone raises the analytic force
   by more than COUPLING_MARGIN (`checks.coupled_min_force`); the simulated value is within the lift tolerance of
-  that coupled force.
+  that coupled force (against the other engines: above them by at most the coupling's increase plus that
+  tolerance, since an off-centre tilt can lower every engine alike).
 - sapien-narrow-face-torsion / sapien-torsion-creep: SAPIEN, and torsion binds (the analytic force with this gamma
   exceeds the force with unlimited torsion by more than TORSION_BINDS_MARGIN); the simulated value is above the
-  analytic one by at most 15 % (narrow face, Finding 6: 11-15 %) or 40 % (creep: 9.6 N against 6.92 N) plus the
-  lift tolerance.
+  analytic one (or the other engines) by at most 15 % (narrow face, Finding 6: 11-15 %) or 40 % (creep: 9.6 N
+  against 6.92 N) of the analytic force plus the lift tolerance.
 - off-centre-tilt (all engines): the gravity moment needs force (the analytic force with the CoM moved onto the
   grasp centre is more than TORSION_BINDS_MARGIN lower); the simulated value is below the analytic one and not
   below that moment-free force minus its tolerance (Finding 1: up to -37 %).
@@ -69,17 +70,23 @@ def forces(case: AnyCase) -> Forces:
     return Forces(f, coupled_min_force(case, g), _moment_free_force(case, g), unlimited)
 
 
-def _applies(dev: Deviation, engine: str, case: AnyCase, value_n: float) -> bool:
+def _applies(dev: Deviation, engine: str, case: AnyCase, value_n: float, reference_n: float | None) -> bool:
+    """Does `dev` account for `engine` measuring `value_n`: against the analytic force (reference None), or
+    against the other engines' `reference_n` (the cross-engine property)?"""
     fs = forces(case)
     f = fs.analytic_n
     if engine not in dev.engines:
         return False
     if dev.key == "mujoco-coupled-cone":
-        return (engine in COUPLED_FRICTION and fs.coupled_n > (1 + COUPLING_MARGIN) * f
-                and value_n > f and abs(value_n - fs.coupled_n) <= lift_tolerance_n(fs.coupled_n))
+        if not (engine in COUPLED_FRICTION and fs.coupled_n > (1 + COUPLING_MARGIN) * f):
+            return False
+        if reference_n is None:
+            return value_n > f and abs(value_n - fs.coupled_n) <= lift_tolerance_n(fs.coupled_n)
+        return reference_n < value_n <= reference_n + (fs.coupled_n - f) + lift_tolerance_n(fs.coupled_n)
     if dev.key in MEASURED_EXCESS:
-        return fs.torsion_binds and f < value_n <= (1 + MEASURED_EXCESS[dev.key]) * f + lift_tolerance_n(f)
-    if dev.key == "off-centre-tilt":
+        ref = f if reference_n is None else reference_n
+        return fs.torsion_binds and ref < value_n <= ref + MEASURED_EXCESS[dev.key] * f + lift_tolerance_n(f)
+    if dev.key == "off-centre-tilt" and reference_n is None:
         return (fs.moment_needs_force and value_n < f
                 and value_n >= fs.moment_free_n - lift_tolerance_n(fs.moment_free_n))
     return False
@@ -89,10 +96,12 @@ def _universal(dev: Deviation) -> bool:
     return dev.key in ("off-centre-tilt", "convex-hull-fill")
 
 
-def explaining(engine: str, case: AnyCase, value_n: float, engine_specific: bool = False) -> tuple[str, ...]:
-    """Keys of the documented deviations that account for `engine` measuring MinGF `value_n` (N) on `case`."""
+def explaining(engine: str, case: AnyCase, value_n: float, reference_n: float | None = None) -> tuple[str, ...]:
+    """Keys of the documented deviations that account for `engine` measuring MinGF `value_n` (N) on `case`:
+    against the analytic force, or (`reference_n` given: the other engines' MinGF) against the other engines, where
+    only engine-specific deviations count."""
     return tuple(d.key for d in DEVIATIONS
-                 if not (engine_specific and _universal(d)) and _applies(d, engine, case, value_n))
+                 if not (reference_n is not None and _universal(d)) and _applies(d, engine, case, value_n, reference_n))
 
 
 def explain_lift(rec: Record, case: AnyCase) -> Record:
