@@ -102,6 +102,7 @@ def test_cross_engine_property_on_given_measurements():
 
     assert engines_tolerance_n(3.4) == pytest.approx(0.6) and engines_tolerance_n(30.0) == pytest.approx(1.5)
     assert run([3.4, 3.4, 3.6]).verdict == "pass"
+    assert run([4.0, 3.4, 3.4]).verdict == "pass"  # a spread of exactly the tolerance (float noise ignored)
     rec = run([4.6, 3.4, 3.4])  # MuJoCo's coupled cone: explained, not passed
     assert rec.verdict == "explained" and rec.explained_by == ("mujoco-coupled-cone",), rec.text()
     assert rec.numbers["outside"] == ["mujoco"]

@@ -80,7 +80,7 @@ def engines_agreement(engines: list[str], case: AnyCase, lift_records: dict[str,
     nums.update(median_n=med, spread_n=hi - lo, tolerance_n=tol)
     shown = ", ".join(f"{e} {eff[e]:g} N" if e not in above else f"{e} not held at {mingf.START_N:g} N" for e in eff)
     left_out = f"; left out (invalid): {', '.join(invalid)}" if invalid else ""
-    if hi - lo <= tol:
+    if hi - lo <= tol + 1e-9:  # values on the 0.2 N grid: no float noise at the bound
         return Record("engines", label, case.describe(), True, nums,
                       f"MinGF {shown}: spread {hi - lo:.3g} N within {tol:.3g} N{left_out}", time.perf_counter() - t0)
     # which engines lie outside the band around the median, and does an engine-specific deviation explain each?
