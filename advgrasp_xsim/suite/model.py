@@ -13,6 +13,7 @@ import hashlib
 from pathlib import Path
 from typing import Any, Literal
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from advgrasp_xsim.errors import UserError
@@ -150,6 +151,17 @@ def file_sha256(path: str | Path) -> str:
     return h.hexdigest()
 
 
+def source_sha256(source: str) -> str:
+    """sha256 pin of a `builtin:` object (no mesh file): its generated vertices (float64) and faces (int64)."""
+    from advgrasp_xsim import catalog
+
+    mesh, _ = catalog.resolve_mesh(source)
+    h = hashlib.sha256()
+    h.update(np.ascontiguousarray(mesh.vertices, dtype=np.float64).tobytes())
+    h.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
+    return h.hexdigest()
+
+
 def load_suite(path: str | Path) -> Suite:
     """Read and validate a suite file; a wrong version, bad JSON or a bad field is a one-line UserError."""
     suite = load_json_model(Suite, path)
@@ -159,8 +171,16 @@ def load_suite(path: str | Path) -> Suite:
 
 
 def verify_meshes(suite: Suite, objects_dir: Path, names: list[str] | None = None) -> None:
-    """Check that each (named) object's mesh file in `objects_dir` has the suite's sha256; UserError if not."""
+    """Check that each (named) object's mesh file in `objects_dir` has the suite's sha256; UserError if not.
+
+    A `builtin:` object has no file: its generated mesh is hashed instead (`source_sha256`).
+    """
     for o in suite.objects if names is None else [suite.object(n) for n in names]:
+        if o.source.startswith("builtin:"):
+            if source_sha256(o.source) != o.mesh_sha256:
+                raise UserError(f"suite object {o.name}: the built-in mesh differs from the one this suite was "
+                                "built on (sha256 differs)")
+            continue
         p = objects_dir / o.mesh_file
         if not p.is_file():
             raise UserError(f"suite object {o.name}: mesh {p} not found")

@@ -1,0 +1,195 @@
+"""`advgrasp-xsim suite build | show | grasp`: the AdvGrasp-20 grasp suite (docs/SUITE.md).
+
+`build` samples the three grasp families per object, filters them (analytic force closure, coal collision,
+the PyBullet lift) and writes one versioned suite file; `show` tabulates a suite file; `grasp` writes one
+of its grasps as a grasp file every other command accepts. Reading a suite always checks the meshes'
+sha256 against the objects directory, so a suite built on other meshes is refused.
+"""
+
+from __future__ import annotations
+
+
+from pathlib import Path
+
+import typer
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from advgrasp_xsim.commands import common
+from advgrasp_xsim.errors import UserError
+from advgrasp_xsim.models import save_json_model
+from advgrasp_xsim.objects import objects_dir as default_objects_dir
+from advgrasp_xsim.suite.model import FAMILIES, Suite, SuiteObject, load_suite, verify_meshes
+
+app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
+                  help="The AdvGrasp-20 grasp suite: build, show, export one grasp.")
+
+ENGINE_ORDER = ("pybullet", "mujoco", "sapien")
+
+
+def _split(text: str | None) -> list[str] | None:
+    if text is None:
+        return None
+    items = [x.strip() for x in text.split(",") if x.strip()]
+    if not items:
+        raise UserError("--objects needs at least one name")
+    return items
+
+
+def _record_engines(text: str) -> tuple[str, ...]:
+    from advgrasp_xsim.backends.registry import ENGINES
+
+    if text.strip().lower() in ("", "none"):
+        return ()
+    names = tuple(x.strip() for x in text.split(",") if x.strip())
+    for n in names:
+        if n not in ENGINES:
+            raise UserError(f"--record-engines: unknown engine {n!r}; choose from {', '.join(sorted(ENGINES))}")
+        if n == "pybullet":
+            raise UserError("--record-engines: pybullet is the filter engine; its verdict is always recorded")
+    return names
+
+
+def _checked(path: Path, objects_dir: Path | None, no_verify: bool, names: list[str] | None = None) -> Suite:
+    suite = load_suite(path)
+    if no_verify:
+        return suite
+    scanned = [o for o in (suite.objects if names is None else [suite.object(n) for n in names])
+               if not o.source.startswith("builtin:")]
+    root = default_objects_dir(objects_dir)
+    if scanned and root is None:
+        raise UserError("the suite's meshes must be checked: pass --objects-dir (or set ADVGRASP_OBJECTS), "
+                        "or --no-verify")
+    verify_meshes(suite, root if root is not None else Path("."), names)
+    return suite
+
+
+@app.command("build")
+def build(
+    out: Path = typer.Option(..., "--out", help="suite file to write (JSON)"),
+    objects_dir: Path | None = common.ObjectsDirOpt,
+    objects: str | None = typer.Option(None, "--objects", help="comma-separated manifest names or builtin: "
+                                                               "sources (default: every manifest object)"),
+    seed: int = typer.Option(0, "--seed", help="seed; each object's RNG derives from it and the object name"),
+    workers: int = typer.Option(2, "--workers", min=1, help="parallel object builds (spawned processes)"),
+    record_engines: str = typer.Option("mujoco,sapien", "--record-engines",
+                                       help="engines whose verdicts are recorded next to PyBullet's (or none)"),
+    max_trials: int | None = typer.Option(None, "--max-trials", min=1,
+                                          help="PyBullet lift trials per family at most (default 30)"),
+) -> None:
+    """Build the grasp suite: three families per object, collision and lift filtered, one versioned file."""
+    from advgrasp_xsim.suite.build import build_suite, command_line, resolve_objects, write_suite
+    from advgrasp_xsim.suite.settings import LiftSettings, SuiteSettings
+
+    root = default_objects_dir(objects_dir)
+    refs = resolve_objects(_split(objects), root)
+    lift = LiftSettings(record_engines=_record_engines(record_engines),
+                        **({"max_trials_per_family": max_trials} if max_trials is not None else {}))
+    settings = SuiteSettings(lift=lift)
+    console = common.console
+    if out.exists() and out.is_dir():
+        raise UserError(f"--out {out} is a directory")
+
+    def line(name: str, o: SuiteObject, wall: float) -> None:
+        kept = " ".join(f"{f} {len(o.family_grasps(f))}" for f in FAMILIES)
+        msg = f"{name}: {kept} ({wall:.0f} s)"
+        if progress is not None:
+            progress.console.print(msg)
+            progress.advance(task)
+        else:
+            typer.echo(msg, err=True)
+
+    progress = None
+    if console.is_terminal:
+        progress = Progress(TextColumn("suite build"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                            console=console)
+        task = progress.add_task("objects", total=len(refs))
+        progress.start()
+    else:
+        typer.echo(f"suite build: {len(refs)} objects, {workers} workers, seed {seed}", err=True)
+    try:
+        suite, stats = build_suite(refs, root, seed, settings, command_line(), workers, on_done=line)
+    finally:
+        if progress is not None:
+            progress.stop()
+    write_suite(suite, out)
+    n = sum(len(o.grasps) for o in suite.objects)
+    short = sum(len(o.shortfalls) for o in suite.objects)
+    typer.echo(f"wrote {out}: {len(suite.objects)} objects, {n} grasps, {short} shortfalls; "
+               f"{stats.wall_s:.0f} s wall, {stats.cpu_s:.0f} s CPU in the object builds")
+
+
+def _rate(o: SuiteObject, family: str, engine: str) -> str:
+    gs = o.family_grasps(family)
+    vs = [g.holds.get(engine) for g in gs]
+    valid = [v for v in vs if v is not None and v.held is not None]
+    if not valid:
+        return "-"
+    return f"{sum(bool(v.held) for v in valid)}/{len(valid)}"
+
+
+def summary_rows(suite: Suite) -> list[dict]:
+    """One row per object and family: kept, widths, scores, hold counts per engine."""
+    rows = []
+    for o in suite.objects:
+        for f in FAMILIES:
+            gs = o.family_grasps(f)
+            rows.append({
+                "object": o.name, "family": f, "kept": len(gs),
+                "wanted": suite.settings.get("grasps_per_family", 5),
+                "width_mm": [round(g.width_m * 1000, 1) for g in gs],
+                "score_name": gs[0].score_name if gs else None,
+                "scores": [g.score for g in gs],
+                "holds": {e: _rate(o, f, e) for e in ENGINE_ORDER},
+            })
+    return rows
+
+
+@app.command("show")
+def show(
+    file: Path = typer.Argument(..., help="suite file"),
+    objects_dir: Path | None = common.ObjectsDirOpt,
+    no_verify: bool = typer.Option(False, "--no-verify", help="do not check the meshes' sha256"),
+    json: bool = common.JsonOpt,
+) -> None:
+    """Tabulate a suite: per object and family the grasps kept, widths, scores and hold verdicts."""
+    suite = _checked(file, objects_dir, no_verify)
+    rows = summary_rows(suite)
+    if json:
+        common.print_json({"name": suite.name, "version": suite.version, "seed": suite.seed,
+                           "command": suite.command, "rows": rows})
+        return
+    t = Table(title=f"{suite.name} (seed {suite.seed}, {len(suite.objects)} objects)")
+    for col in ("object", "family", "kept", "width mm", "score", *ENGINE_ORDER):
+        t.add_column(col)
+    for r in rows:
+        sc = r["scores"]
+        score = f"{r['score_name']} {min(sc):.3g}..{max(sc):.3g}" if sc else "-"
+        w = r["width_mm"]
+        t.add_row(r["object"], r["family"], f"{r['kept']}/{r['wanted']}",
+                  f"{min(w):.0f}..{max(w):.0f}" if w else "-", score, *(r["holds"][e] for e in ENGINE_ORDER))
+    from rich.console import Console
+
+    Console(width=140).print(t)
+
+
+@app.command("grasp")
+def grasp(
+    file: Path = typer.Argument(..., help="suite file"),
+    object: str = typer.Argument(..., help="object name in the suite"),  # noqa: A002
+    family: str = typer.Argument(..., help="dexnet, graspnet or gendex"),
+    rank: int = typer.Argument(..., help="1-based rank within the family"),
+    out: Path = typer.Option(..., "--out", help="grasp file to write (JSON)"),
+    objects_dir: Path | None = common.ObjectsDirOpt,
+    no_verify: bool = typer.Option(False, "--no-verify", help="do not check the mesh's sha256"),
+) -> None:
+    """Write one grasp of the suite as a grasp file (for metrics, trial, attack, xsim)."""
+    if family not in FAMILIES:
+        raise UserError(f"family must be one of {', '.join(FAMILIES)}, got {family!r}")
+    suite = _checked(file, objects_dir, no_verify, [object])
+    g = suite.grasp(object, family, rank)
+    save_json_model(g.grasp, out)
+    src = suite.object(object).source
+    typer.echo(f"wrote {out}: {object} {family} rank {rank} ({g.score_name} {g.score:.4g}); "
+               f"use it with --object {src} --grasp {out}")
+
