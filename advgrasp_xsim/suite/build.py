@@ -148,9 +148,10 @@ def build_object(ref: ObjectRef, objects_dir: Path | None, seed: int, settings: 
     try:
         for family in FAMILIES:
             rng = family_rng(seed, ref.name, family)
+            stages: dict[str, int] = {}
             cands = SAMPLERS[family](obj, rng, CANDIDATES_PER_FAMILY, settings=getattr(s, family),
                                      contact_model=ContactModel(mu=s.analytic_mu, gamma=s.analytic_gamma_m),
-                                     checker=checker)
+                                     checker=checker, stats=stages)
             verdicts: dict[int, HoldVerdict] = {}
 
             def lift(c: Candidate) -> bool:
@@ -161,7 +162,7 @@ def build_object(ref: ObjectRef, objects_dir: Path | None, seed: int, settings: 
             attempts = list(diverse_accepted(cands, lift, s.grasps_per_family, s.diversity,
                                              s.lift.max_trials_per_family))
             kept = [c for c, ok in attempts if ok]
-            stat = {"candidates": len(cands), "trials": len(attempts), "held": len(kept),
+            stat = {**{f"sampler_{k}": v for k, v in stages.items()}, "candidates": len(cands), "trials": len(attempts), "held": len(kept),
                     "slipped": sum(verdicts[id(c)].status == "slipped" for c, _ in attempts),
                     "invalid": sum(verdicts[id(c)].status in ("invalid", "error") for c, _ in attempts)}
             counts[family] = stat

@@ -67,12 +67,13 @@ def robust_epsilon(obj: RigidObject, mc: MeshCache, a: np.ndarray, b: np.ndarray
 
 def sample_dexnet(obj: RigidObject, rng: np.random.Generator, n: int = 100, *,
                   settings: DexnetSettings | None = None, contact_model: ContactModel | None = None,
-                  checker: CollisionChecker | None = None, check_collision: bool = True) -> list[Candidate]:
+                  checker: CollisionChecker | None = None, check_collision: bool = True,
+                  stats: dict[str, int] | None = None) -> list[Candidate]:
     """Up to `n` Dex-Net-style two-finger candidates, best robust epsilon first.
 
     Every candidate is antipodal, within the stroke, force closure at `contact_model` (default mu 0.6,
     gamma 0.3 m), fits the trial's pad hand and, with `check_collision`, is reachable by the hand proxy.
-    Deterministic for the state of `rng`.
+    Deterministic for the state of `rng`. `stats`, if given, receives the candidate count at each stage.
     """
     s = settings or DexnetSettings()
     cm = default_cm(contact_model)
@@ -83,7 +84,7 @@ def sample_dexnet(obj: RigidObject, rng: np.random.Generator, n: int = 100, *,
     offsets = rng.uniform(0, 2 * np.pi, size=len(axes))
     gs = np.array([gs_of(obj, np.stack([a[i], b[i]]), np.stack([na[i], nb[i]]), u[i], cm) for i in range(len(a))])
     out: list[Candidate] = []
-    scored_axes = 0
+    scored_axes = tried = free = 0
     for i in np.argsort(-gs, kind="stable"):
         if gs[i] <= 0 or scored_axes >= s.robust_top or len(out) >= n:
             break
@@ -93,7 +94,9 @@ def sample_dexnet(obj: RigidObject, rng: np.random.Generator, n: int = 100, *,
             appr = np.cos(th) * u[i] + np.sin(th) * w[i]
             g = Grasp(gripper="two_finger", contacts=[tuple(a[i]), tuple(b[i])],
                       closing=[tuple(axes[i]), tuple(-axes[i])], approach=tuple(appr))
+            tried += 1
             if (chk is None or chk.free(g)) and fits_gripper(obj, g):
+                free += 1
                 reachable.append(g)
         if not reachable:
             continue
@@ -103,4 +106,8 @@ def sample_dexnet(obj: RigidObject, rng: np.random.Generator, n: int = 100, *,
             out.append(Candidate(grasp=g, score=rob, score_name=SCORE_NAME, width_m=float(width[i]),
                                  gs=float(gs[i]), force_closure=True, tie_break=float(gs[i])))
     out.sort(key=lambda c: c.sort_key)
+    if stats is not None:
+        stats.update(lines=s.surface_points * s.directions_per_point, antipodal=len(a),
+                     force_closure=int((gs > 0).sum()), hand_poses_checked=tried, reachable=free,
+                     robust_scored_axes=scored_axes, returned=min(len(out), n))
     return out[:n]

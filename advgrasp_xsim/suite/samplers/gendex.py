@@ -97,12 +97,13 @@ def _propose(p: _Params, rng: np.random.Generator, s: GendexSettings) -> _Params
 
 def sample_gendex(obj: RigidObject, rng: np.random.Generator, n: int = 100, *,
                   settings: GendexSettings | None = None, contact_model: ContactModel | None = None,
-                  checker: CollisionChecker | None = None, check_collision: bool = True) -> list[Candidate]:
+                  checker: CollisionChecker | None = None, check_collision: bool = True,
+                  stats: dict[str, int] | None = None) -> list[Candidate]:
     """Up to `n` three-finger candidates, best GS first (the refined ones replace their seeds).
 
     Every candidate is force closure at `contact_model` (default mu 0.6, gamma 0.3 m), within the opening,
     fits the trial's pad hand and, with `check_collision`, is reachable by the hand proxy.
-    Deterministic for the state of `rng`.
+    Deterministic for the state of `rng`. `stats`, if given, receives the candidate count at each stage.
     """
     s = settings or GendexSettings()
     cm = default_cm(contact_model)
@@ -139,4 +140,6 @@ def sample_gendex(obj: RigidObject, rng: np.random.Generator, n: int = 100, *,
         if fits_gripper(obj, g):
             out.append(Candidate(grasp=g, score=gs, score_name=SCORE_NAME, width_m=width, gs=gs,
                                  force_closure=True, tie_break=gs))
+    if stats is not None:
+        stats.update(configurations=len(centres), valid=len(found), refined=len(refined), returned=len(out))
     return out

@@ -92,18 +92,22 @@ def grid_grasps(mc: MeshCache, rng: np.random.Generator, s: GraspnetSettings):
 
 def sample_graspnet(obj: RigidObject, rng: np.random.Generator, n: int = 100, *,
                     settings: GraspnetSettings | None = None, contact_model: ContactModel | None = None,
-                    checker: CollisionChecker | None = None, check_collision: bool = True) -> list[Candidate]:
+                    checker: CollisionChecker | None = None, check_collision: bool = True,
+                    stats: dict[str, int] | None = None) -> list[Candidate]:
     """Up to `n` GraspNet-style two-finger candidates, lowest friction label first (GS at mu 0.6 breaks ties).
 
     Every candidate has a label in the friction grid, is within the stroke, is force closure at
     `contact_model` (default mu 0.6, gamma 0.3 m), fits the trial's pad hand and, with `check_collision`,
-    is reachable by the hand proxy. Deterministic for the state of `rng`.
+    is reachable by the hand proxy. Deterministic for the state of `rng`. `stats`, if given, receives the
+    candidate count at each stage.
     """
     s = settings or GraspnetSettings()
     cm = default_cm(contact_model)
     chk = make_checker(obj, checker, check_collision)
     mc = MeshCache(obj)
     centres, axes, approach = grid_grasps(mc, rng, s)
+    if stats is not None:
+        stats.update(grid_drawn=len(centres), labelled=0, reachable=0, force_closure=0, returned=0)
     if len(centres) == 0:
         return []
     a, b, na, nb, hit = mc.cast_pairs(centres, axes)
@@ -113,6 +117,7 @@ def sample_graspnet(obj: RigidObject, rng: np.random.Generator, n: int = 100, *,
     order = [i for i in np.flatnonzero(ok)[np.argsort(label[ok], kind="stable")]]
     out: list[Candidate] = []
     evals = 0
+    fc = 0
     for i in order:
         if len(out) >= n or evals >= MAX_GS_EVALS:
             break
@@ -124,7 +129,10 @@ def sample_graspnet(obj: RigidObject, rng: np.random.Generator, n: int = 100, *,
         gs = gs_of(obj, np.stack([a[i], b[i]]), np.stack([na[i], nb[i]]), approach[i], cm)
         if gs <= 0 or not fits_gripper(obj, g):
             continue
+        fc += 1
         out.append(Candidate(grasp=g, score=float(label[i]), score_name=SCORE_NAME, width_m=float(width[i]),
                              gs=gs, force_closure=True, higher_is_better=False, tie_break=gs))
     out.sort(key=lambda c: c.sort_key)
+    if stats is not None:
+        stats.update(labelled=int(ok.sum()), reachable=evals, force_closure=fc, returned=len(out))
     return out
