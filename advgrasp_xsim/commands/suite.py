@@ -9,6 +9,7 @@ sha256 against the objects directory, so a suite built on other meshes is refuse
 from __future__ import annotations
 
 
+import re
 from pathlib import Path
 
 import typer
@@ -30,7 +31,8 @@ ENGINE_ORDER = ("pybullet", "mujoco", "sapien")
 def _split(text: str | None) -> list[str] | None:
     if text is None:
         return None
-    items = [x.strip() for x in text.split(",") if x.strip()]
+    # a comma followed by a letter starts a new name; builtin parameters keep theirs (size=0.3,0.3,0.3)
+    items = [x.strip() for x in re.split(r",(?=\s*[A-Za-z_])", text) if x.strip()]
     if not items:
         raise UserError("--objects needs at least one name")
     return items
@@ -145,12 +147,48 @@ def summary_rows(suite: Suite) -> list[dict]:
     return rows
 
 
+def hold_rates(suite: Suite) -> dict[str, dict[str, tuple[int, int]]]:
+    """family -> engine -> (held, valid verdicts) over all kept grasps."""
+    out: dict[str, dict[str, tuple[int, int]]] = {}
+    for f in FAMILIES:
+        for e in ENGINE_ORDER:
+            vs = [g.holds[e] for o in suite.objects for g in o.family_grasps(f) if e in g.holds]
+            valid = [v for v in vs if v.held is not None]
+            out.setdefault(f, {})[e] = (sum(bool(v.held) for v in valid), len(valid))
+    return out
+
+
+def markdown_summary(suite: Suite) -> str:
+    """The per-object table (kept per family, PyBullet/MuJoCo/SAPIEN holds) and the per-family hold rates."""
+    head = "| object | " + " | ".join(f"{f} kept | {f} holds pb/mj/sp" for f in FAMILIES) + " |"
+    lines = [head, "|---|" + "---|---|" * len(FAMILIES)]
+    for o in suite.objects:
+        cells = []
+        for f in FAMILIES:
+            cells.append(str(len(o.family_grasps(f))))
+            cells.append(" / ".join(_rate(o, f, e) for e in ENGINE_ORDER))
+        lines.append(f"| {o.name} | " + " | ".join(cells) + " |")
+    lines += ["", "| family | grasps kept | " + " | ".join(f"{e} hold rate" for e in ENGINE_ORDER) + " |",
+              "|---|---|" + "---|" * len(ENGINE_ORDER)]
+    rates = hold_rates(suite)
+    for f in FAMILIES:
+        kept = sum(len(o.family_grasps(f)) for o in suite.objects)
+        cells = []
+        for e in ENGINE_ORDER:
+            h, n = rates[f][e]
+            cells.append(f"{h}/{n} ({100 * h / n:.0f}%)" if n else "-")
+        lines.append(f"| {f} | {kept} of {len(suite.objects) * suite.settings.get('grasps_per_family', 5)} | "
+                     + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 @app.command("show")
 def show(
     file: Path = typer.Argument(..., help="suite file"),
     objects_dir: Path | None = common.ObjectsDirOpt,
     no_verify: bool = typer.Option(False, "--no-verify", help="do not check the meshes' sha256"),
     json: bool = common.JsonOpt,
+    markdown: bool = typer.Option(False, "--markdown", help="print the table and hold rates as Markdown"),
 ) -> None:
     """Tabulate a suite: per object and family the grasps kept, widths, scores and hold verdicts."""
     suite = _checked(file, objects_dir, no_verify)
@@ -158,6 +196,9 @@ def show(
     if json:
         common.print_json({"name": suite.name, "version": suite.version, "seed": suite.seed,
                            "command": suite.command, "rows": rows})
+        return
+    if markdown:
+        typer.echo(markdown_summary(suite))
         return
     t = Table(title=f"{suite.name} (seed {suite.seed}, {len(suite.objects)} objects)")
     for col in ("object", "family", "kept", "width mm", "score", *ENGINE_ORDER):

@@ -51,7 +51,9 @@ class GendexSettings(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    samples: int = Field(300, ge=1, description="initial three-finger configurations")
+    samples: int = Field(300, ge=1, description="three-finger configurations drawn per round")
+    min_valid: int = Field(40, ge=1, description="another round is drawn while fewer valid ones were found")
+    max_rounds: int = Field(4, ge=1, description="rounds at most")
     views: int = Field(40, ge=1, description="approach directions on a Fibonacci sphere")
     spread_deg: float = Field(20.0, ge=0, le=50, description="max change of the 120-deg finger spacing "
                                                              "(the Robotiq scissor joints)")

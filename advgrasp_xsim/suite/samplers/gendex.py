@@ -3,7 +3,8 @@
 GenDexGrasp (Li et al. 2023) is a learned generator of diverse dexterous grasps; no weights are available
 here, so this family keeps its role -- good, diverse three-finger grasps -- with an analytic recipe:
 a grasp is a centre inside the object, an approach direction (Fibonacci views), and three closing lines in
-the plane normal to the approach through the centre, 120 degrees apart with each spacing changed by up
+the plane normal to the approach through the centre (`samples` per round, more rounds while fewer than
+`min_valid` are valid, at most `max_rounds`), 120 degrees apart with each spacing changed by up
 to `spread_deg` (the scissor joints of fingers 1 and 2); each finger travels inward from outside to its
 first contact. Samples that are force closure (GS > 0 at mu 0.6, gamma 0.3 m), within the 155 mm opening
 and reachable by the hand proxy are kept; the best `refine_top` are refined by hill climbing (normal
@@ -109,18 +110,23 @@ def sample_gendex(obj: RigidObject, rng: np.random.Generator, n: int = 100, *,
     cm = default_cm(contact_model)
     chk = make_checker(obj, checker, check_collision)
     mc = MeshCache(obj)
-    centres = interior_points(obj, rng, s.samples)
     views = fibonacci_sphere(s.views)
     found: list[tuple[_Params, Grasp, float, float]] = []
     spread = np.radians(s.spread_deg)
-    for c in centres:
-        appr = views[int(rng.integers(len(views)))]
-        start = rng.uniform(0, 2 * np.pi)
-        spacing = np.concatenate([[0.0], rng.uniform(-spread, spread, size=2)])
-        p = _Params(centre=c, approach=appr, angles=start + np.radians([0.0, 120.0, 240.0]) + spacing)
-        r = _evaluate(obj, mc, p, s, cm, chk)
-        if r is not None:
-            found.append((p, *r))
+    drawn = 0
+    for _ in range(s.max_rounds):  # another round only while too few valid samples were found
+        if len(found) >= s.min_valid:
+            break
+        centres = interior_points(obj, rng, s.samples)
+        drawn += len(centres)
+        for c in centres:
+            appr = views[int(rng.integers(len(views)))]
+            start = rng.uniform(0, 2 * np.pi)
+            spacing = np.concatenate([[0.0], rng.uniform(-spread, spread, size=2)])
+            p = _Params(centre=c, approach=appr, angles=start + np.radians([0.0, 120.0, 240.0]) + spacing)
+            r = _evaluate(obj, mc, p, s, cm, chk)
+            if r is not None:
+                found.append((p, *r))
     found.sort(key=lambda t: -t[2])
     refined: list[tuple[_Params, Grasp, float, float]] = []
     for p, g, gs, width in found[: s.refine_top]:
@@ -141,5 +147,5 @@ def sample_gendex(obj: RigidObject, rng: np.random.Generator, n: int = 100, *,
             out.append(Candidate(grasp=g, score=gs, score_name=SCORE_NAME, width_m=width, gs=gs,
                                  force_closure=True, tie_break=gs))
     if stats is not None:
-        stats.update(configurations=len(centres), valid=len(found), refined=len(refined), returned=len(out))
+        stats.update(configurations=drawn, valid=len(found), refined=len(refined), returned=len(out))
     return out
