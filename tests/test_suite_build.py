@@ -30,10 +30,12 @@ def run(*args: str) -> subprocess.CompletedProcess:
 
 def one_error_line(r: subprocess.CompletedProcess) -> str:
     assert r.returncode == 2, (r.returncode, r.stdout, r.stderr)
-    lines = [ln for ln in r.stderr.splitlines() if ln.strip() and "pybullet build time" not in ln]
-    assert len(lines) == 1 and lines[0].startswith("error: "), r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    errors = [ln for ln in lines if ln.startswith("error: ")]
+    # progress lines of a build may come first; the error is one line and the last
+    assert len(errors) == 1 and lines[-1] == errors[0], r.stderr
     assert "Traceback" not in r.stderr
-    return lines[0]
+    return errors[0]
 
 
 @pytest.fixture(scope="module")
