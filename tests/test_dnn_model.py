@@ -1,0 +1,60 @@
+"""The PointNetGPD network: shapes, determinism, order invariance, and a tiny training run that overfits."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch", reason='PyTorch not installed: pip install -e ".[dnn]"')
+
+from advgrasp_xsim.dnn.model import PointNetGPD, good_probability  # noqa: E402
+from advgrasp_xsim.dnn.train import seed_torch, train_model  # noqa: E402
+
+
+def test_forward_gives_two_logits_per_cloud_for_any_point_count():
+    seed_torch(0)
+    model = PointNetGPD().eval()
+    for n in (750, 100):
+        out = model(torch.randn(3, n, 3) * 0.02)
+        assert out.shape == (3, 2) and torch.isfinite(out).all()
+    p = good_probability(model, torch.randn(4, 750, 3) * 0.02)
+    assert p.shape == (4,) and bool(((p >= 0) & (p <= 1)).all())
+
+
+def test_same_seed_same_network_and_outputs_and_point_order_does_not_matter():
+    x = torch.randn(2, 750, 3) * 0.02
+    seed_torch(7)
+    a = PointNetGPD().eval()
+    seed_torch(7)
+    b = PointNetGPD().eval()
+    with torch.no_grad():
+        ya, yb = a(x), b(x)
+        assert torch.equal(ya, yb)
+        assert torch.allclose(a(x[:, torch.randperm(750)]), ya, atol=1e-5)  # max pooling: a set function
+    seed_torch(8)
+    c = PointNetGPD().eval()
+    with torch.no_grad():
+        assert not torch.allclose(c(x), ya)
+
+
+def _toy_clouds(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Two plane patches per cloud (256 points: the network takes any count): parallel (1) or 40 degrees apart (0)."""
+    clouds, labels = [], []
+    for i in range(8):
+        tilt = 0.0 if i % 2 else np.radians(40)
+        u, v = rng.uniform(-0.015, 0.015, (2, 128)), rng.uniform(-0.01, 0.01, (2, 128))
+        left = np.stack([u[0], 0.03 + np.tan(tilt) * u[0], v[0]], axis=1)
+        right = np.stack([u[1], -0.03 * np.ones(128), v[1]], axis=1)
+        clouds.append(np.vstack([left, right]) + rng.normal(0, 0.0005, (256, 3)))
+        labels.append(i % 2)
+    return np.asarray(clouds, dtype=np.float32), np.asarray(labels)
+
+
+def test_a_tiny_training_run_overfits_a_handful_of_examples():
+    x, y = _toy_clouds(np.random.default_rng(0))
+    model, losses = train_model(x, y, epochs=30, seed=0, batch_size=4)
+    assert losses[-1] < 0.3 * losses[0]
+    pred = (good_probability(model, torch.from_numpy(x)).numpy() >= 0.5).astype(int)
+    assert np.array_equal(pred, y)
+    _, again = train_model(x, y, epochs=30, seed=0, batch_size=4)
+    assert again == losses  # seeded and deterministic
