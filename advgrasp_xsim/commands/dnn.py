@@ -34,6 +34,7 @@ def train(
     pool: int = typer.Option(100, "--pool", help="grasps sampled per object before balancing"),
     per_class: int = typer.Option(20, "--per-class", help="good and bad examples kept per object (at most)"),
     threads: int = typer.Option(1, "--threads", help="torch CPU threads"),
+    sampler: str = typer.Option("suite", "--sampler", help="training grasps: suite (Dex-Net + GraspNet) or antipodal"),
     data_cache: Path | None = typer.Option(None, "--data-cache", help="reuse or store the examples (.npz)"),
     json: bool = common.JsonOpt,
 ) -> None:
@@ -71,7 +72,7 @@ def train(
 
         record = run_training(out, seed=seed, epochs=epochs, n_random=random_objects, pool=pool,
                               per_class=per_class, threads=threads, data_progress=on_object, epoch_progress=on_epoch,
-                              data_cache=data_cache)
+                              data_cache=data_cache, sampler=sampler)
     if json:
         common.print_json({k: record[k] for k in ("data_seed", "counts", "loss_per_epoch", "train", "held_out",
                                                     "seconds", "weights_sha256")})

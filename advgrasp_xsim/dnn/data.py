@@ -5,7 +5,13 @@ Objects (`training_objects`): the first 48 `pybullet_data:random/K` meshes and 1
 category). AdvGrasp-20 is scanned YCB / KIT / GRAB objects, none of which is among these. Every fifth object
 is held out (object-disjoint split): the held-out accuracy is on shapes the network never saw.
 
-Per object: `POOL` candidates from the two-finger sampler, each labelled by `labels.label_contacts`; up to
+Grasps: the suite's two-finger samplers (`advgrasp_xsim.suite.samplers`: half `sample_dexnet`, half
+`sample_graspnet`, with the gripper collision check), widened so that both classes occur: Dex-Net's antipodal
+cone at mu 1.2 instead of 0.6 and force closure required only at mu 2.0 (the top of PointNetGPD's friction
+list) instead of 0.6, fewer surface points and robust-quality samples (the ranking is not used here). The
+stand-in `sampling.sample_antipodal` stays available (`sampler="antipodal"`).
+
+Per object: `POOL` candidates from the two-finger samplers, each labelled by `labels.label_contacts`; up to
 `PER_CLASS` good and `PER_CLASS` bad ones are kept (class balance), each rendered once by the depth camera
 with a jittered pose (tilt 15..45 degrees, azimuth -45..45 degrees, distance 0.4..0.6 m around the shipped
 rule's 30 / 0 / 0.5), cropped to the closing region and resampled to 750 points. An example whose closing
@@ -50,7 +56,30 @@ BUILTIN_TRAINING = (
 N_RANDOM = 48
 
 #: A sampler: (object, rng, n) -> candidates with .grasp, .score, .width_m.
-Sampler = Callable[[RigidObject, np.random.Generator, int], list[Candidate]]
+Sampler = Callable[[RigidObject, np.random.Generator, int], list]
+
+
+def suite_sampler(obj: RigidObject, rng: np.random.Generator, n: int) -> list:
+    """Half Dex-Net, half GraspNet candidates from the suite's samplers, widened to sample bad grasps too."""
+    from advgrasp_xsim.models import ContactModel
+    from advgrasp_xsim.suite.samplers import sample_dexnet, sample_graspnet
+    from advgrasp_xsim.suite.settings import DexnetSettings, GraspnetSettings
+
+    wide = ContactModel(mu=2.0)
+    dex = sample_dexnet(obj, rng, n // 2, contact_model=wide, settings=DexnetSettings(
+        sampling_mu=1.2, surface_points=60, robust_samples=3, robust_top=30, approach_angles=4))
+    net = sample_graspnet(obj, rng, n - n // 2, contact_model=wide,
+                          settings=GraspnetSettings(surface_points=40, max_candidates=800))
+    return dex + net
+
+
+SAMPLERS: dict[str, Sampler] = {"suite": suite_sampler, "antipodal": sample_antipodal}
+SAMPLER_NOTES = {
+    "suite": "advgrasp_xsim.suite.samplers: sample_dexnet (sampling_mu 1.2, surface_points 60, robust_samples 3, "
+             "robust_top 30, approach_angles 4) + sample_graspnet (surface_points 40, max_candidates 800), both "
+             "with force closure required at mu 2.0 and the coal collision check; half the pool each",
+    "antipodal": "advgrasp_xsim.dnn.sampling.sample_antipodal (max tilt 45 deg, width 2..80 mm, no collision check)",
+}
 Progress = Callable[[int, int, str], None]
 
 
@@ -98,7 +127,7 @@ def object_examples(obj: RigidObject, rng: np.random.Generator, record: ObjectRe
     """Balanced, labelled, rendered examples of one object; fills in `record`."""
     candidates = sampler(obj, rng, pool)
     record.candidates = len(candidates)
-    by_class: dict[bool, list[Candidate]] = {True: [], False: []}
+    by_class: dict[bool, list] = {True: [], False: []}
     for c in candidates:
         lab = label_contacts(resolve_contacts(obj.mesh, c.grasp), obj.com, c.grasp.approach_array())
         by_class[lab.good].append(c)
@@ -116,7 +145,7 @@ def object_examples(obj: RigidObject, rng: np.random.Generator, record: ObjectRe
     return clouds, labels
 
 
-def build_dataset(seed: int, sources: list[str] | None = None, sampler: Sampler = sample_antipodal,
+def build_dataset(seed: int, sources: list[str] | None = None, sampler: Sampler = suite_sampler,
                   pool: int = POOL, per_class: int = PER_CLASS, progress: Progress | None = None) -> Dataset:
     """The whole training set for `seed`; an object that cannot be loaded is recorded with its error and skipped."""
     sources = training_objects() if sources is None else sources
@@ -133,10 +162,10 @@ def build_dataset(seed: int, sources: list[str] | None = None, sampler: Sampler 
             progress(i, len(sources), src)
         try:
             obj = load_object(src)
+            c, lab = object_examples(obj, np.random.default_rng(ss), rec, sampler, pool, per_class)
         except UserError as err:
             rec.error = str(err)
             continue
-        c, lab = object_examples(obj, np.random.default_rng(ss), rec, sampler, pool, per_class)
         clouds += c
         labels += lab
         held += [split == "held_out"] * len(lab)

@@ -95,7 +95,8 @@ def _counts(labels: np.ndarray) -> dict[str, int]:
 
 def run_training(out: Path, seed: int = 0, epochs: int = 8, n_random: int = data.N_RANDOM, pool: int = data.POOL,
                  per_class: int = data.PER_CLASS, threads: int = 1, data_progress: data.Progress | None = None,
-                 epoch_progress: EpochProgress | None = None, data_cache: Path | None = None) -> dict:
+                 epoch_progress: EpochProgress | None = None, data_cache: Path | None = None,
+                 sampler: str = "suite") -> dict:
     """Build the data set, train, evaluate on the held-out objects, write `out` and its record; return the record.
 
     `data_cache` (.npz): reuse the examples stored there by an earlier run with the same data settings, or store
@@ -105,11 +106,13 @@ def run_training(out: Path, seed: int = 0, epochs: int = 8, n_random: int = data
     if out.parent and not out.parent.exists():
         raise UserError(f"output directory does not exist: {out.parent}")
     t0, c0 = time.perf_counter(), time.process_time()
-    settings = {"seed": seed, "n_random": n_random, "pool": pool, "per_class": per_class}
+    if sampler not in data.SAMPLERS:
+        raise UserError(f"unknown sampler {sampler!r}; choose from {', '.join(data.SAMPLERS)}")
+    settings = {"seed": seed, "n_random": n_random, "pool": pool, "per_class": per_class, "sampler": sampler}
     ds = data.load_cache(data_cache, settings) if data_cache is not None else None
     if ds is None:
-        ds = data.build_dataset(seed, data.training_objects(n_random), pool=pool, per_class=per_class,
-                                progress=data_progress)
+        ds = data.build_dataset(seed, data.training_objects(n_random), sampler=data.SAMPLERS[sampler], pool=pool,
+                                per_class=per_class, progress=data_progress)
         if data_cache is not None:
             data.save_cache(data_cache, settings, ds)
     t1, c1 = time.perf_counter(), time.process_time()
@@ -129,7 +132,7 @@ def run_training(out: Path, seed: int = 0, epochs: int = 8, n_random: int = data
         "data_seed": seed,
         "train_seed": seed,
         "label_rule": LABEL_RULE,
-        "sampler": "advgrasp_xsim.dnn.sampling.sample_antipodal (max tilt 45 deg, width 2..80 mm)",
+        "sampler": {"name": sampler, "recipe": data.SAMPLER_NOTES[sampler]},
         "camera": {**asdict(camera.Intrinsics()), "depth_noise_m": camera.DEPTH_NOISE_M,
                    "training_tilt_deg": list(data.TILT_RANGE_DEG), "training_azimuth_deg": list(data.AZIMUTH_RANGE_DEG),
                    "training_distance_m": list(data.DISTANCE_RANGE_M), "scoring_tilt_deg": camera.CAMERA_TILT_DEG,
