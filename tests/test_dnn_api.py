@@ -134,3 +134,22 @@ def test_cli_score_json(tmp_path):
     data = json.loads(r.stdout)
     assert 0.0 <= data["probability_good"] <= 1.0 and data["points_in_closing_region"] > 0
     assert data["classifier"] == "pointnetgpd" and data["seed"] == 0
+
+
+@needs_weights
+def test_the_shipped_weights_match_their_training_record():
+    import hashlib
+
+    from advgrasp_xsim.dnn.api import classifier_id, shipped_record
+
+    rec = shipped_record()
+    sha = hashlib.sha256(WEIGHTS_PATH.read_bytes()).hexdigest()
+    assert rec["weights_sha256"] == sha and classifier_id() == f"pointnetgpd@{sha[:12]}"
+    assert classifier_id("pkg.mod:fn") == "pkg.mod:fn"
+    ho = rec["held_out"]
+    assert sum(map(sum, ho["confusion_matrix"])) == ho["examples"] == sum(rec["counts"]["held_out"].values())
+    # Object-disjoint: no held-out object was trained on, and none is an AdvGrasp-20 object.
+    held = {o["source"] for o in rec["objects"] if o["split"] == "held_out"}
+    train = {o["source"] for o in rec["objects"] if o["split"] == "train"}
+    assert held and train and not held & train
+    assert all(s.startswith(("pybullet_data:random/", "builtin:")) and "banana" not in s for s in held | train)

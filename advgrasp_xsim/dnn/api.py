@@ -138,6 +138,27 @@ def score_with(obj: RigidObject, grasps: list[Grasp], classifier: str = SHIPPED,
     return scores, counts
 
 
+def shipped_record() -> dict:
+    """The training record of the shipped weights (data seed, objects, label rule, held-out accuracy, ...)."""
+    import json
+
+    path = WEIGHTS_PATH.with_suffix(".json")
+    if not path.is_file():
+        raise UserError(f"training record not found: {path}")
+    return json.loads(path.read_text())
+
+
+def classifier_id(classifier: str = SHIPPED) -> str:
+    """A stable name for stored results: 'pointnetgpd@<first 12 hex of the weights' sha256>' or the dotted path."""
+    if classifier != SHIPPED:
+        return classifier
+    import hashlib
+
+    if not WEIGHTS_PATH.is_file():
+        raise UserError(f"PointNetGPD weights not found: {WEIGHTS_PATH}")
+    return f"{SHIPPED}@{hashlib.sha256(WEIGHTS_PATH.read_bytes()).hexdigest()[:12]}"
+
+
 def score_grasps(obj: RigidObject, grasps: list[Grasp], classifier: str = "pointnetgpd", seed: int = 0) -> list[float]:
     """P(good) in [0, 1] of each two-finger grasp on `obj`, deterministic for a seed (see the module docstring)."""
     return score_with(obj, grasps, classifier, seed)[0]
