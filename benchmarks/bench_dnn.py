@@ -69,7 +69,8 @@ def main() -> None:
     else:
         for r in rows:
             print(f"{r['object']:24s} {r['faces']:5d} faces  cloud {r['cloud_cpu_ms_per_grasp']:.1f} ms CPU "
-                  f"(trimesh {r['cloud_trimesh_cpu_ms_per_grasp']:.1f})  score {r['score_cpu_ms_per_grasp']:.1f} ms CPU")
+                  f"(trimesh {r['cloud_trimesh_cpu_ms_per_grasp']:.1f})  "
+                  f"score {r['score_cpu_ms_per_grasp']:.1f} ms CPU")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""score_grasps and the plug-in contract: a user's callable is found and used; bad paths and returns are one-line errors."""
+"""score_grasps and the plug-in contract: a user's callable is found and used; bad ones are one-line errors."""
 
 from __future__ import annotations
 

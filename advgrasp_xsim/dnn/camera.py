@@ -58,7 +58,7 @@ class Camera:
 
 def look_at(target: np.ndarray, position: np.ndarray, right_hint: np.ndarray,
             intrinsics: Intrinsics = Intrinsics()) -> Camera:
-    """A camera at `position` whose optical axis passes through `target`, image x as close to `right_hint` as possible."""
+    """A camera at `position` whose optical axis passes through `target`, image x as near `right_hint` as can be."""
     z = np.asarray(target, dtype=float) - np.asarray(position, dtype=float)
     z = z / np.linalg.norm(z)
     x = np.asarray(right_hint, dtype=float) - z * float(np.asarray(right_hint, dtype=float) @ z)
