@@ -31,6 +31,7 @@ from advgrasp_xsim.objects import RigidObject
 
 SHIPPED = "pointnetgpd"
 WEIGHTS_PATH = Path(__file__).resolve().parent / "weights" / "pointnetgpd.pt"
+SCORE_BATCH = 32
 #: A user classifier: (cropped cloud (N, 3) in the gripper frame, metres; the grasp) -> score in [0, 1].
 Classifier = Callable[[np.ndarray, Grasp], float]
 
@@ -123,7 +124,9 @@ def score_with(obj: RigidObject, grasps: list[Grasp], classifier: str = SHIPPED,
         live = [i for i, c in enumerate(clouds) if len(c)]
         if live:
             batch = np.stack([resample(clouds[i], _grasp_rng(seed, grasps[i], 1), N_POINTS) for i in live])
-            probs = good_probability(model, torch.from_numpy(batch)).numpy()
+            # Chunks bound the memory (3 MB of activations per cloud); eval mode: a cloud's score is its own.
+            probs = np.concatenate([good_probability(model, torch.from_numpy(batch[k:k + SCORE_BATCH])).numpy()
+                                    for k in range(0, len(batch), SCORE_BATCH)])
             for i, p in zip(live, probs):
                 scores[i] = float(p)
         return scores, counts

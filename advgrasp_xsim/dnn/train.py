@@ -29,6 +29,8 @@ from advgrasp_xsim.errors import UserError
 BATCH_SIZE = 32
 LEARNING_RATE = 1e-3
 RECORD_FORMAT = 1
+#: Clouds per forward pass when evaluating: (B, 1024, 750) float32 activations are 3 MB per cloud.
+EVAL_BATCH = 32
 
 #: Epoch progress: (epoch done, epochs, mean training loss of that epoch).
 EpochProgress = Callable[[int, int, float], None]
@@ -79,9 +81,8 @@ def evaluate(model: PointNetGPD, clouds: np.ndarray, labels: np.ndarray) -> dict
     """Accuracy and the confusion matrix [[true bad: predicted bad, good], [true good: predicted bad, good]]."""
     if len(clouds) == 0:
         return {"examples": 0, "accuracy": None, "confusion_matrix": [[0, 0], [0, 0]]}
-    probs = []
-    for start in range(0, len(clouds), 256):
-        probs.append(good_probability(model, torch.from_numpy(np.ascontiguousarray(clouds[start:start + 256]))).numpy())
+    probs = [good_probability(model, torch.from_numpy(np.ascontiguousarray(clouds[i:i + EVAL_BATCH]))).numpy()
+             for i in range(0, len(clouds), EVAL_BATCH)]
     pred = (np.concatenate(probs) >= 0.5).astype(int)
     cm = np.zeros((2, 2), dtype=int)
     np.add.at(cm, (np.asarray(labels, dtype=int), pred), 1)
