@@ -130,3 +130,13 @@ def test_a_grazing_line_on_a_sphere_is_never_force_closure_and_is_bad():
         g = Grasp(contacts=[(0.01, y, 0), (-0.01, y, 0)], closing=[(-1, 0, 0), (1, 0, 0)], approach=(0, 0, -1.0))
         lab = label_contacts(resolve_contacts(obj.mesh, g), obj.com, g.approach_array())
         assert lab.mu_min == mu_min and lab.good is (mu_min is not None)
+
+
+def test_the_training_data_is_the_same_for_the_same_seed():
+    from advgrasp_xsim.dnn.data import build_dataset
+
+    src = ["pybullet_data:random/5"]
+    a = build_dataset(4, src, pool=12, per_class=3)
+    b = build_dataset(4, src, pool=12, per_class=3)
+    assert len(a.labels) > 0 and np.array_equal(a.clouds, b.clouds) and np.array_equal(a.labels, b.labels)
+    assert a.objects[0].candidates > 0 and a.clouds.shape[1:] == (750, 3)
