@@ -58,3 +58,26 @@ def test_a_tiny_training_run_overfits_a_handful_of_examples():
     assert np.array_equal(pred, y)
     _, again = train_model(x, y, epochs=30, seed=0, batch_size=4)
     assert again == losses  # seeded and deterministic
+
+
+def test_run_training_writes_weights_and_a_strict_json_record(tmp_path, monkeypatch):
+    import hashlib
+    import json
+
+    from advgrasp_xsim.dnn import data
+    from advgrasp_xsim.dnn.api import load_pointnetgpd
+    from advgrasp_xsim.dnn.train import run_training
+
+    monkeypatch.setattr(data, "training_objects", lambda n: ["pybullet_data:random/5", "builtin:box?edge=0.03"][:n])
+    seen: list[tuple[int, int]] = []
+    out = tmp_path / "w.pt"
+    rec = run_training(out, seed=1, epochs=2, n_random=2, pool=8, per_class=3,
+                       epoch_progress=lambda e, n, loss: seen.append((e, n)))
+    assert seen == [(1, 2), (2, 2)]
+    stored = json.loads(out.with_suffix(".json").read_text())  # strict JSON (no NaN) by construction
+    assert stored == json.loads(json.dumps(rec))
+    assert stored["weights_sha256"] == hashlib.sha256(out.read_bytes()).hexdigest()
+    assert stored["counts"]["train"]["good"] + stored["counts"]["train"]["bad"] == stored["train"]["examples"] > 0
+    assert stored["held_out"]["accuracy"] is None  # two objects: none is the fifth, so nothing is held out
+    assert stored["sampler"]["name"] == "suite" and "mu_min" in stored["label_rule"]
+    assert load_pointnetgpd(str(out)) is not None  # the file loads as PointNetGPD weights
