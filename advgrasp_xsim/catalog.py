@@ -17,11 +17,18 @@ from urllib.parse import parse_qsl
 
 import numpy as np
 import trimesh
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
 from advgrasp_xsim.errors import UserError
-from advgrasp_xsim.objects import objects_dir, read_mesh_file
+from advgrasp_xsim.objects import MAX_EXTENT_M, objects_dir, read_mesh_file
 
 DEFAULT_EDGE_M = 0.01
+#: The most faces a built-in object may have after subdivision (the defaults have 1,300 to 5,800); the cost
+#: is estimated from the sizes and `edge` before anything is built, so `edge=1e-6` is refused, not attempted.
+MAX_BUILTIN_FACES = 200_000
+#: Upper bounds of the non-length parameters (lengths are bounded by objects.MAX_EXTENT_M).
+PARAM_MAX = {"angle": 360.0, "e1": 5.0, "e2": 5.0}
+PARAM_MIN = {"e1": 0.05, "e2": 0.05}
 
 
 def _floats(text: str, n: int, key: str) -> list[float]:
@@ -33,10 +40,32 @@ def _floats(text: str, n: int, key: str) -> list[float]:
         vals = vals * n
     if len(vals) != n or not all(math.isfinite(v) and v > 0 for v in vals):
         raise UserError(f"parameter {key} needs {n} positive numbers, got {text!r}")
+    hi = PARAM_MAX.get(key, MAX_EXTENT_M)
+    lo = PARAM_MIN.get(key, 0.0)
+    if any(v > hi or v < lo for v in vals):
+        unit = "" if key in PARAM_MAX else " m"
+        rng = f"from {lo:g} to {hi:g}{unit}" if lo > 0 else f"at most {hi:g}{unit}"
+        raise UserError(f"parameter {key}={text!r} is out of range: it takes values {rng}")
     return vals
 
 
-def _subdivided(mesh: trimesh.Trimesh, edge: float) -> trimesh.Trimesh:
+def estimated_faces(mesh: trimesh.Trimesh, edge: float) -> int:
+    """Upper estimate of the faces after subdividing every edge to at most `edge` (m), before doing it.
+
+    Each pass splits a face with a too-long edge into four; a face whose longest edge is L needs
+    ceil(log2(L / edge)) passes, so it ends as at most 4**passes faces.
+    """
+    tri = np.asarray(mesh.triangles, dtype=float)
+    longest = np.max(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2), axis=1)
+    passes = np.ceil(np.log2(np.maximum(longest / edge, 1.0)))
+    return int(np.sum(np.power(4.0, np.minimum(passes, 40))))
+
+
+def _subdivided(mesh: trimesh.Trimesh, edge: float, label: str = "builtin") -> trimesh.Trimesh:
+    n = estimated_faces(mesh, edge)
+    if n > MAX_BUILTIN_FACES:
+        raise UserError(f"{label}: edge={edge:g} m would give about {n:,} faces, above the limit "
+                        f"{MAX_BUILTIN_FACES:,}; use a larger edge (the default is {DEFAULT_EDGE_M} m)")
     v, f = trimesh.remesh.subdivide_to_size(mesh.vertices, mesh.faces, max_edge=edge, max_iter=12)
     out = trimesh.Trimesh(v, f, process=True)
     out.merge_vertices()
@@ -160,7 +189,12 @@ def _builtin(rest: str) -> tuple[trimesh.Trimesh, str]:
     unknown = set(params) - allowed
     if unknown:
         raise UserError(f"builtin:{kind} has no parameter {sorted(unknown)[0]!r}; it takes {', '.join(sorted(allowed | {'edge'}))}")
-    return _subdivided(PRIMITIVES[kind](params), edge), f"builtin:{rest}"
+    with np.errstate(all="raise"):
+        try:
+            base = PRIMITIVES[kind](params)
+        except FloatingPointError:
+            raise UserError(f"builtin:{rest}: these parameters overflow the shape's formula") from None
+    return _subdivided(base, edge, f"builtin:{kind}"), f"builtin:{rest}"
 
 
 def _pybullet_data(rest: str) -> tuple[trimesh.Trimesh, str]:
@@ -184,15 +218,47 @@ def _pybullet_data(rest: str) -> tuple[trimesh.Trimesh, str]:
     return (_voxel_closed(mesh) if is_open else mesh), f"pybullet_data:{rest}"
 
 
+class ManifestEntry(BaseModel):
+    """One MANIFEST.json entry: at least a name and a mesh path relative to the folder; other keys are kept."""
+
+    model_config = ConfigDict(extra="allow", strict=True)
+
+    name: str = Field(..., min_length=1, description="the NAME of objects:NAME")
+    mesh: str = Field(..., min_length=1, description="mesh file, relative to the objects directory")
+
+
+_MANIFEST = TypeAdapter(list[ManifestEntry])
+
+
 def scanned_manifest(root: Path) -> list[dict]:
-    """The MANIFEST.json entries of a scanned-objects directory."""
+    """The validated MANIFEST.json entries of a scanned-objects directory (a list of objects with name, mesh)."""
     manifest = root / "MANIFEST.json"
     if not manifest.is_file():
         raise UserError(f"objects directory {root} has no MANIFEST.json")
     try:
-        return json.loads(manifest.read_text())
+        data = json.loads(manifest.read_text(encoding="utf-8"))
     except json.JSONDecodeError as err:
-        raise UserError(f"{manifest} is not valid JSON: {err.msg}") from None
+        raise UserError(f"{manifest} is not valid JSON: {err.msg} at line {err.lineno} column {err.colno}") from None
+    except UnicodeDecodeError:
+        raise UserError(f"{manifest} is not a UTF-8 text file") from None
+    except RecursionError:
+        raise UserError(f"{manifest} is nested too deeply to be a manifest") from None
+    if not isinstance(data, list):
+        raise UserError(f"{manifest} must hold a JSON list of objects, got {type(data).__name__ if data is not None else 'null'}")
+    try:
+        entries = _MANIFEST.validate_python(data)
+    except ValidationError as err:
+        e = err.errors()[0]
+        where = "entry " + ".".join(str(x) for x in e["loc"])
+        raise UserError(f"{manifest}: {where}: {e['msg']} (each entry needs a 'name' and a 'mesh' string)") from None
+    seen: set[str] = set()
+    for e in entries:
+        if e.name in seen:
+            raise UserError(f"{manifest}: the name {e.name!r} appears twice")
+        seen.add(e.name)
+        if Path(e.mesh).is_absolute() or ".." in Path(e.mesh).parts:
+            raise UserError(f"{manifest}: entry {e.name!r}: mesh {e.mesh!r} must be a path inside the folder")
+    return [e.model_dump() for e in entries]
 
 
 def _scanned(rest: str, root_arg: str | Path | None) -> tuple[trimesh.Trimesh, str]:

@@ -1,6 +1,8 @@
 """The `advgrasp-xsim` command line: a thin typer app; command bodies live in advgrasp_xsim.commands.
 
-Every user error (UserError) ends in a one-line message on stderr and exit code 2, never a traceback.
+Every user error ends in a one-line `error: ...` message on stderr and exit code 2, never a traceback:
+UserError from a command body, and typer's own usage errors (a missing option, `--mass abc`, an unknown
+option) alike; the formatting lives in `advgrasp_xsim.commands.entry` so every command shares it.
 """
 
 from __future__ import annotations
@@ -9,8 +11,7 @@ import sys
 
 import typer
 
-from advgrasp_xsim.commands import attack, demo, metrics, trial, xsim
-from advgrasp_xsim.errors import UserError
+from advgrasp_xsim.commands import attack, demo, entry, metrics, trial, xsim
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
                   help="Physical adversarial attacks on robotic grasps, verified across physics engines.")
@@ -28,13 +29,14 @@ app.command("xsim")(xsim.command)
 app.command("demo")(demo.command)
 
 
+def run(argv: list[str] | None = None) -> int:
+    """Run the app on `argv` (default sys.argv[1:]) and return the exit code; errors become one line."""
+    return entry.run_app(app, argv)
+
+
 def main() -> None:
     """Console-script entry point."""
-    try:
-        app(standalone_mode=True)
-    except UserError as err:
-        typer.echo(f"error: {err}", err=True)
-        sys.exit(2)
+    sys.exit(run())
 
 
 if __name__ == "__main__":

@@ -46,3 +46,31 @@ def default_grasp(obj: RigidObject, gripper: str = "two_finger") -> Grasp:
         return Grasp(gripper="three_finger", contacts=[tuple(p) for p in pts],
                      closing=[tuple(-d) for d in dirs], approach=(0.0, 0.0, -1.0))
     raise UserError(f"unknown gripper {gripper!r}; use two_finger or three_finger")
+
+
+def check_grasp_geometry(obj: RigidObject, grasp: Grasp) -> None:
+    """Refuse grasps no gripper could execute, before any metric or engine sees them (UserError):
+
+    - a finger whose closing line points away from the object: seen from its contact point, moving along
+      its closing direction never meets the surface (the object lies behind the finger);
+    - two fingers closing the same way (closing directions less than 90 degrees apart): they push the
+      object along together and cannot squeeze it.
+    """
+    from advgrasp_xsim.contacts import first_hits
+
+    pts, closing = grasp.contact_array(), grasp.closing_array()
+    n = len(pts)
+    for i in range(n):
+        for j in range(i + 1, n):
+            cos = float(closing[i] @ closing[j])
+            if cos > 0.0:
+                ang = float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+                raise UserError(f"fingers {i} and {j} close the same way (their closing directions are {ang:.1f} "
+                                "degrees apart, less than 90): they cannot squeeze the object")
+    diag = float(np.linalg.norm(obj.mesh.extents))
+    ahead = pts + 1e-6 * diag * closing  # just past a contact given on the surface itself
+    t, _ = first_hits(np.asarray(obj.mesh.triangles), ahead, closing)
+    inside = obj.mesh.contains(ahead)
+    for i in np.flatnonzero(~np.isfinite(t) & ~inside):
+        raise UserError(f"finger {i}: its closing direction {np.round(closing[i], 3).tolist()} points away from the "
+                        f"object (nothing lies ahead of its contact point {np.round(pts[i], 4).tolist()})")

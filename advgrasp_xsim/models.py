@@ -144,7 +144,7 @@ class ObjectSpec(BaseModel):
     objects directory). Without `com` the centre of mass is that of the solid at uniform density.
     """
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     source: str = Field(..., min_length=1, description="mesh path or built-in name")
     mass: float = Field(1.0, gt=0.0, le=1000.0, description="kilograms")
@@ -186,7 +186,14 @@ def load_json_model(cls: type[M], path: str | Path) -> M:
         raise UserError(f"{p} is not valid JSON: {err.msg} at line {err.lineno} column {err.colno}") from None
     except UnicodeDecodeError:
         raise UserError(f"{p} is not a text JSON file") from None
-    return parse_model(cls, data, f"{cls.__name__.lower()} in {p}")
+    except RecursionError:
+        raise UserError(f"{p} is nested too deeply to be a {cls.__name__.lower()} file") from None
+    except OSError as err:
+        raise UserError(f"cannot read {p}: {err.strerror}") from None
+    try:
+        return parse_model(cls, data, f"{cls.__name__.lower()} in {p}")
+    except RecursionError:
+        raise UserError(f"{p} is nested too deeply to be a {cls.__name__.lower()} file") from None
 
 
 def save_json_model(model: BaseModel, path: str | Path) -> None:

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from advgrasp_xsim.attack.annealing import anneal, n_steps, patches
 from advgrasp_xsim.attack.cage import MAX_CAGE_POINTS, box_cage, cage_counts, mean_value_total, surface_point_count
@@ -32,15 +32,22 @@ from advgrasp_xsim.metrics.deformation import Deformation, deformation
 from advgrasp_xsim.metrics.evaluate import GRAVITY
 from advgrasp_xsim.models import ContactModel, Grasp
 from advgrasp_xsim.objects import RigidObject, mass_properties
+from advgrasp_xsim.outputs import atomic_dir
+
+#: The most annealing proposals (cycles x proposals per cycle) one attack may ask for; the method's schedule
+#: is 5 x 912 = 4,560, and each proposal costs about a millisecond on a 10,000-face mesh.
+MAX_PROPOSALS = 100_000
+#: Seeds numpy's generator takes (non-negative; 32 bits keeps them portable).
+SEED_MAX = 2**32 - 1
 
 
 class AttackParams(BaseModel):
     """Attack settings; defaults are the method's (paper) values where it gives one. Lengths in metres."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     method: Method = "advgrasp"
-    seed: int = 0
+    seed: int = Field(0, ge=0, le=SEED_MAX, description="random seed (0 .. 2**32 - 1)")
     lambda1: float = Field(1e4, ge=0.0, description="weight of GS")
     lambda2: float = Field(50.0, ge=0.0, description="weight of the Laplacian term (1/m^2)")
     t0: float = Field(1000.0, gt=0.0, description="initial temperature")
@@ -62,6 +69,17 @@ class AttackParams(BaseModel):
                                                                "(not in the paper, see docs/ATTACK.md; 0 = off)")
     check_self_intersection: bool = True
     mvc_memory_mb: float = Field(64.0, gt=0.0, description="temporaries budget of the MVC computation")
+
+    @model_validator(mode="after")
+    def _check_schedule(self) -> AttackParams:
+        if self.t_min >= self.t0:
+            raise ValueError(f"t_min ({self.t_min:g}) must be below t0 ({self.t0:g})")
+        total = self.cycles * self.steps_per_cycle()
+        if total > MAX_PROPOSALS:
+            raise ValueError(f"the schedule asks for {total:,} proposals ({self.cycles} cycles x "
+                             f"{self.steps_per_cycle():,} from t0 {self.t0:g} to t_min {self.t_min:g} at alpha "
+                             f"{self.alpha:g}), above the limit {MAX_PROPOSALS:,}; lower alpha or cycles")
+        return self
 
     def steps_per_cycle(self) -> int:
         return n_steps(self.t0, self.t_min, self.alpha)
@@ -131,6 +149,7 @@ class AttackResult(BaseModel):
     contact_model: ContactModel
     params: AttackParams
     cycles: list[CycleStats]
+    notes: list[str] = Field(default_factory=list, description="plain-language remarks on the outcome")
 
 
 def _check_cage_sizes(points: np.ndarray, params: AttackParams) -> None:
@@ -255,18 +274,37 @@ def run_attack(
         com_before=first.com.tolist(), com_after=final.com.tolist(),
         contacts_before=first.contacts.points.tolist(), contacts_after=final.contacts.points.tolist(),
         mass=obj.mass, gravity=g.tolist(), contact_model=cm, params=params, cycles=cycles)
+    result.notes.extend(attack_notes(result))
     return result, adv
 
 
+def attack_notes(r: AttackResult) -> list[str]:
+    """What a reader might misread in the numbers, said in words (LC and GS moving apart, nothing gained)."""
+    notes = []
+    d_lc, d_gs = r.lc_after - r.lc_before, r.gs_after - r.gs_before
+    if d_lc > 1e-9 and d_gs < -1e-12:
+        notes.append(f"LC rose ({r.lc_before:.4f} -> {r.lc_after:.4f}) while GS fell ({r.gs_before:.5f} -> "
+                     f"{r.gs_after:.5f}): the objective weights GS by lambda1 = {r.params.lambda1:g}, so lowering GS "
+                     "outweighed raising LC (the attack made the grasp easier to lift, harder to keep stable)")
+    elif d_gs > 1e-12 and d_lc < -1e-9:
+        notes.append(f"GS rose ({r.gs_before:.5f} -> {r.gs_after:.5f}) while LC fell ({r.lc_before:.4f} -> "
+                     f"{r.lc_after:.4f}): the objective traded stability for lift capability")
+    if r.objective_after >= r.objective_before:
+        notes.append("no proposal improved the objective: the adversarial object equals the original")
+    return notes
+
+
 def _progress(enabled: bool, total: int):
-    """A rich progress bar on stderr, or None."""
+    """Progress on stderr (a bar on a terminal, else a plain line every few seconds), or None."""
     if not enabled:
         return None
     from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 
-    bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                   TextColumn("best {task.fields[best]}"), console=Console(stderr=True))
+    from advgrasp_xsim.progress import make_progress
+
+    bar = make_progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                        TextColumn("best {task.fields[best]}"), console=Console(stderr=True))
     bar.add_task("attack", total=total, best="-")
     bar.start()
     return bar
@@ -281,21 +319,24 @@ def _advance(bar, cycle: int, cycles: int):
     return on_step
 
 
+OUTPUT_FILES = {"obj": "adversarial.obj", "stl": "adversarial.stl", "json": "attack.json"}
+
+
+def write_outputs(result: AttackResult, mesh: trimesh.Trimesh, folder: Path) -> None:
+    """Write adversarial.obj, adversarial.stl (binary) and attack.json (strict JSON) into an existing folder."""
+    from advgrasp_xsim.jsonout import dumps
+
+    mesh.export(folder / OUTPUT_FILES["obj"], file_type="obj", include_normals=False)
+    mesh.export(folder / OUTPUT_FILES["stl"], file_type="stl")
+    (folder / OUTPUT_FILES["json"]).write_text(dumps(result.model_dump(mode="python")) + "\n")
+
+
 def save_outputs(result: AttackResult, mesh: trimesh.Trimesh, out_dir: str | Path) -> dict[str, Path]:
-    """Write adversarial.obj, adversarial.stl (binary, watertight) and attack.json into `out_dir`."""
+    """Write the attack's files into `out_dir` atomically: all three, or none (see advgrasp_xsim.outputs)."""
     out = Path(out_dir)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise UserError(f"cannot create output directory {out}: {err.strerror}") from None
-    paths = {"obj": out / "adversarial.obj", "stl": out / "adversarial.stl", "json": out / "attack.json"}
-    try:
-        mesh.export(paths["obj"], file_type="obj", include_normals=False)
-        mesh.export(paths["stl"], file_type="stl")
-        paths["json"].write_text(result.model_dump_json(indent=2) + "\n")
-    except OSError as err:
-        raise UserError(f"cannot write into {out}: {err.strerror}") from None
-    return paths
+    with atomic_dir(out) as staging:
+        write_outputs(result, mesh, staging)
+    return {k: out / name for k, name in OUTPUT_FILES.items()}
 
 
 __all__ = ["AttackParams", "AttackResult", "CycleStats", "Evaluation", "run_attack", "save_outputs"]

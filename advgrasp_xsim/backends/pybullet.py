@@ -32,12 +32,44 @@ from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.models import ContactModel
 from advgrasp_xsim.objects import RigidObject
 
+from advgrasp_xsim.backends.quiet import silenced_c_output
+
 try:
-    import pybullet as pb
+    with silenced_c_output():  # the "pybullet build time" banner is printf'ed at import
+        import pybullet as pb
 except ImportError as err:  # pragma: no cover - the registry checks first
     raise UserError("the pybullet engine needs the 'pybullet' package: pip install pybullet") from err
 
 N_SLIDES = 3  # hand joints 0..2 are the x, y, z slides; fingers follow
+#: PyBullet refuses a convex mesh of more than 2**17 vertices ("createCollisionShape failed", measured: 70,000
+#: pass, 140,000 fail) and its contact queries slow down linearly in the vertex count, so a hull with more
+#: vertices than this is decimated by vertex clustering first (MuJoCo and SAPIEN take the full hull).
+MAX_HULL_VERTICES = 8192
+#: The largest surface deviation (m) the decimation may introduce; a finer mesh needs a clear error instead.
+HULL_TOLERANCE_M = 0.0005
+
+
+def fit_hull(vertices: np.ndarray, faces: np.ndarray, label: str,
+             max_vertices: int = MAX_HULL_VERTICES, tol_m: float = HULL_TOLERANCE_M) -> tuple[np.ndarray, np.ndarray]:
+    """A convex hull PyBullet accepts: unchanged with at most `max_vertices` vertices, else the hull of the
+    vertices snapped to the coarsest grid needed (pitch h, every vertex moves at most h sqrt(3) / 2 <= tol_m)."""
+    v = np.asarray(vertices, dtype=float)
+    if len(v) <= max_vertices:
+        return v, faces
+    import trimesh
+
+    diag = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+    pitch = diag * 1e-4
+    while pitch * np.sqrt(3) / 2 <= tol_m:
+        snapped = np.unique(np.round(v / pitch) * pitch, axis=0)
+        if len(snapped) <= max_vertices:
+            hull = trimesh.convex.convex_hull(snapped)
+            if len(hull.vertices) <= max_vertices:
+                return np.asarray(hull.vertices, dtype=float), np.asarray(hull.faces, dtype=np.int64)
+        pitch *= 1.5
+    raise UserError(f"{label}: its collision hull has {len(v):,} vertices; PyBullet takes at most {max_vertices:,} "
+                    f"here and reducing them would move the surface by more than {tol_m * 1000:g} mm; decimate "
+                    "the mesh or use the mujoco or sapien engine")
 
 
 class PyBulletSettings(EngineSettings):
@@ -91,6 +123,7 @@ class PyBulletBackend(Backend):
         self._gripper = gripper
         self._cm = cm
         self._pieces = pieces
+        self._hulls = [fit_hull(v, f, obj.name) for v, f in pieces.hulls]
         # Principal inertia frame at the CoM: PyBullet takes a diagonal inertia in that frame.
         evals, evecs = np.linalg.eigh(obj.inertia)
         if np.linalg.det(evecs) < 0:
@@ -98,9 +131,9 @@ class PyBulletBackend(Backend):
         self._principal = evecs
         self._inertial_quat = Rotation.from_matrix(evecs).as_quat()
         self._com = obj.com.copy()
-        if len(pieces.hulls) > 1:
+        if len(self._hulls) > 1:
             self._piece_files = []
-            for i, (v, f) in enumerate(pieces.hulls):
+            for i, (v, f) in enumerate(self._hulls):
                 path = Path(self._tmp.name) / f"piece_{i:03d}.obj"
                 lines = [f"v {x:.9f} {y:.9f} {z:.9f}" for x, y, z in v]
                 lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in f]
@@ -129,7 +162,7 @@ class PyBulletBackend(Backend):
             col = pb.createCollisionShapeArray(shapeTypes=[pb.GEOM_MESH] * n, fileNames=self._piece_files,
                                                meshScales=[[1, 1, 1]] * n, physicsClientId=c)
         else:
-            col = pb.createCollisionShape(pb.GEOM_MESH, vertices=self._pieces.hulls[0][0].tolist(), physicsClientId=c)
+            col = pb.createCollisionShape(pb.GEOM_MESH, vertices=self._hulls[0][0].tolist(), physicsClientId=c)
         if col < 0:
             raise UserError(f"{self._obj_data.name}: PyBullet could not create its collision shape")
         self._body = pb.createMultiBody(baseMass=self._obj_data.mass, baseCollisionShapeIndex=col,

@@ -10,38 +10,49 @@ from rich.table import Table
 
 from advgrasp_xsim.attack.objective import METHODS
 from advgrasp_xsim.attack.run import AttackParams, run_attack, save_outputs
-from advgrasp_xsim.commands import common
+from advgrasp_xsim.commands import common, options
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.models import parse_model
+
+#: Upper limits of the cage options: weights are vertices x active points in float32, cages grow as size^-3.
+MAX_ACTIVE_POINTS = 100_000
+MAX_CAGE_POINTS_LIMIT = 5_000_000
 
 
 def command(
     object: str = common.ObjectOpt,  # noqa: A002 - the CLI flag is --object
     grasp: Path | None = common.GraspOpt,
     method: str = typer.Option("advgrasp", "--method", help="alc, ags or advgrasp"),
-    out: Path = typer.Option(..., "--out", help="output directory for adversarial.obj/.stl and attack.json"),
-    seed: int = typer.Option(0, "--seed", help="random seed; the same seed gives the same result"),
+    out: Path = options.out_dir_option(..., "--out", help="output directory for adversarial.obj/.stl and "
+                                       "attack.json (written all at once, or not at all)"),
+    seed: int = options.seed_option(),
     gripper: str = common.GripperOpt,
     mass: float | None = common.MassOpt,
     mu: float | None = common.MuOpt,
     gamma: float | None = common.GammaOpt,
     gravity: str | None = common.GravityOpt,
     objects_dir: Path | None = common.ObjectsDirOpt,
-    cycles: int | None = typer.Option(None, "--cycles", help="annealing cycles (default 5)"),
-    cage_size: float | None = typer.Option(None, "--cage-size", help="initial cage cell size in m (default 0.04)"),
-    t0: float | None = typer.Option(None, "--t0", help="initial temperature (default 1000)"),
-    t_min: float | None = typer.Option(None, "--t-min", help="final temperature (default 1e-5)"),
-    alpha: float | None = typer.Option(None, "--alpha", help="cooling rate (default 0.98)"),
-    epsilon: float | None = typer.Option(None, "--epsilon", help="perturbation sigma / cage size (default 0.05)"),
-    lambda1: float | None = typer.Option(None, "--lambda1", help="GS weight (default 10000)"),
-    lambda2: float | None = typer.Option(None, "--lambda2", help="Laplacian weight (default 50)"),
-    max_active_points: int | None = typer.Option(None, "--max-active-points",
-                                                 help="control points perturbed per cycle at most (default 1500)"),
-    max_cage_points: int | None = typer.Option(None, "--max-cage-points", help="largest cage (default 250000)"),
-    max_displacement: float | None = typer.Option(
-        None, "--max-displacement", help="budget: max vertex displacement / bounding-box diagonal (default 0.02; 0 = off, the paper's method)"),
+    cycles: int | None = options.int_option(None, "--cycles", help="annealing cycles (default 5)", ge=1, le=10),
+    cage_size: float | None = options.float_option(None, "--cage-size", help="initial cage cell size in m "
+                                                   "(default 0.04)", gt=0.0, le=1.0),
+    t0: float | None = options.float_option(None, "--t0", help="initial temperature (default 1000)", gt=0.0),
+    t_min: float | None = options.float_option(None, "--t-min", help="final temperature (default 1e-5)", gt=0.0),
+    alpha: float | None = options.float_option(None, "--alpha", help="cooling rate (default 0.98)", gt=0.0, lt=1.0),
+    epsilon: float | None = options.float_option(None, "--epsilon", help="perturbation sigma / cage size "
+                                                 "(default 0.05)", gt=0.0, le=10.0),
+    lambda1: float | None = options.float_option(None, "--lambda1", help="GS weight (default 10000)", ge=0.0),
+    lambda2: float | None = options.float_option(None, "--lambda2", help="Laplacian weight (default 50)", ge=0.0),
+    max_active_points: int | None = options.int_option(
+        None, "--max-active-points", help="control points perturbed per cycle at most (default 1500)",
+        ge=8, le=MAX_ACTIVE_POINTS),
+    max_cage_points: int | None = options.int_option(None, "--max-cage-points", help="largest cage (default 250000)",
+                                                     ge=8, le=MAX_CAGE_POINTS_LIMIT),
+    max_displacement: float | None = options.float_option(
+        None, "--max-displacement", help="budget: max vertex displacement / bounding-box diagonal (default 0.02; "
+        "0 = off, the paper's method)", ge=0.0, le=1.0),
     json: bool = common.JsonOpt,
-    progress: bool = typer.Option(True, "--progress/--no-progress", help="progress bar on the terminal"),
+    progress: bool = typer.Option(True, "--progress/--no-progress", help="progress on stderr: a bar on a "
+                                  "terminal, else a plain line every few seconds"),
 ) -> None:
     """Adversarial object: cage deformation (mean value coordinates) optimised by simulated annealing."""
     if method not in METHODS:
@@ -50,19 +61,20 @@ def command(
                  "epsilon_factor": epsilon, "lambda1": lambda1, "lambda2": lambda2,
                  "max_active_points": max_active_points, "max_cage_points": max_cage_points,
                  "max_displacement": max_displacement}
+    eff_t0 = AttackParams.model_fields["t0"].default if t0 is None else t0
+    eff_t_min = AttackParams.model_fields["t_min"].default if t_min is None else t_min
+    if eff_t_min >= eff_t0:
+        raise UserError(f"--t-min ({eff_t_min:g}) must be below --t0 ({eff_t0:g})")
     params = parse_model(AttackParams, {"method": method, "seed": seed,
                                         **{k: v for k, v in overrides.items() if v is not None}}, "attack settings")
-    if params.t_min >= params.t0:
-        raise UserError(f"--t-min ({params.t_min}) must be below --t0 ({params.t0})")
     cm = common.contact_model(mu, gamma)
     g = common.parse_gravity(gravity)
     obj = common.object_from_options(object, mass, objects_dir)
     gr = common.grasp_from_options(obj, grasp, gripper)
-    show = progress and common.console.is_terminal
-    result, adv = run_attack(obj, gr, params, cm, g, progress=show)
+    result, adv = run_attack(obj, gr, params, cm, g, progress=progress and not json)
     paths = save_outputs(result, adv, out)
     if json:
-        common.print_json(result.model_dump(mode="json"))
+        common.print_json(result.model_dump(mode="python"))
         return
     t = Table(title=f"{params.method} attack on {obj.name} ({gr.gripper}), seed {params.seed}")
     t.add_column("")
@@ -79,5 +91,7 @@ def command(
     t.add_row("evaluations, seconds", "", f"{result.evaluations}, {result.seconds:.1f} s")
     stdout = Console()
     stdout.print(t)
+    for note in result.notes:
+        stdout.print(f"note: {note}")
     stdout.print(f"wrote {paths['obj']}, {paths['stl']}, {paths['json']}")
 

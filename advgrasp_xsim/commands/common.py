@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-import json
-import math
 from pathlib import Path
 
 import typer
 from rich.console import Console
 
-from advgrasp_xsim.errors import UserError
-from advgrasp_xsim.grasps import default_grasp
+from advgrasp_xsim import jsonout
+from advgrasp_xsim.commands import options
+from advgrasp_xsim.grasps import check_grasp_geometry, default_grasp
 from advgrasp_xsim.models import ContactModel, Grasp, ObjectSpec, load_json_model, parse_model
 from advgrasp_xsim.objects import RigidObject, load_object
 
@@ -20,24 +19,25 @@ ObjectOpt = typer.Option(..., "--object", help="mesh file, builtin:NAME, pybulle
 GraspOpt = typer.Option(None, "--grasp", help="grasp JSON file; default: a top-down grasp through the CoM")
 GripperOpt = typer.Option("two_finger", "--gripper", help="gripper for the default grasp: two_finger or three_finger")
 ObjectsDirOpt = typer.Option(None, "--objects-dir", help="scanned-objects directory (default $ADVGRASP_OBJECTS)")
-MassOpt = typer.Option(None, "--mass", help="object mass in kg (default 1)")
-MuOpt = typer.Option(None, "--mu", help="friction coefficient (default 0.6)")
-GammaOpt = typer.Option(None, "--gamma", help="torsional friction length in metres (default 0.3)")
-GravityOpt = typer.Option(None, "--gravity", help="gravity x,y,z in m/s^2, object frame (default 0,0,-9.81)")
+#: Object masses the tools accept (kg), as ObjectSpec.
+MASS_GT_KG, MASS_MAX_KG = 0.0, 1000.0
+#: Gravity magnitudes accepted (m/s^2): zero gravity makes LC and the grip force meaningless, and beyond
+#: 100 g the balance SOCP is badly scaled (Clarabel's NumericalError at 1e308).
+GRAVITY_MIN_M_S2, GRAVITY_MAX_M_S2 = 0.01, 1000.0
+MassOpt = options.float_option(None, "--mass", help="object mass in kg (default 1)", gt=MASS_GT_KG, le=MASS_MAX_KG)
+MuOpt = options.float_option(None, "--mu", help="friction coefficient (default 0.6)", gt=0.0, le=10.0)
+GammaOpt = options.float_option(None, "--gamma", help="torsional friction length in metres (default 0.3)",
+                                ge=0.0, le=10.0)
+GravityOpt = options.vector3_option(None, "--gravity", help="gravity x,y,z in m/s^2, object frame (default 0,0,-9.81)",
+                                    min_norm=GRAVITY_MIN_M_S2, max_norm=GRAVITY_MAX_M_S2)
 JsonOpt = typer.Option(False, "--json", help="print one JSON object instead of a table")
 
 
 def parse_gravity(text: str | None) -> tuple[float, float, float]:
-    """'x,y,z' in m/s^2 -> a finite 3-tuple."""
+    """'x,y,z' in m/s^2 -> a finite 3-tuple with a magnitude in the accepted range."""
     if text is None:
         return (0.0, 0.0, -9.81)
-    try:
-        vals = tuple(float(x) for x in text.split(","))
-    except ValueError:
-        raise UserError(f"--gravity needs three numbers x,y,z, got {text!r}") from None
-    if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
-        raise UserError(f"--gravity needs three finite numbers x,y,z, got {text!r}")
-    return vals  # type: ignore[return-value]
+    return options.parse_vector3(text, "--gravity", GRAVITY_MIN_M_S2, GRAVITY_MAX_M_S2)
 
 
 def contact_model(mu: float | None, gamma: float | None) -> ContactModel:
@@ -53,10 +53,15 @@ def object_from_options(source: str, mass: float | None, objects_dir: Path | Non
 
 
 def grasp_from_options(obj: RigidObject, grasp: Path | None, gripper: str) -> Grasp:
-    """The grasp file, or the object's default grasp for the gripper."""
-    return load_json_model(Grasp, grasp) if grasp is not None else default_grasp(obj, gripper)
+    """The grasp file (checked: every finger closes toward the object, no two the same way), or the object's
+    default grasp for the gripper."""
+    if grasp is None:
+        return default_grasp(obj, gripper)
+    g = load_json_model(Grasp, grasp)
+    check_grasp_geometry(obj, g)
+    return g
 
 
 def print_json(data: object) -> None:
-    """Machine-readable output on stdout."""
-    typer.echo(json.dumps(data, indent=2))
+    """Machine-readable output on stdout: strict JSON (non-finite numbers become null + a status field)."""
+    typer.echo(jsonout.dumps(data))

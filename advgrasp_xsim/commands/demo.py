@@ -9,12 +9,13 @@ from pathlib import Path
 
 import typer
 from rich.console import Console
-from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, SpinnerColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from advgrasp_xsim.backends.grippers import FINGERTIPS
-from advgrasp_xsim.commands import common
+from advgrasp_xsim.commands import common, options
 from advgrasp_xsim.errors import UserError
+from advgrasp_xsim.progress import make_progress
 from advgrasp_xsim.reports.demo import DEFAULT_OBJECT, DemoCallbacks, DemoOptions, run_demo
 
 
@@ -22,11 +23,15 @@ def command(
     object: str = typer.Option(DEFAULT_OBJECT, "--object", help="built-in name or mesh file (default: the 6 x 10 x 6 cm box)"),  # noqa: A002
     full: bool = typer.Option(False, "--full", help="the method's attack schedule (5 x 912 proposals) and MaxED over "
                                                     "50 directions (default: 2 x 175 proposals, 16 directions)"),
-    out: Path = typer.Option(Path("demo"), "--out", help="output directory"),
+    out: Path = options.out_dir_option(Path("demo"), "--out", help="output directory (written all at once at the "
+                                       "end, or not at all)"),
     engines: str | None = typer.Option(None, "--engines", help="comma-separated engines (default: every registered one)"),
-    seed: int = typer.Option(0, "--seed", help="attack seed; the same seed gives the same demo"),
-    fingertip: str = typer.Option("point", "--fingertip", help="point (5 mm sphere, the analytic contact) or pad"),
-    workers: int | None = typer.Option(None, "--workers", help="parallel processes (default: cores)"),
+    seed: int = options.seed_option("attack seed; the same seed gives the same demo"),
+    fingertip: str = typer.Option("point", "--fingertip", help="point (5 mm sphere: one contact per finger, as the "
+                                  "analytic model assumes, so simulation and analysis are comparable) or pad (the "
+                                  "flat Robotiq-size pad that trial and xsim use by default)"),
+    workers: int | None = options.int_option(None, "--workers", help="parallel processes (default: cores)",
+                                             ge=1, le=256),
     json: bool = common.JsonOpt,
 ) -> None:
     """Run the whole pipeline once: analytic metrics, attack, simulation in every engine, table and files."""
@@ -37,14 +42,12 @@ def command(
         engine_list = list(dict.fromkeys(x.strip() for x in engines.split(",") if x.strip()))
         if not engine_list:
             raise UserError("--engines needs at least one name")
-    if workers is not None and workers < 1:
-        raise UserError("--workers must be at least 1")
     opts = DemoOptions(object=object, full=full, out=out, engines=engine_list, seed=seed, fingertip=fingertip,
                        workers=workers)
     console = common.console
-    with Progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[info]}"),
-                  TimeElapsedColumn(), console=console, transient=False,
-                  disable=json or not console.is_terminal) as bar:
+    with make_progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
+                       TextColumn("{task.fields[info]}"), TimeElapsedColumn(), console=console, transient=False,
+                       disable=json) as bar:
         stages: dict[str, int] = {}
         jobs: dict[int, int] = {}
         labels: list[str] = []
@@ -79,6 +82,8 @@ def command(
         t.add_row(r["quantity"], r["original"], r["adversarial"], r["change"])
     stdout = Console()
     stdout.print(t)
+    for note in report["notes"]:
+        stdout.print(f"note: {note}")
     for e, info in report["engines"].items():
         if info["error"]:
             stdout.print(f"{e}: {info['error']}")

@@ -10,15 +10,34 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, SpinnerColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from advgrasp_xsim.backends.grippers import FINGERTIPS
 from advgrasp_xsim.backends.registry import available_engines, get_backend
-from advgrasp_xsim.commands import common
+from advgrasp_xsim.commands import common, options
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.protocols import METRICS, MODES, maxed, maxlm, mingf
+from advgrasp_xsim.progress import make_progress
 from advgrasp_xsim.protocols.measure import MetricOptions, analytic_prediction, measure
+
+#: Request-cost and meaning limits of the trial options (each trial is seconds of simulated time).
+MAX_DIRECTIONS = 1000
+MAX_GRIP_N = 10_000.0
+MAX_CAP_KG = 1000.0
+MAX_CAP_N = 100_000.0
+
+
+def check_cap(metric: str, cap: float | None) -> None:
+    """A search limit must lie above the search's start (else "MaxLM >= cap" says nothing) and below a bound."""
+    if cap is None:
+        return
+    if metric == "maxlm":
+        options.check_range(cap, f"--cap for maxlm (kg; the search starts at {maxlm.START_KG:g} kg)",
+                            gt=maxlm.START_KG, le=MAX_CAP_KG)
+    elif metric == "maxed":
+        options.check_range(cap, f"--cap for maxed (N; the search starts at {maxed.START_N:g} N)",
+                            gt=maxed.START_N, le=MAX_CAP_N)
 
 
 def _choice(value: str, allowed: tuple[str, ...] | list[str], flag: str) -> str:
@@ -36,12 +55,15 @@ def command(
     mode: str = typer.Option("fast", "--mode", help="paper (the method's exact sweeps) or fast (bracket and "
                                                     "bisect to the same resolution)"),
     fingertip: str = typer.Option("pad", "--fingertip", help="pad (flat Robotiq-size pad) or point (5 mm sphere)"),
-    mass: float | None = typer.Option(None, "--mass", help="held mass in kg for mingf and maxed (default 1)"),
-    grip_force: float | None = typer.Option(None, "--grip-force",
-                                            help="grip force per finger in N for maxlm and maxed (default 50)"),
-    cap: float | None = typer.Option(None, "--cap", help="search limit: maxlm in kg (default 50), maxed in N "
-                                                         "(default 1000); a held limit is reported as a bound"),
-    directions: int | None = typer.Option(None, "--directions", help="maxed: disturbance directions (default 50)"),
+    mass: float | None = options.float_option(None, "--mass", help="held mass in kg for mingf and maxed (default 1)",
+                                              gt=common.MASS_GT_KG, le=common.MASS_MAX_KG),
+    grip_force: float | None = options.float_option(None, "--grip-force", help="grip force per finger in N for "
+                                                    "maxlm and maxed (default 50)", gt=0.0, le=MAX_GRIP_N),
+    cap: float | None = options.float_option(None, "--cap", help="search limit: maxlm in kg (default 50, above "
+                                             "the 1 kg start, at most 1000), maxed in N (default 1000, above the 1 N "
+                                             "start, at most 100000); a held limit is reported as a bound", gt=0.0),
+    directions: int | None = options.int_option(None, "--directions", help="maxed: disturbance directions "
+                                                "(default 50)", ge=1, le=MAX_DIRECTIONS),
     mu: float | None = common.MuOpt,
     gamma: float | None = common.GammaOpt,
     objects_dir: Path | None = common.ObjectsDirOpt,
@@ -59,17 +81,12 @@ def command(
         raise UserError("--cap does not apply to mingf: its search ends at 0.2 N")
     if metric != "maxed" and directions is not None:
         raise UserError("--directions applies to maxed only")
-    if directions is not None and directions < 1:
-        raise UserError("--directions must be at least 1")
+    check_cap(metric, cap)
     cm = common.contact_model(mu, gamma)
     obj = common.object_from_options(object, None, objects_dir)
     gr = common.grasp_from_options(obj, grasp, gripper)
     held_mass = mingf.MASS_KG if mass is None else mass
-    if held_mass <= 0:
-        raise UserError("--mass must be positive")
     force = maxlm.GRIP_N if grip_force is None else grip_force
-    if force <= 0:
-        raise UserError("--grip-force must be positive")
     opts = MetricOptions(
         mass_kg=held_mass, grip_force_n=force,
         cap_kg=maxlm.CAP_KG if cap is None or metric != "maxlm" else cap,
@@ -80,9 +97,9 @@ def command(
 
     backend = get_backend(engine)
     console = common.console
-    with backend, Progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
-                           TextColumn("{task.completed} trials"), TimeElapsedColumn(), console=console,
-                           transient=True, disable=json or not console.is_terminal) as bar:
+    with backend, make_progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
+                                TextColumn("{task.completed} trials"), TimeElapsedColumn(), console=console,
+                                transient=True, disable=json) as bar:
         task = bar.add_task("setting up", total=None)
 
         def progress(n: int, label: str) -> None:

@@ -15,12 +15,14 @@ from typing import Any
 
 import typer
 from rich.console import Console
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from advgrasp_xsim.backends.grippers import FINGERTIPS
 from advgrasp_xsim.backends.registry import ENGINES, available_engines, is_installed
-from advgrasp_xsim.commands import common
+from advgrasp_xsim.commands import common, options
+from advgrasp_xsim.commands.trial import MAX_DIRECTIONS
+from advgrasp_xsim.progress import make_progress
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.protocols.measure import UNITS, MetricOptions, analytic_prediction
 from advgrasp_xsim.protocols.result import METRICS
@@ -29,6 +31,8 @@ from advgrasp_xsim.reports.crossengine import Job, run_job, run_jobs, spread
 from advgrasp_xsim.reports.crossengine import short as _short
 
 __all__ = ["command", "run_job", "spread"]
+
+MAX_WORKERS = 256
 
 
 def _split(text: str, allowed: tuple[str, ...] | list[str], flag: str) -> list[str]:
@@ -44,7 +48,7 @@ def _split(text: str, allowed: tuple[str, ...] | list[str], flag: str) -> list[s
 class _BarSink:
     """Routes (job, trials, label) progress messages to the job's progress bar."""
 
-    def __init__(self, bar: Progress, tasks: dict[int, Any], jobs: list[tuple[str, str]]):
+    def __init__(self, bar: Any, tasks: dict[int, Any], jobs: list[tuple[str, str]]):
         self.bar, self.tasks, self.jobs = bar, tasks, jobs
 
     def __call__(self, job: int, n: int, label: str) -> None:
@@ -59,8 +63,10 @@ def command(
     metrics: str = typer.Option(",".join(METRICS), "--metrics", help="comma-separated: mingf, maxlm, maxed"),
     mode: str = typer.Option("fast", "--mode", help="paper or fast"),
     fingertip: str = typer.Option("pad", "--fingertip", help="pad or point"),
-    directions: int = typer.Option(MetricOptions.n_directions, "--directions", help="maxed: directions"),
-    workers: int | None = typer.Option(None, "--workers", help="parallel processes (default: cores, at most jobs)"),
+    directions: int = options.int_option(MetricOptions.n_directions, "--directions", help="maxed: disturbance "
+                                         "directions", ge=1, le=MAX_DIRECTIONS),
+    workers: int | None = options.int_option(None, "--workers", help="parallel processes (default: cores, at most "
+                                             "jobs)", ge=1, le=MAX_WORKERS),
     mu: float | None = common.MuOpt,
     gamma: float | None = common.GammaOpt,
     objects_dir: Path | None = common.ObjectsDirOpt,
@@ -73,8 +79,6 @@ def command(
         raise UserError(f"--mode must be one of {', '.join(MODES)}, got {mode!r}")
     if fingertip not in FINGERTIPS:
         raise UserError(f"--fingertip must be one of {', '.join(FINGERTIPS)}, got {fingertip!r}")
-    if directions < 1:
-        raise UserError("--directions must be at least 1")
     cm = common.contact_model(mu, gamma)
     obj = common.object_from_options(object, None, objects_dir)
     gr = common.grasp_from_options(obj, grasp, gripper)
@@ -87,13 +91,11 @@ def command(
             errors[e] = f"engine {e!r} is not installed: pip install {ENGINES[e].package}"
     jobs = [(e, m) for e in engine_list if e not in errors for m in metric_list]
     n_workers = workers if workers is not None else min(len(jobs), os.cpu_count() or 1)
-    if n_workers < 1:
-        raise UserError("--workers must be at least 1")
+    n_workers = max(1, n_workers)
     results: dict[tuple[str, str], dict[str, Any]] = {}
     console: Console = common.console
-    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[trials]} trials"),
-                  TimeElapsedColumn(), console=console, transient=True,
-                  disable=json or not console.is_terminal) as bar:
+    with make_progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[trials]} trials"),
+                       TimeElapsedColumn(), console=console, transient=True, disable=json) as bar:
         tasks = {i: bar.add_task(f"{e} {m}: waiting", total=None, trials=0) for i, (e, m) in enumerate(jobs)}
 
         def done(i: int, _: dict[str, Any]) -> None:

@@ -13,14 +13,14 @@ SUMMARY.md (the side-by-side table). SI units: N, kg, m.
 
 from __future__ import annotations
 
-import json
 import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from advgrasp_xsim.attack.run import AttackParams, run_attack, save_outputs
+from advgrasp_xsim import jsonout
+from advgrasp_xsim.attack.run import OUTPUT_FILES, AttackParams, run_attack, write_outputs
 from advgrasp_xsim.backends.base import TrialConfig
 from advgrasp_xsim.backends.registry import ENGINES, available_engines, is_installed
 from advgrasp_xsim.errors import UserError
@@ -28,6 +28,7 @@ from advgrasp_xsim.grasps import default_grasp
 from advgrasp_xsim.metrics.evaluate import evaluate_grasp
 from advgrasp_xsim.models import ContactModel, ObjectSpec
 from advgrasp_xsim.objects import load_object
+from advgrasp_xsim.outputs import atomic_dir, check_out_dir
 from advgrasp_xsim.protocols.measure import MetricOptions, analytic_prediction
 from advgrasp_xsim.protocols.result import METRICS, NAMES
 from advgrasp_xsim.reports.agreement import lift_gravity
@@ -68,15 +69,32 @@ class DemoCallbacks:
     timings: dict[str, float] = field(default_factory=dict)
 
 
-def _check_out(out: Path) -> None:
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out {out} exists and is not a directory")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise UserError(f"cannot create output directory {out}: {err.strerror}") from None
-    if not os.access(out, os.W_OK):
-        raise UserError(f"cannot write into output directory {out}")
+#: Why the demo uses point fingertips while trial and xsim default to pads; printed with every demo.
+FINGERTIP_NOTE = ("fingertips: the demo uses point fingertips by default (a 5 mm sphere, one contact per finger, "
+                  "which is what the analytic LC / GS / grip-force model assumes, so its numbers and the engines' "
+                  "are comparable); trial and xsim default to pad fingertips (the flat Robotiq 2F-85-size pad of a "
+                  "real gripper, which also resists twisting); run the demo with --fingertip pad to see the pads")
+
+
+def simulation_notes(report: dict[str, Any]) -> list[str]:
+    """Say in words where simulation and the analytic model disagree about holding at all."""
+    notes = []
+    for k in OBJECTS:
+        a = report["analytic"][k]
+        for e in report["engines"]:
+            r = report["simulated"][k][e].get("mingf", {}).get("result")
+            if r is None:
+                continue
+            held = r["status"] in ("ok", "capped")
+            if held and not a["force_closure"]:
+                notes.append(f"{e}: the {k} object held in simulation (MinGF {short(r, None)} N) although the "
+                             f"analytic model finds no force closure (GS {a['gs']:.5f}): friction at the pads or "
+                             "the gripper's geometry holds what the point-contact model cannot resist in every "
+                             "direction; force closure is a sufficient, not a necessary, condition for a lift")
+            elif not held and r["status"] == "not_held_at_start" and a["min_grip_force_n"] is not None:
+                notes.append(f"{e}: the {k} object was not held in simulation at the search's start although the "
+                             f"analytic model balances gravity with {a['min_grip_force_n']:.3f} N per finger")
+    return notes
 
 
 def run_demo(opts: DemoOptions, cb: DemoCallbacks | None = None) -> dict[str, Any]:
@@ -87,7 +105,7 @@ def run_demo(opts: DemoOptions, cb: DemoCallbacks | None = None) -> dict[str, An
     for e in engines:
         if e not in ENGINES:
             raise UserError(f"--engines: unknown {e!r}; choose from {', '.join(available_engines())}")
-    _check_out(opts.out)
+    check_out_dir(opts.out)
 
     def timed(label: str, fn: Callable[[], Any]) -> Any:
         cb.stage(label)
@@ -106,11 +124,9 @@ def run_demo(opts: DemoOptions, cb: DemoCallbacks | None = None) -> dict[str, An
                          lambda: run_attack(obj, grasp, params, cm))
     adv = obj.with_mesh(mesh, name=f"{obj.name} (adversarial)")
     after = evaluate_grasp(adv, grasp, cm)
-    files = {k: str(v) for k, v in save_outputs(attack, mesh, opts.out).items()}
+    files = {k: str(opts.out / name) for k, name in OUTPUT_FILES.items()}
     for suffix in ("obj", "stl"):
-        path = opts.out / f"original.{suffix}"
-        obj.mesh.export(path, file_type=suffix)
-        files[f"original_{suffix}"] = str(path)
+        files[f"original_{suffix}"] = str(opts.out / f"original.{suffix}")
 
     metric_opts = MetricOptions(mass_kg=opts.mass_kg, n_directions=maxed_directions(opts.full))
     errors = {e: f"engine {e!r} is not installed: pip install {ENGINES[e].package}" for e in engines
@@ -154,23 +170,22 @@ def run_demo(opts: DemoOptions, cb: DemoCallbacks | None = None) -> dict[str, An
     files["results"] = str(opts.out / "results.json")
     files["summary"] = str(opts.out / "SUMMARY.md")
     report["table"] = table_rows(report)
+    report["notes"] = [FINGERTIP_NOTE, *attack.notes, *simulation_notes(report)]
     cb.timings["total"] = time.perf_counter() - t_start
     report["timings_s"] = dict(cb.timings)
-    (opts.out / "results.json").write_text(json.dumps(report, indent=2, default=_json_default) + "\n")
-    (opts.out / "SUMMARY.md").write_text(summary_markdown(report))
-    return report
+    with atomic_dir(opts.out) as stage:  # every file, or none (a full disk leaves no half-written folder)
+        write_outputs(attack, mesh, stage)
+        for suffix in ("obj", "stl"):
+            obj.mesh.export(stage / f"original.{suffix}", file_type=suffix)
+        (stage / "results.json").write_text(jsonout.dumps(report) + "\n")
+        (stage / "SUMMARY.md").write_text(summary_markdown(report))
+    return jsonout.strict(report)
 
 
 def maxed_directions(full: bool) -> int:
     from advgrasp_xsim.protocols import maxed
 
     return maxed.N_DIRECTIONS if full else SHORT_DIRECTIONS
-
-
-def _json_default(v: Any) -> Any:
-    if hasattr(v, "tolist"):
-        return v.tolist()
-    return str(v)
 
 
 def _num(v: float | None, fmt: str) -> str:
@@ -246,6 +261,8 @@ def summary_markdown(report: dict[str, Any]) -> str:
         "'> 50' means not held at the search's start.",
         "",
     ]
+    lines += [f"Note: {n}" for n in report.get("notes", [])]
+    lines += [""] if report.get("notes") else []
     errs = [f"- {e}: {i['error']}" for e, i in report["engines"].items() if i["error"]]
     if errs:
         lines += ["Engines not run:", *errs, ""]

@@ -1,0 +1,163 @@
+"""Validated command-line option types, shared by every command: numbers are checked where they enter.
+
+Each factory returns a `typer.Option` whose parser rejects what the command could not use with a UserError
+naming the flag and the limit (one `error:` line, exit 2), before the command body runs (so before any mesh is built or engine started):
+
+- `float_option(default, "--flag", help=..., gt=0, le=1000)`: a finite float in a range (nan, inf, 1e999
+  and "abc" are refused);
+- `int_option(default, "--flag", help=..., ge=1, le=1000)`: an integer in a range;
+- `seed_option(help=...)`: a seed in 0 .. 2**32 - 1 (numpy's generators take no negative seeds);
+- `vector3_option(default, "--flag", help=..., min_norm=..., max_norm=...)`: "x,y,z", finite, norm in range;
+- `out_dir_option(default, "--out", help=...)`: an output folder that can be written
+  (`advgrasp_xsim.outputs.check_out_dir`: not empty, not a file, a writable place); write into it with
+  `advgrasp_xsim.outputs.atomic_dir` so a failed run leaves nothing behind.
+
+The ranges are appended to the help text, so `--help` and docs/CLI.md state them. New commands should take
+their numeric and output options from here; the robustness harness (tests/robustness) then covers them.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import typer
+
+from advgrasp_xsim.errors import UserError
+from advgrasp_xsim.outputs import check_out_dir
+
+SEED_MAX = 2**32 - 1
+
+
+def _fmt(x: float) -> str:
+    return str(x) if isinstance(x, int) else f"{x:g}"
+
+
+def _range_text(gt: float | None, ge: float | None, lt: float | None, le: float | None) -> str:
+    parts = []
+    if gt is not None:
+        parts.append(f"> {_fmt(gt)}")
+    if ge is not None:
+        parts.append(f">= {_fmt(ge)}")
+    if lt is not None:
+        parts.append(f"< {_fmt(lt)}")
+    if le is not None:
+        parts.append(f"<= {_fmt(le)}")
+    return ", ".join(parts)
+
+
+def check_range(value: float, what: str, gt: float | None = None, ge: float | None = None,
+                lt: float | None = None, le: float | None = None) -> float:
+    """`value` if finite and within the bounds, else a UserError naming `what` and the limit."""
+    if not math.isfinite(value):
+        raise UserError(f"{what} must be a finite number, got {value}")
+    rng = _range_text(gt, ge, lt, le)
+    if ((gt is not None and not value > gt) or (ge is not None and not value >= ge)
+            or (lt is not None and not value < lt) or (le is not None and not value <= le)):
+        raise UserError(f"{what} must be {rng}, got {_fmt(value)}")
+    return value
+
+
+def finite_float(flag: str, gt: float | None = None, ge: float | None = None, lt: float | None = None,
+                 le: float | None = None) -> Callable[[Any], float]:
+    """A typer parser for `flag`: text -> finite float within the bounds, else a UserError naming the flag."""
+
+    def parse(text: Any) -> float:
+        if isinstance(text, float | int) and not isinstance(text, bool):
+            value = float(text)
+        else:
+            try:
+                value = float(str(text).strip())
+            except ValueError:
+                raise UserError(f"{flag} needs a number, got {text!r}") from None
+        return check_range(value, flag, gt, ge, lt, le)
+
+    parse.__name__ = "FLOAT"
+    return parse
+
+
+def bounded_int(flag: str, ge: int | None = None, le: int | None = None) -> Callable[[Any], int]:
+    """A typer parser for `flag`: text -> integer within the bounds, else a UserError naming the flag."""
+
+    def parse(text: Any) -> int:
+        if isinstance(text, int) and not isinstance(text, bool):
+            value = text
+        else:
+            try:
+                value = int(str(text).strip())
+            except ValueError:
+                raise UserError(f"{flag} needs an integer, got {text!r}") from None
+        if (ge is not None and value < ge) or (le is not None and value > le):
+            raise UserError(f"{flag} must be {_range_text(None, ge, None, le)}, got {value}")
+        return value
+
+    parse.__name__ = "INTEGER"
+    return parse
+
+
+def parse_vector3(text: str, flag: str, min_norm: float | None = None, max_norm: float | None = None
+                  ) -> tuple[float, float, float]:
+    """'x,y,z' -> a finite 3-tuple whose norm lies in [min_norm, max_norm]; UserError otherwise."""
+    parts = str(text).split(",")
+    try:
+        vals = tuple(float(x) for x in parts)
+    except ValueError:
+        raise UserError(f"{flag} needs three numbers x,y,z, got {text!r}") from None
+    if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
+        raise UserError(f"{flag} needs three finite numbers x,y,z, got {text!r}")
+    norm = math.hypot(*vals)
+    if min_norm is not None and norm < min_norm:
+        raise UserError(f"{flag} {text!r} has magnitude {_fmt(norm)}, below the minimum {_fmt(min_norm)}")
+    if max_norm is not None and norm > max_norm:
+        raise UserError(f"{flag} {text!r} has magnitude {_fmt(norm)}, above the limit {_fmt(max_norm)}")
+    return vals  # type: ignore[return-value]
+
+
+def _with_range(help: str, text: str) -> str:
+    return f"{help} [{text}]" if text else help
+
+
+def float_option(default: float | None, *flags: str, help: str, gt: float | None = None,
+                 ge: float | None = None, lt: float | None = None, le: float | None = None) -> Any:
+    """A typer option holding a finite float in a range."""
+    rng = _range_text(gt, ge, lt, le)
+    return typer.Option(default, *flags, parser=finite_float(flags[0], gt, ge, lt, le),
+                        help=_with_range(help, "finite" + (", " + rng if rng else "")))
+
+
+def int_option(default: int | None, *flags: str, help: str, ge: int | None = None, le: int | None = None) -> Any:
+    """A typer option holding an integer in a range."""
+    return typer.Option(default, *flags, parser=bounded_int(flags[0], ge, le), help=_with_range(help, _range_text(None, ge, None, le)))
+
+
+def seed_option(help: str = "random seed; the same seed gives the same result") -> Any:
+    """The `--seed` option: 0 .. 2**32 - 1."""
+    return int_option(0, "--seed", help=help, ge=0, le=SEED_MAX)
+
+
+def vector3_option(default: str | None, *flags: str, help: str, min_norm: float | None = None,
+                   max_norm: float | None = None) -> Any:
+    """A typer option 'x,y,z' (kept as text; convert with `parse_vector3`), checked at parse time."""
+    flag = flags[0]
+
+    def parse(text: str) -> str:
+        parse_vector3(text, flag, min_norm, max_norm)
+        return text
+
+    parse.__name__ = "X,Y,Z"
+    rng = ", ".join(x for x in (f"|v| >= {_fmt(min_norm)}" if min_norm is not None else "",
+                                f"|v| <= {_fmt(max_norm)}" if max_norm is not None else "") if x)
+    return typer.Option(default, *flags, parser=parse, help=_with_range(help, rng))
+
+
+def out_dir_option(default: Path | None, *flags: str, help: str) -> Any:
+    """An output-folder option, checked for writability before the command runs."""
+    flag = flags[0]
+
+    def parse(text: Any) -> Path:
+        return check_out_dir(str(text), flag)
+
+    parse.__name__ = "DIR"
+    return typer.Option(default, *flags, parser=parse, help=help)

@@ -1,0 +1,84 @@
+"""Output folders written atomically: all files or none, checked for writability before any long work.
+
+`check_out_dir(path)` answers "can this folder be created/filled?" up front (an empty path, an existing file,
+a parent that is a file or not writable are UserErrors), so no one waits for a whole optimisation to learn
+that `--out` is wrong. `atomic_dir(path)` yields a staging folder beside `path` (same filesystem); when the
+block ends normally its files are moved into `path` with `os.replace` (each rename atomic, and only after
+every file was written completely), otherwise the staging folder is removed: a failed run (a full disk, an
+exception half-way) leaves nothing behind, never a truncated file. Folders that had to be created for
+`path` are removed again on failure.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+from advgrasp_xsim.errors import UserError
+
+
+def _nearest_existing(path: Path) -> Path:
+    p = path
+    while not p.exists():
+        if p.parent == p:
+            break
+        p = p.parent
+    return p
+
+
+def check_out_dir(path: str | Path, flag: str = "--out") -> Path:
+    """Validate an output folder without leaving anything behind; returns it as a Path."""
+    if str(path).strip() == "":
+        raise UserError(f"{flag} needs a folder name (got an empty string)")
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"{flag} {out} exists and is not a directory")
+    base = _nearest_existing(out.absolute())
+    if not base.is_dir():
+        raise UserError(f"{flag} {out}: {base} is not a directory, so the folder cannot be created there")
+    if out.is_dir() and not os.access(out, os.W_OK | os.X_OK):
+        raise UserError(f"{flag} {out}: the folder is not writable")
+    try:  # a real probe: os.access says yes to root even on a read-only filesystem
+        probe = tempfile.mkdtemp(prefix=".advgrasp-probe-", dir=out if out.is_dir() else base)
+        os.rmdir(probe)
+    except OSError as err:
+        raise UserError(f"{flag} {out}: cannot write there ({err.strerror})") from None
+    return out
+
+
+@contextmanager
+def atomic_dir(path: str | Path, flag: str = "--out") -> Iterator[Path]:
+    """Stage files in a temporary folder beside `path`; publish them all at the end, or nothing on failure."""
+    out = check_out_dir(path, flag).absolute()
+    base = _nearest_existing(out)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=base))
+    created: list[Path] = []
+    try:
+        yield staging
+        parents = [p for p in reversed(out.parents) if not p.exists()]
+        for p in parents:
+            p.mkdir()
+            created.append(p)
+        if not out.exists():
+            os.rename(staging, out)
+            created.append(out)
+        else:
+            for f in sorted(staging.iterdir()):
+                os.replace(f, out / f.name)
+            staging.rmdir()
+    except OSError as err:
+        _cleanup(staging, created)
+        raise UserError(f"cannot write into {out}: {err.strerror or err}") from None
+    except BaseException:
+        _cleanup(staging, created)
+        raise
+
+
+def _cleanup(staging: Path, created: list[Path]) -> None:
+    shutil.rmtree(staging, ignore_errors=True)
+    for p in reversed(created):
+        shutil.rmtree(p, ignore_errors=True)

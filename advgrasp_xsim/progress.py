@@ -1,0 +1,102 @@
+"""Progress for long commands, on stderr: a rich bar on a terminal, else a plain line every few seconds.
+
+`make_progress(columns..., console=..., disable=...)` returns a rich `Progress` when the console is a terminal
+and a `PlainProgress` otherwise (a log file, a CI job, a pipe): the same `add_task` / `update` / `advance` /
+context-manager interface, but it writes at most one line per `PERIOD_S` seconds ("[  12 s] cycle 2/5: 340/912
+best 0.0123"), never redraws, and nothing at all when the run ends sooner. So progress is never drawn twice
+(no live bar in a file) and a quick error stays a single `error:` line.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import Any, TextIO
+
+from rich.console import Console
+from rich.progress import Progress
+
+PERIOD_S = 5.0
+
+
+@dataclass
+class _Task:
+    description: str
+    total: float | None
+    completed: float = 0.0
+    fields: dict[str, Any] = field(default_factory=dict)
+
+
+class PlainProgress:
+    """A rich-Progress look-alike that prints plain, throttled lines (see module docstring)."""
+
+    def __init__(self, stream: TextIO | None = None, period_s: float = PERIOD_S, disable: bool = False):
+        self._stream = stream
+        self.period_s = period_s
+        self.disable = disable
+        self.tasks: dict[int, _Task] = {}
+        self._t0 = time.monotonic()
+        self._last = self._t0
+
+    @property
+    def task_ids(self) -> list[int]:
+        return list(self.tasks)
+
+    def add_task(self, description: str, total: float | None = None, **fields: Any) -> int:
+        tid = len(self.tasks)
+        self.tasks[tid] = _Task(description, total, 0.0, dict(fields))
+        return tid
+
+    def update(self, task_id: int, *, total: float | None = None, completed: float | None = None,
+               advance: float | None = None, description: str | None = None, **fields: Any) -> None:
+        t = self.tasks[task_id]
+        if total is not None:
+            t.total = total
+        if completed is not None:
+            t.completed = completed
+        if advance is not None:
+            t.completed += advance
+        if description is not None:
+            t.description = description
+        t.fields.update({k: v for k, v in fields.items() if k not in ("refresh", "visible")})
+        self._maybe_print(task_id)
+
+    def advance(self, task_id: int, advance: float = 1) -> None:
+        self.update(task_id, advance=advance)
+
+    def _maybe_print(self, task_id: int) -> None:
+        now = time.monotonic()
+        if self.disable or now - self._last < self.period_s:
+            return
+        self._last = now
+        t = self.tasks[task_id]
+        count = f"{t.completed:g}/{t.total:g}" if t.total else (f"{t.completed:g}" if t.completed else "")
+        extra = " ".join(f"{k} {v}" for k, v in t.fields.items() if v not in (None, ""))
+        done = sum(1 for x in self.tasks.values() if x.total and x.completed >= x.total)
+        jobs = f" ({done}/{len(self.tasks)} tasks done)" if len(self.tasks) > 1 else ""
+        line = " ".join(x for x in (f"[{now - self._t0:6.0f} s] {t.description}", count, extra) if x)
+        stream = self._stream or sys.stderr
+        stream.write(line + jobs + "\n")
+        stream.flush()
+
+    def start(self) -> None:
+        self._t0 = self._last = time.monotonic()
+
+    def stop(self) -> None:
+        pass
+
+    def __enter__(self) -> PlainProgress:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+
+def make_progress(*columns: Any, console: Console, disable: bool = False, transient: bool = False,
+                  period_s: float = PERIOD_S) -> Progress | PlainProgress:
+    """A rich bar on a terminal console, else throttled plain lines; `disable` silences both."""
+    if console.is_terminal:
+        return Progress(*columns, console=console, transient=transient, disable=disable)
+    return PlainProgress(console.file, period_s=period_s, disable=disable)
