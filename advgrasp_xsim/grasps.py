@@ -48,19 +48,20 @@ def default_grasp(obj: RigidObject, gripper: str = "two_finger") -> Grasp:
     raise UserError(f"unknown gripper {gripper!r}; use two_finger or three_finger")
 
 
-def check_grasp_geometry(obj: RigidObject, grasp: Grasp) -> None:
+def check_grasp_geometry(obj: RigidObject, grasp: Grasp, same_way: bool = True) -> None:
     """Refuse grasps no gripper could execute, before any metric or engine sees them (UserError):
 
     - a finger whose closing line points away from the object: seen from its contact point, moving along
       its closing direction never meets the surface (the object lies behind the finger);
     - two fingers closing the same way (closing directions less than 90 degrees apart): they push the
-      object along together and cannot squeeze it.
+      object along together and cannot squeeze it (skipped with `same_way=False`: the attack reports such a
+      grasp as "LC = 0, nothing balances gravity", which says more).
     """
     from advgrasp_xsim.contacts import first_hits
 
     pts, closing = grasp.contact_array(), grasp.closing_array()
     n = len(pts)
-    for i in range(n):
+    for i in range(n if same_way else 0):
         for j in range(i + 1, n):
             cos = float(closing[i] @ closing[j])
             if cos > 0.0:

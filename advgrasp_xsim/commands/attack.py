@@ -22,7 +22,8 @@ MAX_CAGE_POINTS_LIMIT = 5_000_000
 def command(
     object: str = common.ObjectOpt,  # noqa: A002 - the CLI flag is --object
     grasp: Path | None = common.GraspOpt,
-    method: str = typer.Option("advgrasp", "--method", help="alc, ags or advgrasp"),
+    method: str = options.choice_option("advgrasp", "--method", choices=METHODS, noun="method",
+                                        help="alc, ags or advgrasp"),
     out: Path = options.out_dir_option(..., "--out", help="output directory for adversarial.obj/.stl and "
                                        "attack.json (written all at once, or not at all)"),
     seed: int = options.seed_option(),
@@ -70,7 +71,7 @@ def command(
     cm = common.contact_model(mu, gamma)
     g = common.parse_gravity(gravity)
     obj = common.object_from_options(object, mass, objects_dir)
-    gr = common.grasp_from_options(obj, grasp, gripper)
+    gr = common.grasp_from_options(obj, grasp, gripper, same_way=False)  # run_attack says "LC = 0" for those
     result, adv = run_attack(obj, gr, params, cm, g, progress=progress and not json)
     paths = save_outputs(result, adv, out)
     if json:

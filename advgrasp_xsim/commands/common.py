@@ -9,6 +9,7 @@ from rich.console import Console
 
 from advgrasp_xsim import jsonout
 from advgrasp_xsim.commands import options
+from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.grasps import check_grasp_geometry, default_grasp
 from advgrasp_xsim.models import ContactModel, Grasp, ObjectSpec, load_json_model, parse_model
 from advgrasp_xsim.objects import RigidObject, load_object
@@ -16,9 +17,27 @@ from advgrasp_xsim.objects import RigidObject, load_object
 console = Console(stderr=True)
 
 ObjectOpt = typer.Option(..., "--object", help="mesh file, builtin:NAME, pybullet_data:NAME or objects:NAME")
-GraspOpt = typer.Option(None, "--grasp", help="grasp JSON file; default: a top-down grasp through the CoM")
-GripperOpt = typer.Option("two_finger", "--gripper", help="gripper for the default grasp: two_finger or three_finger")
-ObjectsDirOpt = typer.Option(None, "--objects-dir", help="scanned-objects directory (default $ADVGRASP_OBJECTS)")
+GraspOpt = options.input_file_option(None, "--grasp", help="grasp JSON file; default: a top-down grasp through the CoM")
+GripperOpt = options.choice_option("two_finger", "--gripper", choices=("two_finger", "three_finger"), noun="gripper",
+                                   help="gripper for the default grasp: two_finger or three_finger")
+
+
+def _objects_dir(text: str | Path) -> Path:
+    """--objects-dir must name a folder with a valid MANIFEST.json, checked even when no objects:NAME uses it."""
+    from advgrasp_xsim.catalog import scanned_manifest
+
+    p = Path(text)
+    if str(text).strip() == "":
+        raise UserError("--objects-dir needs a folder name (got an empty string)")
+    if not p.is_dir():
+        raise UserError(f"--objects-dir {p}: {'not a directory' if p.exists() else 'no such directory'}")
+    scanned_manifest(p)
+    return p
+
+
+_objects_dir.__name__ = "DIR"
+ObjectsDirOpt = typer.Option(None, "--objects-dir", parser=_objects_dir,
+                             help="scanned-objects directory with a MANIFEST.json (default $ADVGRASP_OBJECTS)")
 #: Object masses the tools accept (kg), as ObjectSpec.
 MASS_GT_KG, MASS_MAX_KG = 0.0, 1000.0
 #: Gravity magnitudes accepted (m/s^2): zero gravity makes LC and the grip force meaningless, and beyond
@@ -52,13 +71,13 @@ def object_from_options(source: str, mass: float | None, objects_dir: Path | Non
     return load_object(spec, objects_dir)
 
 
-def grasp_from_options(obj: RigidObject, grasp: Path | None, gripper: str) -> Grasp:
+def grasp_from_options(obj: RigidObject, grasp: Path | None, gripper: str, same_way: bool = True) -> Grasp:
     """The grasp file (checked: every finger closes toward the object, no two the same way), or the object's
     default grasp for the gripper."""
     if grasp is None:
         return default_grasp(obj, gripper)
     g = load_json_model(Grasp, grasp)
-    check_grasp_geometry(obj, g)
+    check_grasp_geometry(obj, g, same_way)
     return g
 
 

@@ -27,7 +27,7 @@ def command(
                                        "end, or not at all)"),
     engines: str | None = typer.Option(None, "--engines", help="comma-separated engines (default: every registered one)"),
     seed: int = options.seed_option("attack seed; the same seed gives the same demo"),
-    fingertip: str = typer.Option("point", "--fingertip", help="point (5 mm sphere: one contact per finger, as the "
+    fingertip: str = options.choice_option("point", "--fingertip", choices=FINGERTIPS, help="point (5 mm sphere: one contact per finger, as the "
                                   "analytic model assumes, so simulation and analysis are comparable) or pad (the "
                                   "flat Robotiq-size pad that trial and xsim use by default)"),
     workers: int | None = options.int_option(None, "--workers", help="parallel processes (default: cores)",

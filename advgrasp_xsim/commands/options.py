@@ -8,6 +8,7 @@ naming the flag and the limit (one `error:` line, exit 2), before the command bo
 - `int_option(default, "--flag", help=..., ge=1, le=1000)`: an integer in a range;
 - `seed_option(help=...)`: a seed in 0 .. 2**32 - 1 (numpy's generators take no negative seeds);
 - `vector3_option(default, "--flag", help=..., min_norm=..., max_norm=...)`: "x,y,z", finite, norm in range;
+- `input_file_option(default, "--grasp", help=...)`: an input file that exists and can be read;
 - `out_dir_option(default, "--out", help=...)`: an output folder that can be written
   (`advgrasp_xsim.outputs.check_out_dir`: not empty, not a file, a writable place); write into it with
   `advgrasp_xsim.outputs.atomic_dir` so a failed run leaves nothing behind.
@@ -19,6 +20,7 @@ their numeric and output options from here; the robustness harness (tests/robust
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -160,4 +162,50 @@ def out_dir_option(default: Path | None, *flags: str, help: str) -> Any:
         return check_out_dir(str(text), flag)
 
     parse.__name__ = "DIR"
+    return typer.Option(default, *flags, parser=parse, help=help)
+
+
+def check_input_file(text: str | Path, flag: str) -> Path:
+    """An input file that exists, is a regular file and can be read; UserError naming the flag otherwise."""
+    if str(text).strip() == "":
+        raise UserError(f"{flag} needs a file name (got an empty string)")
+    p = Path(text)
+    if not p.exists():
+        raise UserError(f"{flag} {p}: file not found")
+    if not p.is_file():
+        raise UserError(f"{flag} {p}: not a regular file")
+    if not os.access(p, os.R_OK):
+        raise UserError(f"{flag} {p}: the file is not readable")
+    return p
+
+
+def input_file_option(default: Path | None, *flags: str, help: str) -> Any:
+    """An input-file option, checked (exists, a file, readable) before the command runs."""
+    flag = flags[0]
+
+    def parse(text: Any) -> Path:
+        return check_input_file(str(text), flag)
+
+    parse.__name__ = "FILE"
+    return typer.Option(default, *flags, parser=parse, help=help)
+
+
+def check_choice(value: str, flag: str, choices: tuple[str, ...] | list[str], noun: str | None = None) -> str:
+    """`value` if it is one of `choices`, else a UserError naming the flag and the choices."""
+    if value not in choices:
+        what = f"unknown {noun} {value!r}" if noun else f"got {value!r}"
+        raise UserError(f"{flag} must be one of {', '.join(choices)}; {what}")
+    return value
+
+
+def choice_option(default: str | None, *flags: str, choices: tuple[str, ...] | list[str], help: str,
+                  noun: str | None = None) -> Any:
+    """An option holding one of a fixed set of names, checked before the command runs."""
+    flag = flags[0]
+    names = tuple(choices)
+
+    def parse(text: Any) -> str:
+        return check_choice(str(text), flag, names, noun)
+
+    parse.__name__ = "|".join(names) if len("|".join(names)) <= 40 else "NAME"
     return typer.Option(default, *flags, parser=parse, help=help)

@@ -50,11 +50,14 @@ def command(
     object: str = common.ObjectOpt,  # noqa: A002 - the CLI flag is --object
     grasp: Path | None = common.GraspOpt,
     gripper: str = common.GripperOpt,
-    engine: str = typer.Option("pybullet", "--engine", help="physics engine: " + ", ".join(available_engines())),
-    metric: str = typer.Option(..., "--metric", help="mingf, maxlm or maxed"),
-    mode: str = typer.Option("fast", "--mode", help="paper (the method's exact sweeps) or fast (bracket and "
-                                                    "bisect to the same resolution)"),
-    fingertip: str = typer.Option("pad", "--fingertip", help="pad (flat Robotiq-size pad) or point (5 mm sphere)"),
+    engine: str = options.choice_option("pybullet", "--engine", choices=available_engines(), noun="engine",
+                                        help="physics engine: " + ", ".join(available_engines())),
+    metric: str = options.choice_option(..., "--metric", choices=METRICS, help="mingf, maxlm or maxed"),
+    mode: str = options.choice_option("fast", "--mode", choices=MODES, help="paper (the method's exact sweeps) or "
+                                      "fast (bracket and bisect to the same resolution)"),
+    fingertip: str = options.choice_option("pad", "--fingertip", choices=FINGERTIPS, help="pad (default: the flat "
+                                           "Robotiq 2F-85-size pad of the real gripper) or point (a 5 mm sphere, one "
+                                           "contact per finger, the analytic model's)"),
     mass: float | None = options.float_option(None, "--mass", help="held mass in kg for mingf and maxed (default 1)",
                                               gt=common.MASS_GT_KG, le=common.MASS_MAX_KG),
     grip_force: float | None = options.float_option(None, "--grip-force", help="grip force per finger in N for "

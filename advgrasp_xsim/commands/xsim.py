@@ -61,8 +61,10 @@ def command(
     gripper: str = common.GripperOpt,
     engines: str = typer.Option(",".join(available_engines()), "--engines", help="comma-separated engines"),
     metrics: str = typer.Option(",".join(METRICS), "--metrics", help="comma-separated: mingf, maxlm, maxed"),
-    mode: str = typer.Option("fast", "--mode", help="paper or fast"),
-    fingertip: str = typer.Option("pad", "--fingertip", help="pad or point"),
+    mode: str = options.choice_option("fast", "--mode", choices=MODES, help="paper or fast"),
+    fingertip: str = options.choice_option("pad", "--fingertip", choices=FINGERTIPS, help="pad (default: the flat "
+                                           "Robotiq-size pad of the real gripper) or point (5 mm sphere, the "
+                                           "analytic contact)"),
     directions: int = options.int_option(MetricOptions.n_directions, "--directions", help="maxed: disturbance "
                                          "directions", ge=1, le=MAX_DIRECTIONS),
     workers: int | None = options.int_option(None, "--workers", help="parallel processes (default: cores, at most "

@@ -26,7 +26,7 @@ from advgrasp_xsim.backends.registry import ENGINES, available_engines, is_insta
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.grasps import default_grasp
 from advgrasp_xsim.metrics.evaluate import evaluate_grasp
-from advgrasp_xsim.models import ContactModel, ObjectSpec
+from advgrasp_xsim.models import ContactModel, ObjectSpec, parse_model
 from advgrasp_xsim.objects import load_object
 from advgrasp_xsim.outputs import atomic_dir, check_out_dir
 from advgrasp_xsim.protocols.measure import MetricOptions, analytic_prediction
@@ -116,7 +116,8 @@ def run_demo(opts: DemoOptions, cb: DemoCallbacks | None = None) -> dict[str, An
         return value
 
     cm = ContactModel(mu=opts.mu, gamma=opts.gamma_m)
-    obj = timed("load object", lambda: load_object(ObjectSpec(source=opts.object, mass=opts.mass_kg)))
+    spec = parse_model(ObjectSpec, {"source": opts.object, "mass": opts.mass_kg}, "--object")
+    obj = timed("load object", lambda: load_object(spec))
     grasp = default_grasp(obj, "two_finger")
     before = timed("analytic metrics", lambda: evaluate_grasp(obj, grasp, cm))
     params = AttackParams(method="advgrasp", seed=opts.seed, **({} if opts.full else SHORT_SCHEDULE))
