@@ -10,6 +10,7 @@ best 0.0123"), never redraws, and nothing at all when the run ends sooner. So pr
 from __future__ import annotations
 
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from typing import Any, TextIO
@@ -38,6 +39,10 @@ class PlainProgress:
         self.tasks: dict[int, _Task] = {}
         self._t0 = time.monotonic()
         self._last = self._t0
+        self._current: int | None = None
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._ticker: threading.Thread | None = None
 
     @property
     def task_ids(self) -> list[int]:
@@ -60,19 +65,25 @@ class PlainProgress:
         if description is not None:
             t.description = description
         t.fields.update({k: v for k, v in fields.items() if k not in ("refresh", "visible")})
+        self._current = task_id
         self._maybe_print(task_id)
 
     def advance(self, task_id: int, advance: float = 1) -> None:
         self.update(task_id, advance=advance)
 
     def _maybe_print(self, task_id: int) -> None:
-        now = time.monotonic()
-        if self.disable or now - self._last < self.period_s:
-            return
-        self._last = now
+        with self._lock:
+            now = time.monotonic()
+            if self.disable or now - self._last < self.period_s:
+                return
+            self._last = now
+            self._print(task_id, now)
+
+    def _print(self, task_id: int, now: float) -> None:
         t = self.tasks[task_id]
         count = f"{t.completed:g}/{t.total:g}" if t.total else (f"{t.completed:g}" if t.completed else "")
-        extra = " ".join(f"{k} {v}" for k, v in t.fields.items() if v not in (None, ""))
+        extra = " ".join((f"{v} trials" if k == "trials" else str(v) if k == "info" else f"{k} {v}")
+                         for k, v in t.fields.items() if v not in (None, ""))
         done = sum(1 for x in self.tasks.values() if x.total and x.completed >= x.total)
         jobs = f" ({done}/{len(self.tasks)} tasks done)" if len(self.tasks) > 1 else ""
         line = " ".join(x for x in (f"[{now - self._t0:6.0f} s] {t.description}", count, extra) if x)
@@ -80,11 +91,24 @@ class PlainProgress:
         stream.write(line + jobs + "\n")
         stream.flush()
 
+    def _tick(self) -> None:
+        """While a long step reports nothing, repeat the latest state every period (so a log shows life)."""
+        while not self._stop.wait(self.period_s / 2):
+            if self._current is not None:
+                self._maybe_print(self._current)
+
     def start(self) -> None:
         self._t0 = self._last = time.monotonic()
+        if not self.disable and self._ticker is None:
+            self._stop.clear()
+            self._ticker = threading.Thread(target=self._tick, name="plain-progress", daemon=True)
+            self._ticker.start()
 
     def stop(self) -> None:
-        pass
+        self._stop.set()
+        if self._ticker is not None:
+            self._ticker.join(timeout=1.0)
+            self._ticker = None
 
     def __enter__(self) -> PlainProgress:
         self.start()

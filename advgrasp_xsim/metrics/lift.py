@@ -24,9 +24,17 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 
+from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.metrics.wrench import contact_maps
 
 Objective = Literal["l2", "max", "disturbance"]
+
+
+class BalanceSolverError(UserError, RuntimeError):
+    """Clarabel neither solved nor proved infeasible a balance problem: one line for the user (UserError);
+    the attack treats it as an unscorable shape (RuntimeError), as before."""
+
+
 _SOLVED = {clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved}
 _INFEASIBLE = {clarabel.SolverStatus.PrimalInfeasible, clarabel.SolverStatus.AlmostPrimalInfeasible}
 
@@ -150,7 +158,9 @@ class _Template:
         if sol.status in _INFEASIBLE:
             return None
         if sol.status not in _SOLVED:
-            raise RuntimeError(f"Clarabel failed on the balance problem: {sol.status}")
+            raise BalanceSolverError(f"the conic solver (Clarabel) could not solve the force-balance problem "
+                                     f"({sol.status}); the inputs are probably badly scaled (gravity, mass, "
+                                     "mu and gamma far from everyday values)")
         z = np.asarray(sol.x)
         local = z[: 4 * self.n].reshape(self.n, 4).copy()
         local[:, 3] *= gamma  # back to N m
