@@ -41,32 +41,66 @@ except ImportError as err:  # pragma: no cover - the registry checks first
     raise UserError("the pybullet engine needs the 'pybullet' package: pip install pybullet") from err
 
 N_SLIDES = 3  # hand joints 0..2 are the x, y, z slides; fingers follow
-#: PyBullet refuses a convex mesh of more than 2**17 vertices ("createCollisionShape failed", measured: 70,000
-#: pass, 140,000 fail) and its contact queries slow down linearly in the vertex count, so a hull with more
-#: vertices than this is decimated by vertex clustering first (MuJoCo and SAPIEN take the full hull).
+#: PyBullet refuses a convex mesh of more than about 2**17 vertices ("createCollisionShape failed", measured:
+#: 70,000 pass, 140,000 fail) and its contact queries slow down linearly in the vertex count, so a hull with more
+#: vertices than this is decimated first (MuJoCo and SAPIEN take the full hull).
 MAX_HULL_VERTICES = 8192
-#: The largest surface deviation (m) the decimation may introduce; a finer mesh needs a clear error instead.
+#: The largest surface deviation (m) the decimation may introduce, measured; beyond it a clear error instead.
 HULL_TOLERANCE_M = 0.0005
+
+
+def _outside_distance(points: np.ndarray, hull_vertices: np.ndarray, hull_faces: np.ndarray,
+                      normals: np.ndarray, k: int = 8) -> float:
+    """Largest distance of `points` outside a convex hull (0 when all lie inside), from the planes of the hull
+    faces around each point's k nearest hull vertices (the face a nearby point lies outside of is one of them)."""
+    from scipy.spatial import cKDTree
+
+    offsets = np.einsum("ij,ij->i", normals, hull_vertices[hull_faces[:, 0]])
+    # vertex -> incident faces, padded to a rectangle (-1 = none)
+    order = np.argsort(hull_faces.ravel(), kind="stable")
+    owner = np.repeat(np.arange(len(hull_faces)), 3)[order]
+    counts = np.bincount(hull_faces.ravel(), minlength=len(hull_vertices))
+    width = int(counts.max())
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    incident = np.full((len(hull_vertices), width), -1, dtype=np.int64)
+    col = np.arange(len(order)) - np.repeat(starts, counts)
+    incident[np.repeat(np.arange(len(hull_vertices)), counts), col] = owner
+    _, near = cKDTree(hull_vertices).query(points, k=min(k, len(hull_vertices)))
+    worst = 0.0
+    for i in range(0, len(points), 8192):
+        cand = incident[near[i:i + 8192]].reshape(len(near[i:i + 8192]), -1)
+        valid = cand >= 0
+        c = np.where(valid, cand, 0)
+        dist = np.einsum("pcj,pj->pc", normals[c], points[i:i + 8192]) - offsets[c]
+        worst = max(worst, float(np.where(valid, dist, -np.inf).max(initial=0.0)))
+    return worst
 
 
 def fit_hull(vertices: np.ndarray, faces: np.ndarray, label: str,
              max_vertices: int = MAX_HULL_VERTICES, tol_m: float = HULL_TOLERANCE_M) -> tuple[np.ndarray, np.ndarray]:
-    """A convex hull PyBullet accepts: unchanged with at most `max_vertices` vertices, else the hull of the
-    vertices snapped to the coarsest grid needed (pitch h, every vertex moves at most h sqrt(3) / 2 <= tol_m)."""
+    """A convex hull PyBullet accepts: unchanged with at most `max_vertices` vertices, else the hull of a subset
+    of its own vertices (one per cell of the finest grid that gets under the limit), so it lies inside the
+    original; the largest distance of a dropped vertex outside it is measured and must be <= `tol_m`."""
     v = np.asarray(vertices, dtype=float)
     if len(v) <= max_vertices:
         return v, faces
     import trimesh
 
-    diag = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
-    pitch = diag * 1e-4
-    while pitch * np.sqrt(3) / 2 <= tol_m:
-        snapped = np.unique(np.round(v / pitch) * pitch, axis=0)
-        if len(snapped) <= max_vertices:
-            hull = trimesh.convex.convex_hull(snapped)
+    lo = v.min(axis=0)
+    diag = float(np.linalg.norm(v.max(axis=0) - lo))
+    pitch = diag * 1e-3
+    while pitch < diag:
+        cell = np.floor((v - lo) / pitch).astype(np.int64)  # < 1001 per axis
+        _, keep = np.unique((cell[:, 0] * 2048 + cell[:, 1]) * 2048 + cell[:, 2], return_index=True)
+        if len(keep) <= max_vertices:
+            hull = trimesh.convex.convex_hull(v[np.sort(keep)])
             if len(hull.vertices) <= max_vertices:
-                return np.asarray(hull.vertices, dtype=float), np.asarray(hull.faces, dtype=np.int64)
-        pitch *= 1.5
+                hv, hf = np.asarray(hull.vertices, dtype=float), np.asarray(hull.faces, dtype=np.int64)
+                deviation = _outside_distance(v, hv, hf, np.asarray(hull.face_normals, dtype=float))
+                if deviation <= tol_m:
+                    return hv, hf
+                break
+        pitch *= 1.25
     raise UserError(f"{label}: its collision hull has {len(v):,} vertices; PyBullet takes at most {max_vertices:,} "
                     f"here and reducing them would move the surface by more than {tol_m * 1000:g} mm; decimate "
                     "the mesh or use the mujoco or sapien engine")
