@@ -53,8 +53,7 @@ def error_exit(message: str) -> int:
 def run_app(app: typer.Typer, argv: list[str] | None = None) -> int:
     """Run `app` on argv; return the exit code. Only genuine bugs escape as tracebacks."""
     args = sys.argv[1:] if argv is None else list(argv)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("default")
+    with warnings.catch_warnings(record=True) as caught:  # the active filters still decide what is recorded
         try:
             rv: Any = app(args=args, prog_name="advgrasp-xsim", standalone_mode=False)
         except NoArgsIsHelpError as err:
