@@ -19,6 +19,7 @@ from advgrasp_xsim.commands import common, options
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.protocols import METRICS, MODES, maxed, maxlm, mingf
 from advgrasp_xsim.progress import make_progress
+from advgrasp_xsim.reports.notes import analytic_disagreement
 from advgrasp_xsim.protocols.measure import MetricOptions, analytic_prediction, measure
 
 #: Request-cost and meaning limits of the trial options (each trial is seconds of simulated time).
@@ -110,8 +111,9 @@ def command(
 
         backend.setup(obj, gr, cm, fingertip)  # type: ignore[arg-type]
         res = measure(backend, metric, mode, opts, analytic, progress)  # type: ignore[arg-type]
+    note = analytic_disagreement(engine, metric, analytic, res.model_dump(mode="python"))
     if json:
-        common.print_json(res.model_dump(mode="json"))
+        common.print_json({**res.model_dump(mode="python"), **({"notes": [note]} if note else {})})
         return
     t = Table(title=f"{res.object}, {res.gripper}, {res.fingertip} fingertips, {res.engine_version}, {mode} mode, "
                     f"mu {cm.mu}, gamma {cm.gamma} m")
@@ -122,11 +124,13 @@ def command(
     t.add_row("held at start", str(res.held_at_start))
     t.add_row("trials", str(res.trials))
     t.add_row("simulated / wall seconds", f"{res.sim_seconds:.1f} / {res.wall_seconds:.2f}")
-    if analytic is not None:
-        t.add_row("analytic prediction" + (" (static bound)" if metric == "maxed" else ""),
-                  f"{analytic:.3f} {res.unit}")
+    t.add_row("analytic prediction" + (" (static bound)" if metric == "maxed" else ""),
+              "none: the analytic model finds no holding forces" if analytic is None else f"{analytic:.3f} {res.unit}")
     for r in res.invalid_reasons[:3]:
         t.add_row("invalid", r)
     from rich.console import Console
 
-    Console().print(t)
+    out = Console()
+    out.print(t)
+    if note:
+        out.print(f"note: {note}")

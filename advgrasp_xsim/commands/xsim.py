@@ -28,6 +28,7 @@ from advgrasp_xsim.protocols.measure import UNITS, MetricOptions, analytic_predi
 from advgrasp_xsim.protocols.result import METRICS
 from advgrasp_xsim.protocols.sweep import MODES
 from advgrasp_xsim.reports.crossengine import Job, run_job, run_jobs, spread
+from advgrasp_xsim.reports.notes import analytic_disagreement
 from advgrasp_xsim.reports.crossengine import short as _short
 
 __all__ = ["command", "run_job", "spread"]
@@ -138,8 +139,10 @@ def _report(obj, gr, cm, fingertip, mode, engine_list, metric_list, analytic, re
         s_abs, s_rel = spread(values)
         rows[m] = {"unit": UNITS[m], "analytic": analytic[m], "engines": per_engine, "spread": s_abs,
                    "relative_spread": s_rel, "engines_with_value": len(values)}
+    notes = [n for m in metric_list for e in engine_list
+             if (n := analytic_disagreement(e, m, analytic[m], rows[m]["engines"][e]["result"])) is not None]
     return {"object": obj.name, "gripper": gr.gripper, "fingertip": fingertip, "mode": mode,
-            "contact_model": cm.model_dump(), "engines": engines_out, "metrics": rows}
+            "contact_model": cm.model_dump(), "engines": engines_out, "metrics": rows, "notes": notes}
 
 
 def _print_table(data: dict[str, Any]) -> None:
@@ -159,11 +162,13 @@ def _print_table(data: dict[str, Any]) -> None:
         s = row["spread"]
         rel = row["relative_spread"]
         spread_txt = "-" if s is None else f"{s:.3g}" + ("" if rel is None else f" ({100 * rel:.0f}%)")
-        analytic_txt = "-" if a is None or (isinstance(a, float) and math.isnan(a)) else f"{a:.3g}"
+        analytic_txt = "none holds" if a is None or (isinstance(a, float) and math.isnan(a)) else f"{a:.3g}"
         if m == "maxed" and a is not None:
             analytic_txt += " (static)"
         t.add_row(labels[m], *[row["engines"][e]["short"] for e in engines], analytic_txt, spread_txt)
     Console().print(t)
+    for note in data.get("notes", []):
+        Console().print(f"note: {note}")
     for e, info in data["engines"].items():
         if info["error"]:
             common.console.print(f"{e}: {info['error']}")

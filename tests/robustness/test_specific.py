@@ -221,3 +221,13 @@ def test_a_pybullet_trial_runs_on_a_mesh_whose_hull_exceeds_the_vertex_limit(tmp
     o = invoke(args, tmp_path)
     assert o.code == 0, o.stderr
     assert json.loads(o.stdout)["status"] == "ok"
+
+
+def test_a_hold_the_analytic_model_cannot_explain_is_said_in_words():
+    from advgrasp_xsim.reports.notes import analytic_disagreement
+
+    held = {"status": "ok", "display": "MinGF = 9 N"}
+    note = analytic_disagreement("mujoco", "mingf", None, held)
+    assert note is not None and "held in simulation" in note and "no contact forces" in note
+    assert analytic_disagreement("mujoco", "mingf", 8.2, held) is None
+    assert "not held" in analytic_disagreement("mujoco", "mingf", 8.2, {"status": "not_held_at_start"})
