@@ -6,7 +6,8 @@ that `--out` is wrong. `atomic_dir(path)` yields a staging folder beside `path` 
 block ends normally its files are moved into `path` with `os.replace` (each rename atomic, and only after
 every file was written completely), otherwise the staging folder is removed: a failed run (a full disk, an
 exception half-way) leaves nothing behind, never a truncated file. Folders that had to be created for
-`path` are removed again on failure.
+`path` are removed again on failure. `check_out_file` / `atomic_file` do the same for a single output file
+(a temporary file beside it, renamed over it at the end).
 """
 
 from __future__ import annotations
@@ -79,6 +80,40 @@ def atomic_dir(path: str | Path, flag: str = "--out") -> Iterator[Path]:
 
 
 def _cleanup(staging: Path, created: list[Path]) -> None:
-    shutil.rmtree(staging, ignore_errors=True)
+    if staging.is_dir():
+        shutil.rmtree(staging, ignore_errors=True)
+    else:
+        staging.unlink(missing_ok=True)
     for p in reversed(created):
         shutil.rmtree(p, ignore_errors=True)
+
+
+def check_out_file(path: str | Path, flag: str = "--out") -> Path:
+    """Validate an output file path (its folder must exist or be creatable and writable; not a directory)."""
+    if str(path).strip() == "":
+        raise UserError(f"{flag} needs a file name (got an empty string)")
+    out = Path(path)
+    if out.is_dir():
+        raise UserError(f"{flag} {out} is a directory, not a file")
+    check_out_dir(out.parent if str(out.parent) else ".", flag)
+    return out
+
+
+@contextmanager
+def atomic_file(path: str | Path, flag: str = "--out") -> Iterator[Path]:
+    """Yield a temporary path beside `path`; on success it replaces `path` in one rename, else it is removed."""
+    out = check_out_file(path, flag).absolute()
+    created = [p for p in reversed(out.parents) if not p.exists()]
+    for p in created:
+        p.mkdir()
+    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.partial-", dir=out.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, out)
+    except OSError as err:
+        _cleanup(Path(tmp), created)
+        raise UserError(f"cannot write {out}: {err.strerror or err}") from None
+    except BaseException:
+        _cleanup(Path(tmp), created)
+        raise

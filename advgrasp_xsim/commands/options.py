@@ -11,7 +11,10 @@ naming the flag and the limit (one `error:` line, exit 2), before the command bo
 - `input_file_option(default, "--grasp", help=...)`: an input file that exists and can be read;
 - `out_dir_option(default, "--out", help=...)`: an output folder that can be written
   (`advgrasp_xsim.outputs.check_out_dir`: not empty, not a file, a writable place); write into it with
-  `advgrasp_xsim.outputs.atomic_dir` so a failed run leaves nothing behind.
+  `advgrasp_xsim.outputs.atomic_dir` so a failed run leaves nothing behind;
+- `out_file_option(default, "--out", help=...)`: an output file, the same for one file
+  (`check_out_file`, write with `advgrasp_xsim.outputs.atomic_file`);
+- `choice_option(default, "--flag", choices=..., help=...)`: one of a fixed set of names.
 
 The ranges are appended to the help text, so `--help` and docs/CLI.md state them. New commands should take
 their numeric and output options from here; the robustness harness (tests/robustness) then covers them.
@@ -28,7 +31,7 @@ from typing import Any
 import typer
 
 from advgrasp_xsim.errors import UserError
-from advgrasp_xsim.outputs import check_out_dir
+from advgrasp_xsim.outputs import check_out_dir, check_out_file
 
 SEED_MAX = 2**32 - 1
 
@@ -161,7 +164,19 @@ def out_dir_option(default: Path | None, *flags: str, help: str) -> Any:
     def parse(text: Any) -> Path:
         return check_out_dir(str(text), flag)
 
-    parse.__name__ = "DIR"
+    parse.__name__ = "OUTDIR"
+    return typer.Option(default, *flags, parser=parse, help=help)
+
+
+def out_file_option(default: Path | None, *flags: str, help: str) -> Any:
+    """An output-file option (a report, a CSV), checked before the command runs; write it with
+    `advgrasp_xsim.outputs.atomic_file` so a failed run leaves no half-written file."""
+    flag = flags[0]
+
+    def parse(text: Any) -> Path:
+        return check_out_file(str(text), flag)
+
+    parse.__name__ = "OUTFILE"
     return typer.Option(default, *flags, parser=parse, help=help)
 
 
@@ -208,4 +223,5 @@ def choice_option(default: str | None, *flags: str, choices: tuple[str, ...] | l
         return check_choice(str(text), flag, names, noun)
 
     parse.__name__ = "|".join(names) if len("|".join(names)) <= 40 else "NAME"
+    parse.choices = names  # type: ignore[attr-defined]  # read by tests/robustness and docs
     return typer.Option(default, *flags, parser=parse, help=help)

@@ -196,3 +196,17 @@ def garbage_file(tmp: Path) -> str:
     p = tmp / "garbage.bin"
     p.write_bytes(GARBAGE)
     return str(p)
+
+
+def _a_directory(tmp: Path) -> str:
+    (tmp / "adir").mkdir()
+    return str(tmp / "adir")
+
+
+#: Output files that cannot be written.
+OUT_FILES: list[tuple[str, Callable[[Path], str]]] = [
+    ("empty-string", _value("")),
+    ("a-directory", _a_directory),
+    ("under-a-file", _under_file),
+    ("read-only-filesystem", _value("/proc/advgrasp_out.txt")),
+]

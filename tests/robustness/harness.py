@@ -40,7 +40,9 @@ VALID_VALUES: dict[str, str] = {
 #: Options whose value is one of a fixed set of names: an unknown name must be refused.
 CHOICE_FLAGS = {"--method", "--engine", "--engines", "--metric", "--metrics", "--mode", "--fingertip", "--gripper"}
 
-#: Path options that name something the command writes (the others must exist and be readable).
+#: Plain (not `advgrasp_xsim.commands.options`) path options that name a folder the command writes; the
+#: others must exist and be readable. Options made with `out_dir_option` / `out_file_option` are recognised
+#: by their parser, whatever their flag.
 OUTPUT_PATH_FLAGS = {"--out"}
 
 #: Malformed values by option kind.
@@ -53,7 +55,7 @@ BAD_CHOICE = "__no_such_choice__"
 @dataclass(frozen=True)
 class OptionInfo:
     flag: str
-    kind: str  # float, int, vector, path, dir, choice, text, flag
+    kind: str  # float, int, vector, path (input), dir / outfile (output), choice, text, flag
     required: bool
 
 
@@ -85,6 +87,10 @@ def _kind(param) -> str:
     ann = getattr(td, "annotation", None)
     if ann is None and hasattr(param, "type"):  # plain click
         pname = getattr(param.type, "name", "").upper()
+    if pname == "OUTDIR":
+        return "dir"
+    if pname == "OUTFILE":
+        return "outfile"
     if flag in OUTPUT_PATH_FLAGS:
         return "dir"
     if pname == "FLOAT" or ann is float:
@@ -95,7 +101,7 @@ def _kind(param) -> str:
         return "vector"
     if pname in ("DIR", "PATH", "FILE") or ann is Path:
         return "path"
-    if flag in CHOICE_FLAGS:
+    if flag in CHOICE_FLAGS or getattr(parser, "choices", None):
         return "choice"
     return "text"
 

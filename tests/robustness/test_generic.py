@@ -64,6 +64,9 @@ def _corpus_cases():
         for flag in dirs:
             for cid, make in corpus.OUT_DIRS:
                 yield pytest.param(cmd, flag, make, None, id=f"{cmd.name}{flag}-{cid}")
+        for flag in [o.flag for o in cmd.options if o.kind == "outfile"]:
+            for cid, make in corpus.OUT_FILES:
+                yield pytest.param(cmd, flag, make, None, id=f"{cmd.name}{flag}-{cid}")
         if cmd.has("--object"):
             for cid, make in corpus.MESHES:
                 yield pytest.param(cmd, "--object", make, None, id=f"{cmd.name}-mesh-{cid}")

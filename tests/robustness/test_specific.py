@@ -231,3 +231,19 @@ def test_a_hold_the_analytic_model_cannot_explain_is_said_in_words():
     assert note is not None and "held in simulation" in note and "no contact forces" in note
     assert analytic_disagreement("mujoco", "mingf", 8.2, held) is None
     assert "not held" in analytic_disagreement("mujoco", "mingf", 8.2, {"status": "not_held_at_start"})
+
+
+def test_an_output_file_is_replaced_in_one_rename_or_not_at_all(tmp_path):
+    from advgrasp_xsim.outputs import atomic_file, check_out_file
+
+    target = tmp_path / "sub" / "report.md"
+    with pytest.raises(RuntimeError):
+        with atomic_file(target) as tmp:
+            tmp.write_text("half")
+            raise RuntimeError("interrupted")
+    assert list(tmp_path.iterdir()) == []
+    with atomic_file(target) as tmp:
+        tmp.write_text("whole")
+    assert target.read_text() == "whole" and sorted(p.name for p in target.parent.iterdir()) == ["report.md"]
+    with pytest.raises(UserError, match="is a directory"):
+        check_out_file(tmp_path)
