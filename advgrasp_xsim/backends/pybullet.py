@@ -191,12 +191,17 @@ class PyBulletBackend(Backend):
 
     def _build_object(self) -> None:
         c = self._cid
-        if self._piece_files:
-            n = len(self._piece_files)
-            col = pb.createCollisionShapeArray(shapeTypes=[pb.GEOM_MESH] * n, fileNames=self._piece_files,
-                                               meshScales=[[1, 1, 1]] * n, physicsClientId=c)
-        else:
-            col = pb.createCollisionShape(pb.GEOM_MESH, vertices=self._hulls[0][0].tolist(), physicsClientId=c)
+        try:
+            with silenced_c_output():  # its b3Warning lines go to the terminal; the error below says it in one line
+                if self._piece_files:
+                    n = len(self._piece_files)
+                    col = pb.createCollisionShapeArray(shapeTypes=[pb.GEOM_MESH] * n, fileNames=self._piece_files,
+                                                       meshScales=[[1, 1, 1]] * n, physicsClientId=c)
+                else:
+                    col = pb.createCollisionShape(pb.GEOM_MESH, vertices=self._hulls[0][0].tolist(),
+                                                  physicsClientId=c)
+        except pb.error:
+            col = -1
         if col < 0:
             raise UserError(f"{self._obj_data.name}: PyBullet could not create its collision shape")
         self._body = pb.createMultiBody(baseMass=self._obj_data.mass, baseCollisionShapeIndex=col,

@@ -12,10 +12,17 @@ from collections.abc import Iterator
 from contextlib import ExitStack, contextmanager
 
 
+try:
+    _LIBC = ctypes.CDLL(None)
+except OSError:  # pragma: no cover - no C library handle (not on Linux/macOS)
+    _LIBC = None
+
+
 def _flush_libc() -> None:
     try:
-        ctypes.CDLL(None).fflush(None)
-    except (OSError, AttributeError, TypeError):  # pragma: no cover - no libc (not on Linux/macOS)
+        if _LIBC is not None:
+            _LIBC.fflush(None)
+    except (AttributeError, TypeError):  # pragma: no cover
         pass
 
 

@@ -65,6 +65,8 @@ def run_app(app: typer.Typer, argv: list[str] | None = None) -> int:
             return error_exit(str(err))
         except RecursionError:
             return error_exit("input nested too deeply to process (RecursionError)")
+        except typer.Abort:
+            return error_exit("aborted")
         except KeyboardInterrupt:
             sys.stderr.write("error: interrupted\n")
             return 130
@@ -76,4 +78,4 @@ def run_app(app: typer.Typer, argv: list[str] | None = None) -> int:
         if text not in seen:
             seen.add(text)
             sys.stderr.write(f"warning: {text}\n")
-    return rv if isinstance(rv, int) else 0
+    return rv if type(rv) is int else 0  # typer returns an Exit's code; commands themselves return None
