@@ -22,6 +22,12 @@ from pathlib import Path
 from advgrasp_xsim.errors import UserError
 
 
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def _nearest_existing(path: Path) -> Path:
     p = path
     while not p.exists():
@@ -57,6 +63,7 @@ def atomic_dir(path: str | Path, flag: str = "--out") -> Iterator[Path]:
     out = check_out_dir(path, flag).absolute()
     base = _nearest_existing(out)
     staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=base))
+    os.chmod(staging, 0o777 & ~_umask())  # mkdtemp makes it private; the published folder gets the usual mode
     created: list[Path] = []
     try:
         yield staging
@@ -108,6 +115,7 @@ def atomic_file(path: str | Path, flag: str = "--out") -> Iterator[Path]:
         p.mkdir()
     fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.partial-", dir=out.parent)
     os.close(fd)
+    os.chmod(tmp, 0o666 & ~_umask())
     try:
         yield Path(tmp)
         os.replace(tmp, out)

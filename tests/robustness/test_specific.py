@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -138,6 +139,11 @@ def test_an_output_folder_is_all_or_nothing(tmp_path):
         (stage / "new.txt").write_text("new")
     assert sorted(p.name for p in existing.iterdir()) == ["new.txt", "old.txt"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["keep"]
+    with atomic_dir(tmp_path / "fresh") as stage:
+        (stage / "x").write_text("x")
+    mask = os.umask(0o022)
+    os.umask(mask)
+    assert (tmp_path / "fresh").stat().st_mode & 0o777 == 0o777 & ~mask
     with pytest.raises(UserError, match="empty"):
         check_out_dir("")
 
@@ -245,5 +251,8 @@ def test_an_output_file_is_replaced_in_one_rename_or_not_at_all(tmp_path):
     with atomic_file(target) as tmp:
         tmp.write_text("whole")
     assert target.read_text() == "whole" and sorted(p.name for p in target.parent.iterdir()) == ["report.md"]
+    mask = os.umask(0o022)
+    os.umask(mask)
+    assert target.stat().st_mode & 0o777 == 0o666 & ~mask  # the usual mode, not mkstemp's private one
     with pytest.raises(UserError, match="is a directory"):
         check_out_file(tmp_path)
