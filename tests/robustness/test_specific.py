@@ -256,3 +256,14 @@ def test_an_output_file_is_replaced_in_one_rename_or_not_at_all(tmp_path):
     assert target.stat().st_mode & 0o777 == 0o666 & ~mask  # the usual mode, not mkstemp's private one
     with pytest.raises(UserError, match="is a directory"):
         check_out_file(tmp_path)
+
+
+@pytest.mark.parametrize("args", [["metrics"], ["trial", "--object", "builtin:box", "--metric", "mingf", "--mass", "abc"],
+                                  ["attack", "--object", "builtin:box", "--out", ""]])
+def test_the_console_entry_point_prints_one_line_in_a_real_process(args, tmp_path):
+    r = subprocess.run([sys.executable, "-c", "from advgrasp_xsim.cli import main; main()", *args],
+                       capture_output=True, text=True, cwd=tmp_path, timeout=120,
+                       env={**os.environ, "PYTHONPATH": str(REPO)})
+    lines = r.stderr.splitlines()
+    assert r.returncode == 2 and len(lines) == 1 and lines[0].startswith("error: "), r.stderr
+    assert r.stdout == "" and list(tmp_path.iterdir()) == []
