@@ -244,7 +244,8 @@ def scanned_manifest(root: Path) -> list[dict]:
     except RecursionError:
         raise UserError(f"{manifest} is nested too deeply to be a manifest") from None
     if not isinstance(data, list):
-        raise UserError(f"{manifest} must hold a JSON list of objects, got {type(data).__name__ if data is not None else 'null'}")
+        kind = "null" if data is None else type(data).__name__
+        raise UserError(f"{manifest} must hold a JSON list of objects, got {kind}")
     try:
         entries = _MANIFEST.validate_python(data)
     except ValidationError as err:

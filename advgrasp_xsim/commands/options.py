@@ -1,7 +1,8 @@
 """Validated command-line option types, shared by every command: numbers are checked where they enter.
 
 Each factory returns a `typer.Option` whose parser rejects what the command could not use with a UserError
-naming the flag and the limit (one `error:` line, exit 2), before the command body runs (so before any mesh is built or engine started):
+naming the flag and the limit (one `error:` line, exit 2), before the command body runs, so before any mesh
+is built or engine started:
 
 - `float_option(default, "--flag", help=..., gt=0, le=1000)`: a finite float in a range (nan, inf, 1e999
   and "abc" are refused);
@@ -134,7 +135,8 @@ def float_option(default: float | None, *flags: str, help: str, gt: float | None
 
 def int_option(default: int | None, *flags: str, help: str, ge: int | None = None, le: int | None = None) -> Any:
     """A typer option holding an integer in a range."""
-    return typer.Option(default, *flags, parser=bounded_int(flags[0], ge, le), help=_with_range(help, _range_text(None, ge, None, le)))
+    return typer.Option(default, *flags, parser=bounded_int(flags[0], ge, le),
+                        help=_with_range(help, _range_text(None, ge, None, le)))
 
 
 def seed_option(help: str = "random seed; the same seed gives the same result") -> Any:

@@ -8,7 +8,8 @@ from typing import Any
 NAMES = {"mingf": "MinGF", "maxlm": "MaxLM", "maxed": "MaxED"}
 
 
-def analytic_disagreement(engine: str, metric: str, analytic: float | None, result: dict[str, Any] | None) -> str | None:
+def analytic_disagreement(engine: str, metric: str, analytic: float | None,
+                          result: dict[str, Any] | None) -> str | None:
     """A note when the engine held the object but the analytic model says the grasp cannot, or the reverse."""
     if result is None:
         return None
