@@ -47,7 +47,8 @@ OUTPUT_PATH_FLAGS = {"--out"}
 
 #: Malformed values by option kind.
 BAD_FLOATS = ("abc", "nan", "inf", "-inf", "1e999", "")
-BAD_INTS = ("abc", "1.5", "nan", "1e3", "")
+#: ... and "10**30": every count must have an upper bound (the cost of a request is checked before it runs).
+BAD_INTS = ("abc", "1.5", "nan", "1e3", "", "1" + "0" * 30)
 BAD_VECTORS = ("1,2", "nan,0,-9.81", "0,0,0", "1e308,0,0", "a,b,c", "")
 BAD_CHOICE = "__no_such_choice__"
 
@@ -129,6 +130,11 @@ def discover(app: typer.Typer = cli.app) -> list[CommandInfo]:
 def missing_valid_values(commands: list[CommandInfo]) -> list[str]:
     """'command --flag' for every required option that VALID_VALUES cannot fill."""
     return [f"{c.name} {o.flag}" for c in commands for o in c.options if o.required and o.flag not in VALID_VALUES]
+
+
+def commands_with(flag: str) -> list[CommandInfo]:
+    """The discovered commands that take `flag`."""
+    return [c for c in COMMANDS if c.has(flag)]
 
 
 def base_args(cmd: CommandInfo, tmp: Path, drop: str | None = None) -> list[str]:

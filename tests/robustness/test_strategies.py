@@ -15,7 +15,11 @@ from advgrasp_xsim.models import Grasp
 
 from . import strategies as S
 from .corpus import box_obj
-from .harness import assert_one_line_error, invoke
+from .harness import assert_one_line_error, base_args, commands_with, invoke, with_option
+
+OBJECT_COMMANDS = commands_with("--object")
+GRASP_COMMANDS = commands_with("--grasp")
+MANIFEST_COMMANDS = [c for c in commands_with("--objects-dir") if c.has("--object")]
 
 
 @pytest.fixture(autouse=True)
@@ -23,19 +27,19 @@ def _no_objects_env(monkeypatch):
     monkeypatch.delenv("ADVGRASP_OBJECTS", raising=False)
 
 
-@given(S.obj_with_bad_vertex())
-def test_a_bad_vertex_line_is_named(case):
+@given(S.obj_with_bad_vertex(), st.sampled_from(OBJECT_COMMANDS))
+def test_a_bad_vertex_line_is_named(case, cmd):
     text, line = case
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         (tmp / "m.obj").write_text(text)
-        args = ["metrics", "--object", str(tmp / "m.obj")]
+        args = with_option(base_args(cmd, tmp), "--object", str(tmp / "m.obj"))
         err = assert_one_line_error(invoke(args, tmp), args)
         assert f"line {line} " in err, err
 
 
-@given(S.not_a_grasp())
-def test_a_malformed_grasp_file_is_refused(data):
+@given(S.not_a_grasp(), st.sampled_from(GRASP_COMMANDS))
+def test_a_malformed_grasp_file_is_refused(data, cmd):
     try:
         Grasp.model_validate(data)
         valid = True
@@ -46,19 +50,19 @@ def test_a_malformed_grasp_file_is_refused(data):
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         (tmp / "g.json").write_text(json.dumps(data))
-        args = ["metrics", "--object", "builtin:box", "--grasp", str(tmp / "g.json")]
+        args = with_option(base_args(cmd, tmp), "--grasp", str(tmp / "g.json"))
         assert_one_line_error(invoke(args, tmp), args)
 
 
-@given(S.not_a_manifest())
-def test_a_malformed_manifest_is_refused(data):
+@given(S.not_a_manifest(), st.sampled_from(MANIFEST_COMMANDS))
+def test_a_malformed_manifest_is_refused(data, cmd):
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         root = tmp / "objects"
         (root / "box").mkdir(parents=True)
         (root / "box" / "mesh.obj").write_text(box_obj())
         (root / "MANIFEST.json").write_text(json.dumps(data))
-        args = ["metrics", "--object", "objects:box", "--objects-dir", str(root)]
+        args = with_option(with_option(base_args(cmd, tmp), "--object", "objects:box"), "--objects-dir", str(root))
         assert_one_line_error(invoke(args, tmp), args)
 
 
