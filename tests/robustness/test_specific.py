@@ -267,3 +267,20 @@ def test_the_console_entry_point_prints_one_line_in_a_real_process(args, tmp_pat
     lines = r.stderr.splitlines()
     assert r.returncode == 2 and len(lines) == 1 and lines[0].startswith("error: "), r.stderr
     assert r.stdout == "" and list(tmp_path.iterdir()) == []
+
+
+def test_a_conic_solver_failure_is_one_line(tmp_path, monkeypatch):
+    import clarabel
+
+    from advgrasp_xsim.metrics import lift
+
+    class Stalled:
+        def __init__(self, *a, **k):
+            pass
+
+        def solve(self):
+            return type("Solution", (), {"status": clarabel.SolverStatus.NumericalError, "x": []})()
+
+    monkeypatch.setattr(lift.clarabel, "DefaultSolver", Stalled)
+    args = ["metrics", "--object", "builtin:box", "--gravity=0,0,-1000"]
+    assert "Clarabel" in assert_one_line_error(invoke(args, tmp_path), args)
