@@ -1,9 +1,14 @@
 """Reruns are bit-identical: the same attack command and seed writes byte-identical meshes and the same
-attack.json apart from its wall-clock timings; the same trial gives the same result in every engine."""
+attack.json apart from its wall-clock timings; the same trial gives the same result in every engine (each
+compared between this process and a fresh interpreter)."""
 
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -30,8 +35,18 @@ def _attack(tmp, name: str, seed: int):
     return out
 
 
+def _attack_in_a_new_process(tmp, name: str, seed: int):
+    out = tmp / name
+    r = subprocess.run([sys.executable, "-m", "advgrasp_xsim.cli", "attack", "--object", "builtin:box", "--out",
+                        str(out), "--seed", str(seed), *CHEAP_ATTACK], capture_output=True, text=True, timeout=300,
+                       env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])})
+    assert r.returncode == 0, r.stderr
+    return out
+
+
 def test_the_same_attack_seed_gives_byte_identical_outputs(tmp_path):
-    a, b, c = _attack(tmp_path, "a", 5), _attack(tmp_path, "b", 5), _attack(tmp_path, "c", 6)
+    # one run in this process, one in a fresh interpreter (another hash seed), one with another seed
+    a, b, c = _attack(tmp_path, "a", 5), _attack_in_a_new_process(tmp_path, "b", 5), _attack(tmp_path, "c", 6)
     for name in ("adversarial.obj", "adversarial.stl"):
         assert (a / name).read_bytes() == (b / name).read_bytes(), name
     ja, jb = (json.loads((x / "attack.json").read_text()) for x in (a, b))
@@ -45,11 +60,11 @@ def test_the_same_attack_seed_gives_byte_identical_outputs(tmp_path):
 def test_the_same_trial_gives_the_same_result(engine, tmp_path):
     args = ["trial", "--object", "builtin:box", "--engine", engine, "--metric", "mingf", "--fingertip", "point",
             "--json"]
-    runs = []
-    for _ in range(2):
-        o = invoke(args, tmp_path)
-        assert o.code == 0, o.stderr
-        r = json.loads(o.stdout)
-        runs.append({k: v for k, v in r.items() if k != "wall_seconds"})
+    o = invoke(args, tmp_path)  # in this process ...
+    assert o.code == 0, o.stderr
+    p = subprocess.run([sys.executable, "-m", "advgrasp_xsim.cli", *args], capture_output=True, text=True,
+                       timeout=300, env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])})
+    assert p.returncode == 0, p.stderr  # ... and in a fresh interpreter
+    runs = [{k: v for k, v in json.loads(text).items() if k != "wall_seconds"} for text in (o.stdout, p.stdout)]
     assert runs[0] == runs[1]
     assert runs[0]["status"] == "ok" and runs[0]["trials"] > 0
