@@ -32,12 +32,78 @@ from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.models import ContactModel
 from advgrasp_xsim.objects import RigidObject
 
+from advgrasp_xsim.backends.quiet import silenced_c_output
+
 try:
-    import pybullet as pb
+    with silenced_c_output():  # the "pybullet build time" banner is printf'ed at import
+        import pybullet as pb
 except ImportError as err:  # pragma: no cover - the registry checks first
     raise UserError("the pybullet engine needs the 'pybullet' package: pip install pybullet") from err
 
 N_SLIDES = 3  # hand joints 0..2 are the x, y, z slides; fingers follow
+#: PyBullet refuses a convex mesh of more than about 2**17 vertices ("createCollisionShape failed", measured:
+#: 70,000 pass, 140,000 fail) and its contact queries slow down linearly in the vertex count, so a hull with more
+#: vertices than this is decimated first (MuJoCo and SAPIEN take the full hull).
+MAX_HULL_VERTICES = 8192
+#: The largest surface deviation (m) the decimation may introduce, measured; beyond it a clear error instead.
+HULL_TOLERANCE_M = 0.0005
+
+
+def _outside_distance(points: np.ndarray, hull_vertices: np.ndarray, hull_faces: np.ndarray,
+                      normals: np.ndarray, k: int = 8) -> float:
+    """Largest distance of `points` outside a convex hull (0 when all lie inside), from the planes of the hull
+    faces around each point's k nearest hull vertices (the face a nearby point lies outside of is one of them)."""
+    from scipy.spatial import cKDTree
+
+    offsets = np.einsum("ij,ij->i", normals, hull_vertices[hull_faces[:, 0]])
+    # vertex -> incident faces, padded to a rectangle (-1 = none)
+    order = np.argsort(hull_faces.ravel(), kind="stable")
+    owner = np.repeat(np.arange(len(hull_faces)), 3)[order]
+    counts = np.bincount(hull_faces.ravel(), minlength=len(hull_vertices))
+    width = int(counts.max())
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    incident = np.full((len(hull_vertices), width), -1, dtype=np.int64)
+    col = np.arange(len(order)) - np.repeat(starts, counts)
+    incident[np.repeat(np.arange(len(hull_vertices)), counts), col] = owner
+    _, near = cKDTree(hull_vertices).query(points, k=min(k, len(hull_vertices)))
+    worst = 0.0
+    for i in range(0, len(points), 8192):
+        cand = incident[near[i:i + 8192]].reshape(len(near[i:i + 8192]), -1)
+        valid = cand >= 0
+        c = np.where(valid, cand, 0)
+        dist = np.einsum("pcj,pj->pc", normals[c], points[i:i + 8192]) - offsets[c]
+        worst = max(worst, float(np.where(valid, dist, -np.inf).max(initial=0.0)))
+    return worst
+
+
+def fit_hull(vertices: np.ndarray, faces: np.ndarray, label: str,
+             max_vertices: int = MAX_HULL_VERTICES, tol_m: float = HULL_TOLERANCE_M) -> tuple[np.ndarray, np.ndarray]:
+    """A convex hull PyBullet accepts: unchanged with at most `max_vertices` vertices, else the hull of a subset
+    of its own vertices (one per cell of the finest grid that gets under the limit), so it lies inside the
+    original; the largest distance of a dropped vertex outside it is measured and must be <= `tol_m`."""
+    v = np.asarray(vertices, dtype=float)
+    if len(v) <= max_vertices:
+        return v, faces
+    import trimesh
+
+    lo = v.min(axis=0)
+    diag = float(np.linalg.norm(v.max(axis=0) - lo))
+    pitch = diag * 1e-3
+    while pitch < diag:
+        cell = np.floor((v - lo) / pitch).astype(np.int64)  # < 1001 per axis
+        _, keep = np.unique((cell[:, 0] * 2048 + cell[:, 1]) * 2048 + cell[:, 2], return_index=True)
+        if len(keep) <= max_vertices:
+            hull = trimesh.convex.convex_hull(v[np.sort(keep)])
+            if len(hull.vertices) <= max_vertices:
+                hv, hf = np.asarray(hull.vertices, dtype=float), np.asarray(hull.faces, dtype=np.int64)
+                deviation = _outside_distance(v, hv, hf, np.asarray(hull.face_normals, dtype=float))
+                if deviation <= tol_m:
+                    return hv, hf
+                break
+        pitch *= 1.25
+    raise UserError(f"{label}: its collision hull has {len(v):,} vertices; PyBullet takes at most {max_vertices:,} "
+                    f"here and reducing them would move the surface by more than {tol_m * 1000:g} mm; decimate "
+                    "the mesh or use the mujoco or sapien engine")
 
 
 class PyBulletSettings(EngineSettings):
@@ -91,6 +157,7 @@ class PyBulletBackend(Backend):
         self._gripper = gripper
         self._cm = cm
         self._pieces = pieces
+        self._hulls = [fit_hull(v, f, obj.name) for v, f in pieces.hulls]
         # Principal inertia frame at the CoM: PyBullet takes a diagonal inertia in that frame.
         evals, evecs = np.linalg.eigh(obj.inertia)
         if np.linalg.det(evecs) < 0:
@@ -98,9 +165,9 @@ class PyBulletBackend(Backend):
         self._principal = evecs
         self._inertial_quat = Rotation.from_matrix(evecs).as_quat()
         self._com = obj.com.copy()
-        if len(pieces.hulls) > 1:
+        if len(self._hulls) > 1:
             self._piece_files = []
-            for i, (v, f) in enumerate(pieces.hulls):
+            for i, (v, f) in enumerate(self._hulls):
                 path = Path(self._tmp.name) / f"piece_{i:03d}.obj"
                 lines = [f"v {x:.9f} {y:.9f} {z:.9f}" for x, y, z in v]
                 lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in f]
@@ -124,12 +191,17 @@ class PyBulletBackend(Backend):
 
     def _build_object(self) -> None:
         c = self._cid
-        if self._piece_files:
-            n = len(self._piece_files)
-            col = pb.createCollisionShapeArray(shapeTypes=[pb.GEOM_MESH] * n, fileNames=self._piece_files,
-                                               meshScales=[[1, 1, 1]] * n, physicsClientId=c)
-        else:
-            col = pb.createCollisionShape(pb.GEOM_MESH, vertices=self._pieces.hulls[0][0].tolist(), physicsClientId=c)
+        try:
+            with silenced_c_output():  # its b3Warning lines go to the terminal; the error below says it in one line
+                if self._piece_files:
+                    n = len(self._piece_files)
+                    col = pb.createCollisionShapeArray(shapeTypes=[pb.GEOM_MESH] * n, fileNames=self._piece_files,
+                                                       meshScales=[[1, 1, 1]] * n, physicsClientId=c)
+                else:
+                    col = pb.createCollisionShape(pb.GEOM_MESH, vertices=self._hulls[0][0].tolist(),
+                                                  physicsClientId=c)
+        except pb.error:
+            col = -1
         if col < 0:
             raise UserError(f"{self._obj_data.name}: PyBullet could not create its collision shape")
         self._body = pb.createMultiBody(baseMass=self._obj_data.mass, baseCollisionShapeIndex=col,

@@ -10,15 +10,35 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, SpinnerColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from advgrasp_xsim.backends.grippers import FINGERTIPS
 from advgrasp_xsim.backends.registry import available_engines, get_backend
-from advgrasp_xsim.commands import common
+from advgrasp_xsim.commands import common, options
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.protocols import METRICS, MODES, maxed, maxlm, mingf
+from advgrasp_xsim.progress import make_progress
+from advgrasp_xsim.reports.notes import analytic_disagreement
 from advgrasp_xsim.protocols.measure import MetricOptions, analytic_prediction, measure
+
+#: Request-cost and meaning limits of the trial options (each trial is seconds of simulated time).
+MAX_DIRECTIONS = 1000
+MAX_GRIP_N = 10_000.0
+MAX_CAP_KG = 1000.0
+MAX_CAP_N = 100_000.0
+
+
+def check_cap(metric: str, cap: float | None) -> None:
+    """A search limit must lie above the search's start (else "MaxLM >= cap" says nothing) and below a bound."""
+    if cap is None:
+        return
+    if metric == "maxlm":
+        options.check_range(cap, f"--cap for maxlm (kg; the search starts at {maxlm.START_KG:g} kg)",
+                            gt=maxlm.START_KG, le=MAX_CAP_KG)
+    elif metric == "maxed":
+        options.check_range(cap, f"--cap for maxed (N; the search starts at {maxed.START_N:g} N)",
+                            gt=maxed.START_N, le=MAX_CAP_N)
 
 
 def _choice(value: str, allowed: tuple[str, ...] | list[str], flag: str) -> str:
@@ -31,17 +51,23 @@ def command(
     object: str = common.ObjectOpt,  # noqa: A002 - the CLI flag is --object
     grasp: Path | None = common.GraspOpt,
     gripper: str = common.GripperOpt,
-    engine: str = typer.Option("pybullet", "--engine", help="physics engine: " + ", ".join(available_engines())),
-    metric: str = typer.Option(..., "--metric", help="mingf, maxlm or maxed"),
-    mode: str = typer.Option("fast", "--mode", help="paper (the method's exact sweeps) or fast (bracket and "
-                                                    "bisect to the same resolution)"),
-    fingertip: str = typer.Option("pad", "--fingertip", help="pad (flat Robotiq-size pad) or point (5 mm sphere)"),
-    mass: float | None = typer.Option(None, "--mass", help="held mass in kg for mingf and maxed (default 1)"),
-    grip_force: float | None = typer.Option(None, "--grip-force",
-                                            help="grip force per finger in N for maxlm and maxed (default 50)"),
-    cap: float | None = typer.Option(None, "--cap", help="search limit: maxlm in kg (default 50), maxed in N "
-                                                         "(default 1000); a held limit is reported as a bound"),
-    directions: int | None = typer.Option(None, "--directions", help="maxed: disturbance directions (default 50)"),
+    engine: str = options.choice_option("pybullet", "--engine", choices=available_engines(), noun="engine",
+                                        help="physics engine: " + ", ".join(available_engines())),
+    metric: str = options.choice_option(..., "--metric", choices=METRICS, help="mingf, maxlm or maxed"),
+    mode: str = options.choice_option("fast", "--mode", choices=MODES, help="paper (the method's exact sweeps) or "
+                                      "fast (bracket and bisect to the same resolution)"),
+    fingertip: str = options.choice_option("pad", "--fingertip", choices=FINGERTIPS, help="pad (default: the flat "
+                                           "Robotiq 2F-85-size pad of the real gripper) or point (a 5 mm sphere, one "
+                                           "contact per finger, the analytic model's)"),
+    mass: float | None = options.float_option(None, "--mass", help="held mass in kg for mingf and maxed (default 1)",
+                                              gt=common.MASS_GT_KG, le=common.MASS_MAX_KG),
+    grip_force: float | None = options.float_option(None, "--grip-force", help="grip force per finger in N for "
+                                                    "maxlm and maxed (default 50)", gt=0.0, le=MAX_GRIP_N),
+    cap: float | None = options.float_option(None, "--cap", help="search limit: maxlm in kg (default 50, above "
+                                             "the 1 kg start, at most 1000), maxed in N (default 1000, above the 1 N "
+                                             "start, at most 100000); a held limit is reported as a bound", gt=0.0),
+    directions: int | None = options.int_option(None, "--directions", help="maxed: disturbance directions "
+                                                "(default 50)", ge=1, le=MAX_DIRECTIONS),
     mu: float | None = common.MuOpt,
     gamma: float | None = common.GammaOpt,
     objects_dir: Path | None = common.ObjectsDirOpt,
@@ -59,17 +85,12 @@ def command(
         raise UserError("--cap does not apply to mingf: its search ends at 0.2 N")
     if metric != "maxed" and directions is not None:
         raise UserError("--directions applies to maxed only")
-    if directions is not None and directions < 1:
-        raise UserError("--directions must be at least 1")
+    check_cap(metric, cap)
     cm = common.contact_model(mu, gamma)
     obj = common.object_from_options(object, None, objects_dir)
     gr = common.grasp_from_options(obj, grasp, gripper)
     held_mass = mingf.MASS_KG if mass is None else mass
-    if held_mass <= 0:
-        raise UserError("--mass must be positive")
     force = maxlm.GRIP_N if grip_force is None else grip_force
-    if force <= 0:
-        raise UserError("--grip-force must be positive")
     opts = MetricOptions(
         mass_kg=held_mass, grip_force_n=force,
         cap_kg=maxlm.CAP_KG if cap is None or metric != "maxlm" else cap,
@@ -80,9 +101,9 @@ def command(
 
     backend = get_backend(engine)
     console = common.console
-    with backend, Progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
-                           TextColumn("{task.completed} trials"), TimeElapsedColumn(), console=console,
-                           transient=True, disable=json or not console.is_terminal) as bar:
+    with backend, make_progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
+                                TextColumn("{task.completed} trials"), TimeElapsedColumn(), console=console,
+                                transient=True, disable=json) as bar:
         task = bar.add_task("setting up", total=None)
 
         def progress(n: int, label: str) -> None:
@@ -90,8 +111,9 @@ def command(
 
         backend.setup(obj, gr, cm, fingertip)  # type: ignore[arg-type]
         res = measure(backend, metric, mode, opts, analytic, progress)  # type: ignore[arg-type]
+    note = analytic_disagreement(engine, metric, analytic, res.model_dump(mode="python"))
     if json:
-        common.print_json(res.model_dump(mode="json"))
+        common.print_json({**res.model_dump(mode="python"), **({"notes": [note]} if note else {})})
         return
     t = Table(title=f"{res.object}, {res.gripper}, {res.fingertip} fingertips, {res.engine_version}, {mode} mode, "
                     f"mu {cm.mu}, gamma {cm.gamma} m")
@@ -102,11 +124,13 @@ def command(
     t.add_row("held at start", str(res.held_at_start))
     t.add_row("trials", str(res.trials))
     t.add_row("simulated / wall seconds", f"{res.sim_seconds:.1f} / {res.wall_seconds:.2f}")
-    if analytic is not None:
-        t.add_row("analytic prediction" + (" (static bound)" if metric == "maxed" else ""),
-                  f"{analytic:.3f} {res.unit}")
+    t.add_row("analytic prediction" + (" (static bound)" if metric == "maxed" else ""),
+              "none: the analytic model finds no holding forces" if analytic is None else f"{analytic:.3f} {res.unit}")
     for r in res.invalid_reasons[:3]:
         t.add_row("invalid", r)
     from rich.console import Console
 
-    Console().print(t)
+    out = Console()
+    out.print(t)
+    if note:
+        out.print(f"note: {note}")
