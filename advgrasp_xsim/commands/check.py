@@ -12,23 +12,25 @@ from __future__ import annotations
 import json as jsonlib
 import os
 import sys
-import time
 from pathlib import Path
 
 import typer
 from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from advgrasp_xsim import __version__
 from advgrasp_xsim.backends.registry import get_backend
-from advgrasp_xsim.commands import common
+from advgrasp_xsim.commands import common, options
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.models import Grasp, parse_model
 from advgrasp_xsim.testing import baseline as baselines
 from advgrasp_xsim.testing.cases import MeshCase
 from advgrasp_xsim.testing.checks import VERDICTS
 from advgrasp_xsim.testing.engines import parse_engines
-from advgrasp_xsim.testing.run import Checked, failures, parse_properties, run_checks, select, summary
+from advgrasp_xsim.progress import make_progress
+from advgrasp_xsim.testing.run import (Checked, failures, order_pairs, parse_properties, run_checks, select,
+                                      summary)
 
 #: How many failing records are printed in words.
 SHOWN_COUNTEREXAMPLES = 3
@@ -100,19 +102,12 @@ def cases_from_suite(path: Path, name: str | None, mass: float | None, mu: float
     return out
 
 
-def _progress_log(quiet: bool):
-    t0 = time.perf_counter()
-    err = Console(stderr=True)
-
-    def log(msg: str) -> None:
-        if quiet:
-            return
-        if err.is_terminal:
-            err.print(f"[dim]{time.perf_counter() - t0:7.1f} s[/dim] {msg}")
-        else:
-            print(f"[{time.perf_counter() - t0:7.1f} s] {msg}", file=sys.stderr, flush=True)
-
-    return log
+def expected_records(cases: list, engines: list[str], properties: list[str]) -> int:
+    """How many records run_checks makes (the progress total): per case and engine for lift and closure, one
+    cross-engine record per case, per comparable pair and engine for order."""
+    per_case = len(engines) * (("lift" in properties) + ("closure" in properties)) + ("engines" in properties)
+    pairs = len(order_pairs(cases)) * len(engines) if "order" in properties else 0
+    return len(cases) * per_case + pairs
 
 
 def _table(results: list[Checked]) -> Table:
@@ -145,33 +140,63 @@ def _drift_lines(report: dict) -> list[str]:
     return lines
 
 
+def _engines(text: str) -> str:
+    """--engines, checked at parse time: every name registered and installed; an explicit empty list is refused
+    (omit the option for every installed engine)."""
+    if str(text).strip() == "":
+        raise UserError("--engines needs at least one engine name (omit it for every installed engine)")
+    parse_engines(str(text))
+    return str(text)
+
+
+def _properties(text: str) -> str:
+    """--properties, checked at parse time."""
+    if str(text).strip() == "":
+        raise UserError("--properties needs at least one of lift, order, closure, engines (omit it for all)")
+    parse_properties(str(text))
+    return str(text)
+
+
+_engines.__name__ = "ENGINES"
+_properties.__name__ = "PROPERTIES"
+
+#: At most this many grasps are checked in one run (each is several engine trials).
+MAX_EXAMPLES = 100_000
+
+
 def command(
-    grasps: Path | None = typer.Option(None, "--grasps", help="JSON-lines file: one grasp object per line"),
+    grasps: Path | None = options.input_file_option(None, "--grasps", help="JSON-lines file: one grasp object per "
+                                                                          "line"),
     object: str | None = typer.Option(None, "--object",  # noqa: A002 - the CLI flag is --object
                                       help="the grasps' object (mesh file, builtin:..., objects:NAME); with --suite: "
                                            "keep this suite object only"),
-    suite: Path | None = typer.Option(None, "--suite", help="a suite file instead of --grasps"),
-    engines: str | None = typer.Option(None, "--engines", help="comma-separated engines (default: every installed)"),
-    properties: str | None = typer.Option(None, "--properties", help="comma-separated: lift,order,closure,engines "
-                                                                     "(default: all)"),
-    mu: float = typer.Option(0.6, "--mu", help="friction coefficient"),
-    gamma: float = typer.Option(0.3, "--gamma", help="torsional friction length in metres"),
-    mass: float | None = typer.Option(None, "--mass", help="object mass in kg (default 1; a suite's own mass)"),
-    examples: int | None = typer.Option(None, "--examples", help="check this many grasps, drawn from --seed "
-                                                                 "(default: all)"),
-    seed: int = typer.Option(0, "--seed", help="seed of the --examples draw"),
+    suite: Path | None = options.input_file_option(None, "--suite", help="a suite file instead of --grasps"),
+    engines: str | None = typer.Option(None, "--engines", parser=_engines,
+                                       help="comma-separated engines (default: every installed)"),
+    properties: str | None = typer.Option(None, "--properties", parser=_properties,
+                                          help="comma-separated: lift,order,closure,engines (default: all)"),
+    mu: float | None = common.MuOpt,
+    gamma: float | None = common.GammaOpt,
+    mass: float | None = options.float_option(None, "--mass", help="object mass in kg (default 1; a suite's own "
+                                              "mass)", gt=common.MASS_GT_KG, le=common.MASS_MAX_KG),
+    examples: int | None = options.int_option(None, "--examples", help="check this many grasps, drawn from --seed "
+                                              "(default: all)", ge=1, le=MAX_EXAMPLES),
+    seed: int = options.seed_option("seed of the --examples draw"),
     objects_dir: Path | None = common.ObjectsDirOpt,
-    save_baseline: Path | None = typer.Option(None, "--save-baseline", help="write every record's numbers here"),
-    baseline: Path | None = typer.Option(None, "--baseline", help="compare with this baseline; drift fails"),
+    save_baseline: Path | None = options.out_file_option(None, "--save-baseline",
+                                                         help="write every record's numbers here (JSON)"),
+    baseline: Path | None = options.input_file_option(None, "--baseline",
+                                                      help="compare with this baseline; drift fails"),
     json: bool = common.JsonOpt,
 ) -> None:
     """Check the agreement properties on your grasps in every engine; exit 1 if one fails or drifts."""
+    if suite is None and object is not None:  # a bad mesh is named before what else is missing
+        common.object_from_options(object, mass, objects_dir)
     if (grasps is None) == (suite is None):
         raise UserError("give exactly one of --grasps FILE (with --object) or --suite FILE")
     if grasps is not None and object is None:
         raise UserError("--grasps needs --object: the object the grasps are on")
-    if mass is not None and mass <= 0:
-        raise UserError("--mass must be positive")
+    base = baselines.load(baseline) if baseline is not None else None  # a bad baseline fails before any work
     props = parse_properties(properties)
     engs = parse_engines(engines)
     cm = common.contact_model(mu, gamma)
@@ -183,27 +208,32 @@ def command(
         assert suite is not None
         cases = cases_from_suite(suite, object, mass, cm.mu, cm.gamma, odir)
     chosen = select(cases, examples, seed)
-    base = baselines.load(baseline) if baseline is not None else None
     settings = {"mu": cm.mu, "gamma_m": cm.gamma, "engines": engs, "properties": props, "examples": examples,
                 "seed": seed, "grasps": str(grasps or suite), "object": object, "mass_kg": mass,
                 "engine_versions": {e: get_backend(e).version for e in engs}, "package_version": __version__,
                 "command": "advgrasp-xsim check " + " ".join(sys.argv[2:])}
-    log = _progress_log(quiet=False)
-    log(f"checking {', '.join(props)} on {len(chosen)} of {len(cases)} grasps in {', '.join(engs)}")
-    results = run_checks(chosen, engs, props, log)
+    with make_progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                       console=common.console) as bar:
+        task = bar.add_task(f"checking {', '.join(props)} on {len(chosen)} of {len(cases)} grasps in "
+                            f"{', '.join(engs)}", total=expected_records(chosen, engs, props))
+
+        def log(msg: str) -> None:
+            bar.update(task, advance=1, description=msg)
+
+        results = run_checks(chosen, engs, props, log)
     report = baselines.compare(base, results, settings) if base is not None else None
     if save_baseline is not None:
         baselines.save(save_baseline, results, settings)
     failed = failures(results)
     code = 1 if failed or (report is not None and report["beyond_tolerance"]) else 0
     if json:
-        common.print_json(baselines.strict({
+        common.print_json({
             "settings": settings, "cases": len(chosen), "summary": summary(results),
             "records": [{"case_id": c.case_id, "property": c.record.prop, "engine": c.record.engine,
                          "verdict": c.record.verdict, "explained_by": list(c.record.explained_by),
                          "why": c.record.why, "case": c.record.case, "numbers": c.record.numbers}
                         for c in results],
-            "drift": report, "exit_code": code}))
+            "drift": report, "exit_code": code})
         raise typer.Exit(code)
     out = Console(soft_wrap=True)
     out.print(_table(results))

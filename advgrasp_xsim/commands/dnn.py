@@ -6,69 +6,80 @@ classifier needs no torch).
 
 from __future__ import annotations
 
+import zipfile
 from pathlib import Path
 
 import typer
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 
-from advgrasp_xsim.commands import common
+from advgrasp_xsim.commands import common, options
 from advgrasp_xsim.dnn import require_torch
 from advgrasp_xsim.errors import UserError
-from advgrasp_xsim.models import Grasp, load_json_model
+from advgrasp_xsim.progress import make_progress
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
                   help="PointNetGPD grasp classifier: train it, or score grasps with it or your own classifier.")
 
+#: Training grasp samplers (advgrasp_xsim.dnn.data.SAMPLERS, named here so the CLI need not import the data code).
+SAMPLER_NAMES = ("suite", "antipodal")
+#: Request-cost limits of a training run (each count multiplies the data build or the training time).
+MAX_EPOCHS = 1000
+MAX_RANDOM_OBJECTS = 1000  # pybullet_data's random_urdfs hold 1000 meshes
+MAX_POOL = 10_000
+MAX_PER_CLASS = 10_000
+MAX_THREADS = 256
 
-def _positive(value: int, flag: str, minimum: int = 1) -> None:
-    if value < minimum:
-        raise UserError(f"{flag} must be at least {minimum}, got {value}")
+
+def _weights_file(text: str) -> Path:
+    """--weights: a readable file in torch's zip format, checked before torch is imported (seconds)."""
+    p = options.check_input_file(str(text), "--weights")
+    if not zipfile.is_zipfile(p):
+        raise UserError(f"--weights {p}: not PointNetGPD weights written by `dnn train` (not a torch zip file)")
+    return p
+
+
+_weights_file.__name__ = "FILE"
 
 
 @app.command("train")
 def train(
-    out: Path = typer.Option(..., "--out", help="weights file to write (.pt); the record goes next to it (.json)"),
-    seed: int = typer.Option(0, "--seed", help="seed of the data (objects' grasps, camera, resampling) and training"),
-    epochs: int = typer.Option(8, "--epochs", help="passes over the training examples"),
-    random_objects: int = typer.Option(48, "--random-objects", help="pybullet_data random meshes used (0..999)"),
-    pool: int = typer.Option(100, "--pool", help="grasps sampled per object before balancing"),
-    per_class: int = typer.Option(20, "--per-class", help="good and bad examples kept per object (at most)"),
-    threads: int = typer.Option(1, "--threads", help="torch CPU threads"),
-    sampler: str = typer.Option("suite", "--sampler", help="training grasps: suite (Dex-Net + GraspNet) or antipodal"),
-    data_cache: Path | None = typer.Option(None, "--data-cache", help="reuse or store the examples (.npz)"),
+    out: Path = options.out_file_option(..., "--out", help="weights file to write (.pt); the record goes next to "
+                                        "it (.json)"),
+    seed: int = options.seed_option("seed of the data (objects' grasps, camera, resampling) and training"),
+    epochs: int = options.int_option(8, "--epochs", help="passes over the training examples", ge=1, le=MAX_EPOCHS),
+    random_objects: int = options.int_option(48, "--random-objects", help="pybullet_data random meshes used",
+                                             ge=0, le=MAX_RANDOM_OBJECTS),
+    pool: int = options.int_option(100, "--pool", help="grasps sampled per object before balancing",
+                                   ge=1, le=MAX_POOL),
+    per_class: int = options.int_option(20, "--per-class", help="good and bad examples kept per object (at most)",
+                                        ge=1, le=MAX_PER_CLASS),
+    threads: int = options.int_option(1, "--threads", help="torch CPU threads", ge=1, le=MAX_THREADS),
+    sampler: str = options.choice_option("suite", "--sampler", choices=SAMPLER_NAMES, noun="sampler",
+                                         help="training grasps: suite (Dex-Net + GraspNet) or antipodal"),
+    data_cache: Path | None = options.out_file_option(None, "--data-cache", help="examples cache (.npz): reused when "
+                                                      "it holds this run's data settings, else (re)written"),
     json: bool = common.JsonOpt,
 ) -> None:
     """Train PointNetGPD on analytic labels (objects disjoint from AdvGrasp-20); write weights and record."""
+    if out.with_suffix(".json") == out:
+        raise UserError(f"--out {out}: the weights file cannot end in .json (the training record goes there)")
     require_torch()
-    _positive(epochs, "--epochs")
-    _positive(pool, "--pool")
-    _positive(per_class, "--per-class")
-    _positive(threads, "--threads")
-    if not 0 <= random_objects <= 1000:
-        raise UserError(f"--random-objects must be in 0..1000, got {random_objects}")
     from advgrasp_xsim.dnn.train import run_training
 
     console = common.console
-    live = console.is_terminal and not json
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                  TextColumn("{task.fields[info]}"), console=console, disable=not live) as bar:
+    with make_progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                       TextColumn("{task.fields[info]}"), console=console, disable=json) as bar:
         tasks: dict[str, int] = {}
 
         def on_object(i: int, n: int, source: str) -> None:
-            if live:
-                if "data" not in tasks:
-                    tasks["data"] = bar.add_task("data", total=n, info="")
-                bar.update(tasks["data"], completed=i, info=source)
-            elif i < n:
-                typer.echo(f"data: object {i + 1}/{n} {source}", err=True)
+            if "data" not in tasks:
+                tasks["data"] = bar.add_task("data: objects", total=n, info="")
+            bar.update(tasks["data"], completed=i, info=source)
 
         def on_epoch(e: int, n: int, loss: float) -> None:
-            if live:
-                if "train" not in tasks:
-                    tasks["train"] = bar.add_task("train", total=n, info="")
-                bar.update(tasks["train"], completed=e, info=f"loss {loss:.4f}")
-            else:
-                typer.echo(f"train: epoch {e}/{n} loss {loss:.4f}", err=True)
+            if "train" not in tasks:
+                tasks["train"] = bar.add_task("train: epochs", total=n, info="")
+            bar.update(tasks["train"], completed=e, info=f"loss {loss:.4f}")
 
         record = run_training(out, seed=seed, epochs=epochs, n_random=random_objects, pool=pool,
                               per_class=per_class, threads=threads, data_progress=on_object, epoch_progress=on_epoch,
@@ -88,11 +99,11 @@ def train(
 @app.command("score")
 def score(
     object: str = common.ObjectOpt,  # noqa: A002 - the CLI flag is --object
-    grasp: Path = typer.Option(..., "--grasp", help="two-finger grasp JSON file"),
+    grasp: Path = options.input_file_option(..., "--grasp", help="two-finger grasp JSON file"),
     classifier: str = typer.Option("pointnetgpd", "--classifier",
                                    help="pointnetgpd (shipped weights) or package.module:callable"),
-    seed: int = typer.Option(0, "--seed", help="seed of the camera noise and the resampling"),
-    weights: Path | None = typer.Option(None, "--weights",
+    seed: int = options.seed_option("seed of the camera noise and the resampling"),
+    weights: Path | None = typer.Option(None, "--weights", parser=_weights_file,
                                         help="PointNetGPD weights from `dnn train` instead of the shipped ones"),
     mass: float | None = common.MassOpt,
     objects_dir: Path | None = common.ObjectsDirOpt,
@@ -101,12 +112,14 @@ def score(
     """The probability that a grasp is good, by PointNetGPD or your own classifier."""
     from advgrasp_xsim.dnn.api import SHIPPED, score_with
 
-    if classifier == SHIPPED:
-        require_torch()
-    elif weights is not None:
+    if classifier != SHIPPED and weights is not None:
         raise UserError("--weights applies to --classifier pointnetgpd only")
-    g = load_json_model(Grasp, grasp)
     obj = common.object_from_options(object, mass, objects_dir)
+    g = common.grasp_from_options(obj, grasp, "two_finger")  # refused like metrics/trial: closing the same way...
+    if g.gripper != "two_finger":
+        raise UserError(f"--grasp {grasp}: PointNetGPD scores two-finger grasps, this one is {g.gripper}")
+    if classifier == SHIPPED:
+        require_torch()  # only now: a bad object or grasp is refused without loading torch
     scores, counts = score_with(obj, [g], classifier, seed, weights)
     if json:
         common.print_json({"object": obj.name, "classifier": classifier, "seed": seed,

@@ -13,19 +13,24 @@ import re
 from pathlib import Path
 
 import typer
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from advgrasp_xsim.commands import common
+from advgrasp_xsim.commands import common, options
 from advgrasp_xsim.errors import UserError
-from advgrasp_xsim.models import save_json_model
 from advgrasp_xsim.objects import objects_dir as default_objects_dir
+from advgrasp_xsim.outputs import atomic_file
+from advgrasp_xsim.progress import make_progress
 from advgrasp_xsim.suite.model import FAMILIES, Suite, SuiteObject, load_suite, verify_meshes
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
                   help="The AdvGrasp-20 grasp suite: build, show, export one grasp.")
 
 ENGINE_ORDER = ("pybullet", "mujoco", "sapien")
+#: Request-cost limits: spawned build processes, PyBullet lift trials per family, a grasp's rank in a family.
+MAX_WORKERS = 64
+MAX_TRIALS_PER_FAMILY = 1000
+MAX_RANK = 1000
 
 
 def _split(text: str | None) -> list[str] | None:
@@ -52,6 +57,30 @@ def _record_engines(text: str) -> tuple[str, ...]:
     return names
 
 
+def _record_engines_text(text: str) -> str:
+    """--record-engines, checked at parse time (before any object is resolved)."""
+    _record_engines(str(text))
+    return str(text)
+
+
+_record_engines_text.__name__ = "ENGINES"
+
+
+def _suite_file(text: str) -> Path:
+    return options.check_input_file(str(text), "FILE")
+
+
+_suite_file.__name__ = "FILE"
+
+
+def _family(text: str) -> str:
+    return options.check_choice(str(text), "FAMILY", FAMILIES, "family")
+
+
+_family.__name__ = "|".join(FAMILIES)
+_family.choices = FAMILIES  # type: ignore[attr-defined]
+
+
 def _checked(path: Path, objects_dir: Path | None, no_verify: bool, names: list[str] | None = None) -> Suite:
     suite = load_suite(path)
     if no_verify:
@@ -68,16 +97,17 @@ def _checked(path: Path, objects_dir: Path | None, no_verify: bool, names: list[
 
 @app.command("build")
 def build(
-    out: Path = typer.Option(..., "--out", help="suite file to write (JSON)"),
+    out: Path = options.out_file_option(..., "--out", help="suite file to write (JSON)"),
     objects_dir: Path | None = common.ObjectsDirOpt,
     objects: str | None = typer.Option(None, "--objects", help="comma-separated manifest names or builtin: "
                                                                "sources (default: every manifest object)"),
-    seed: int = typer.Option(0, "--seed", help="seed; each object's RNG derives from it and the object name"),
-    workers: int = typer.Option(2, "--workers", min=1, help="parallel object builds (spawned processes)"),
-    record_engines: str = typer.Option("mujoco,sapien", "--record-engines",
+    seed: int = options.seed_option("seed; each object's RNG derives from it and the object name"),
+    workers: int = options.int_option(2, "--workers", help="parallel object builds (spawned processes)",
+                                      ge=1, le=MAX_WORKERS),
+    record_engines: str = typer.Option("mujoco,sapien", "--record-engines", parser=_record_engines_text,
                                        help="engines whose verdicts are recorded next to PyBullet's (or none)"),
-    max_trials: int | None = typer.Option(None, "--max-trials", min=1,
-                                          help="PyBullet lift trials per family at most (default 30)"),
+    max_trials: int | None = options.int_option(None, "--max-trials", help="PyBullet lift trials per family at "
+                                                "most (default 30)", ge=1, le=MAX_TRIALS_PER_FAMILY),
 ) -> None:
     """Build the grasp suite: three families per object, collision and lift filtered, one versioned file."""
     from advgrasp_xsim.suite.build import build_suite, command_line, resolve_objects, write_suite
@@ -89,32 +119,24 @@ def build(
                         **({"max_trials_per_family": max_trials} if max_trials is not None else {}))
     settings = SuiteSettings(lift=lift)
     console = common.console
-    if out.exists() and out.is_dir():
-        raise UserError(f"--out {out} is a directory")
 
     def line(name: str, o: SuiteObject, wall: float) -> None:
         kept = " ".join(f"{f} {len(o.family_grasps(f))}" for f in FAMILIES)
         msg = f"{name}: {kept} ({wall:.0f} s)"
-        if progress is not None:
-            progress.console.print(msg)
-            progress.advance(task)
-        else:
+        if console.is_terminal:
+            console.print(msg)
+        else:  # one line per finished object: a log shows what each build kept
             typer.echo(msg, err=True)
+        progress.advance(task)
 
-    progress = None
-    if console.is_terminal:
-        progress = Progress(TextColumn("suite build"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                            console=console)
-        task = progress.add_task("objects", total=len(refs))
-        progress.start()
-    else:
+    if not console.is_terminal:
         typer.echo(f"suite build: {len(refs)} objects, {workers} workers, seed {seed}", err=True)
-    try:
+    with make_progress(TextColumn("suite build"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                       console=console) as progress:
+        task = progress.add_task("suite build: objects", total=len(refs))
         suite, stats = build_suite(refs, root, seed, settings, command_line(), workers, on_done=line)
-    finally:
-        if progress is not None:
-            progress.stop()
-    write_suite(suite, out)
+    with atomic_file(out) as tmp:
+        write_suite(suite, tmp)
     n = sum(len(o.grasps) for o in suite.objects)
     short = sum(len(o.shortfalls) for o in suite.objects)
     typer.echo(f"wrote {out}: {len(suite.objects)} objects, {n} grasps, {short} shortfalls; "
@@ -184,7 +206,7 @@ def markdown_summary(suite: Suite) -> str:
 
 @app.command("show")
 def show(
-    file: Path = typer.Argument(..., help="suite file"),
+    file: Path = typer.Argument(..., parser=_suite_file, help="suite file"),
     objects_dir: Path | None = common.ObjectsDirOpt,
     no_verify: bool = typer.Option(False, "--no-verify", help="do not check the meshes' sha256"),
     json: bool = common.JsonOpt,
@@ -216,20 +238,20 @@ def show(
 
 @app.command("grasp")
 def grasp(
-    file: Path = typer.Argument(..., help="suite file"),
+    file: Path = typer.Argument(..., parser=_suite_file, help="suite file"),
     object: str = typer.Argument(..., help="object name in the suite"),  # noqa: A002
-    family: str = typer.Argument(..., help="dexnet, graspnet or gendex"),
-    rank: int = typer.Argument(..., help="1-based rank within the family"),
-    out: Path = typer.Option(..., "--out", help="grasp file to write (JSON)"),
+    family: str = typer.Argument(..., parser=_family, help="dexnet, graspnet or gendex"),
+    rank: int = typer.Argument(..., parser=options.bounded_int("RANK", 1, MAX_RANK),
+                               help=f"1-based rank within the family [1 .. {MAX_RANK}]"),
+    out: Path = options.out_file_option(..., "--out", help="grasp file to write (JSON)"),
     objects_dir: Path | None = common.ObjectsDirOpt,
     no_verify: bool = typer.Option(False, "--no-verify", help="do not check the mesh's sha256"),
 ) -> None:
     """Write one grasp of the suite as a grasp file (for metrics, trial, attack, xsim)."""
-    if family not in FAMILIES:
-        raise UserError(f"family must be one of {', '.join(FAMILIES)}, got {family!r}")
     suite = _checked(file, objects_dir, no_verify, [object])
     g = suite.grasp(object, family, rank)
-    save_json_model(g.grasp, out)
+    with atomic_file(out) as tmp:
+        tmp.write_text(g.grasp.model_dump_json(indent=2) + "\n")
     src = suite.object(object).source
     typer.echo(f"wrote {out}: {object} {family} rank {rank} ({g.score_name} {g.score:.4g}); "
                f"use it with --object {src} --grasp {out}")

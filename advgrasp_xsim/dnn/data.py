@@ -21,6 +21,7 @@ region holds no camera point is dropped and counted. Everything is drawn from on
 from __future__ import annotations
 
 import json
+import zipfile
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -34,6 +35,7 @@ from advgrasp_xsim.dnn.labels import label_contacts
 from advgrasp_xsim.dnn.sampling import Candidate, sample_antipodal
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.objects import RigidObject, load_object
+from advgrasp_xsim.outputs import atomic_file
 
 POOL = 100
 PER_CLASS = 20
@@ -178,18 +180,26 @@ def build_dataset(seed: int, sources: list[str] | None = None, sampler: Sampler 
 def save_cache(path: Path, settings: dict, ds: Dataset) -> None:
     """Store a data set with the settings that made it (.npz)."""
     meta = json.dumps({"settings": settings, "objects": [asdict(r) for r in ds.objects]})
-    try:
-        np.savez_compressed(path, clouds=ds.clouds, labels=ds.labels, held_out=ds.held_out, meta=np.array(meta))
-    except OSError as err:
-        raise UserError(f"cannot write {path}: {err.strerror}") from None
+    # Through a file handle: numpy would append ".npz" to a bare path, and the cache would never be found again.
+    with atomic_file(path, "--data-cache") as tmp, open(tmp, "wb") as fh:
+        np.savez_compressed(fh, clouds=ds.clouds, labels=ds.labels, held_out=ds.held_out, meta=np.array(meta))
 
 
 def load_cache(path: Path, settings: dict) -> Dataset | None:
-    """The data set stored at `path` if it was made with `settings`, else None."""
+    """The data set stored at `path` if it was made with `settings`, else None (it is then rebuilt and
+    rewritten); a file there that is not such a cache is a UserError, never overwritten silently."""
     if not Path(path).is_file():
         return None
-    with np.load(path, allow_pickle=False) as z:
-        meta = json.loads(str(z["meta"]))
-        if meta["settings"] != settings:
-            return None
-        return Dataset(z["clouds"], z["labels"], z["held_out"], [ObjectRecord(**r) for r in meta["objects"]])
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"]))
+            if meta["settings"] != settings:
+                return None
+            ds = Dataset(z["clouds"], z["labels"], z["held_out"], [ObjectRecord(**r) for r in meta["objects"]])
+    except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile) as err:
+        raise UserError(f"--data-cache {path} is not a data cache written by `dnn train` "
+                        f"({type(err).__name__})") from None
+    if not (ds.clouds.ndim == 3 and ds.clouds.shape[1:] == (N_POINTS, 3) and len(ds.labels) == len(ds.clouds)
+            == len(ds.held_out) and np.isfinite(ds.clouds).all()):
+        raise UserError(f"--data-cache {path}: the stored examples are malformed")
+    return ds

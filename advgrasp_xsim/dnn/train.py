@@ -10,7 +10,6 @@ held-out accuracy and confusion matrix, and the wall and CPU time.
 from __future__ import annotations
 
 import hashlib
-import json
 import time
 from collections.abc import Callable
 from dataclasses import asdict
@@ -20,11 +19,13 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from advgrasp_xsim import jsonout
 from advgrasp_xsim.dnn import camera, data
 from advgrasp_xsim.dnn.frame import CLOSING_HALF_EXTENTS_M, N_POINTS
 from advgrasp_xsim.dnn.labels import LABEL_RULE
 from advgrasp_xsim.dnn.model import PointNetGPD, good_probability
 from advgrasp_xsim.errors import UserError
+from advgrasp_xsim.outputs import atomic_file, check_out_file
 
 BATCH_SIZE = 32
 LEARNING_RATE = 1e-3
@@ -104,8 +105,10 @@ def run_training(out: Path, seed: int = 0, epochs: int = 8, n_random: int = data
     them there (the data is most of the CPU time when tuning the training).
     """
     out = Path(out)
-    if out.parent and not out.parent.exists():
-        raise UserError(f"output directory does not exist: {out.parent}")
+    record_path = out.with_suffix(".json")
+    check_out_file(out)  # before the data build: a bad output path wastes no minutes
+    if record_path == out:
+        raise UserError(f"--out {out}: the weights file cannot end in .json (the training record goes there)")
     t0, c0 = time.perf_counter(), time.process_time()
     if sampler not in data.SAMPLERS:
         raise UserError(f"unknown sampler {sampler!r}; choose from {', '.join(data.SAMPLERS)}")
@@ -121,11 +124,21 @@ def run_training(out: Path, seed: int = 0, epochs: int = 8, n_random: int = data
     test_x, test_y = ds.clouds[ds.held_out], ds.labels[ds.held_out]
     model, losses = train_model(train_x, train_y, epochs, seed=seed, threads=threads, progress=epoch_progress)
     t2, c2 = time.perf_counter(), time.process_time()
-    try:
-        torch.save(model.state_dict(), out)
-    except OSError as err:
-        raise UserError(f"cannot write {out}: {err.strerror}") from None
-    record = {
+    # Both files or neither: the weights and their record are staged and renamed into place together.
+    with atomic_file(out) as weights_tmp, atomic_file(record_path) as record_tmp:
+        with open(weights_tmp, "wb") as fh:
+            torch.save(model.state_dict(), fh)
+        record = _record(ds, seed, sampler, epochs, threads, losses, model, train_x, train_y, test_x, test_y,
+                         (t0, c0, t1, c1, t2, c2), hashlib.sha256(weights_tmp.read_bytes()).hexdigest())
+        record_tmp.write_text(jsonout.dumps(record, indent=2) + "\n")
+    return record
+
+
+def _record(ds, seed: int, sampler: str, epochs: int, threads: int, losses: list[float], model, train_x, train_y,
+            test_x, test_y, times: tuple[float, ...], weights_sha256: str) -> dict:
+    """The training record written next to the weights (settings, data, counts, losses, accuracy, times)."""
+    t0, c0, t1, c1, t2, c2 = times
+    return {
         "format": RECORD_FORMAT,
         "model": "PointNetGPD (shared MLP 3-64-128-1024, max pool, FC 1024-512-256-2), advgrasp_xsim.dnn.model",
         "n_points": N_POINTS,
@@ -149,11 +162,5 @@ def run_training(out: Path, seed: int = 0, epochs: int = 8, n_random: int = data
         "held_out": evaluate(model, test_x, test_y),
         "seconds": {"data_wall": t1 - t0, "data_cpu": c1 - c0, "train_wall": t2 - t1, "train_cpu": c2 - c1},
         "torch_version": torch.__version__,
-        "weights_sha256": hashlib.sha256(out.read_bytes()).hexdigest(),
+        "weights_sha256": weights_sha256,
     }
-    record_path = out.with_suffix(".json")
-    try:
-        record_path.write_text(json.dumps(record, indent=2, allow_nan=False) + "\n")
-    except OSError as err:
-        raise UserError(f"cannot write {record_path}: {err.strerror}") from None
-    return record

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from advgrasp_xsim import __version__, catalog
+from advgrasp_xsim import __version__, catalog, jsonout
 from advgrasp_xsim.backends.registry import get_backend, is_installed
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.metrics.evaluate import evaluate_grasp
@@ -256,7 +256,7 @@ def write_suite(suite: Suite, path: Path) -> None:
     """Strict JSON (no NaN / Infinity), indented, one trailing newline."""
     data = json.loads(suite.model_dump_json())
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(data, indent=1, allow_nan=False) + "\n")
+    path.write_text(jsonout.dumps(data, indent=1) + "\n")
 
 
 def command_line() -> str:

@@ -22,7 +22,9 @@ import math
 from pathlib import Path
 from typing import Any
 
+from advgrasp_xsim import jsonout
 from advgrasp_xsim.errors import UserError
+from advgrasp_xsim.outputs import atomic_file
 from advgrasp_xsim.testing.run import Checked
 
 BASELINE_VERSION = 1
@@ -58,10 +60,8 @@ def entries(results: list[Checked]) -> dict[str, dict[str, Any]]:
 
 def save(path: Path, results: list[Checked], settings: dict[str, Any]) -> None:
     data = {"version": BASELINE_VERSION, "settings": strict(settings), "records": entries(results)}
-    try:
-        path.write_text(json.dumps(data, indent=1, allow_nan=False) + "\n")
-    except OSError as err:
-        raise UserError(f"cannot write the baseline {path}: {err.strerror}") from None
+    with atomic_file(path, "--save-baseline") as tmp:  # all or nothing: a failed run leaves no half baseline
+        tmp.write_text(jsonout.dumps(data, indent=1) + "\n")
 
 
 def load(path: Path) -> dict[str, Any]:

@@ -35,10 +35,21 @@ VALID_VALUES: dict[str, str] = {
     "--metric": "mingf",
     "--engine": "pybullet",
     "--method": "advgrasp",
+    "--grasp": str(Path(__file__).resolve().parent / "data" / "box_grasp.json"),  # a two-finger grasp on builtin:box
+}
+
+#: Valid values for required positional arguments, by their name (`suite grasp FILE OBJECT FAMILY RANK`), so a
+#: case reaches the option it is about. The shipped suite's first object and grasp.
+VALID_ARGUMENTS: dict[str, str] = {
+    "file": str(Path(__file__).resolve().parents[2] / "suites" / "advgrasp20.json"),
+    "object": "cracker_box",
+    "family": "dexnet",
+    "rank": "1",
 }
 
 #: Options whose value is one of a fixed set of names: an unknown name must be refused.
-CHOICE_FLAGS = {"--method", "--engine", "--engines", "--metric", "--metrics", "--mode", "--fingertip", "--gripper"}
+CHOICE_FLAGS = {"--method", "--engine", "--engines", "--metric", "--metrics", "--mode", "--fingertip", "--gripper",
+                "--properties"}
 
 #: Plain (not `advgrasp_xsim.commands.options`) path options that name a folder the command writes; the
 #: others must exist and be readable. Options made with `out_dir_option` / `out_file_option` are recognised
@@ -64,6 +75,7 @@ class OptionInfo:
 class CommandInfo:
     path: tuple[str, ...]  # e.g. ("attack",) or ("suite", "build")
     options: tuple[OptionInfo, ...]
+    arguments: tuple[str, ...] = ()  # required positional arguments, by name, in order
 
     @property
     def name(self) -> str:
@@ -121,15 +133,19 @@ def discover(app: typer.Typer = cli.app) -> list[CommandInfo]:
             opts = tuple(OptionInfo(p.opts[0], _kind(p), bool(p.required))
                          for p in cmd.params if getattr(p, "opts", None) and p.opts[0].startswith("--")
                          and p.opts[0] != "--help")
-            found.append(CommandInfo((*path, name), opts))
+            args = tuple(p.name for p in cmd.params if not getattr(p, "opts", [""])[0].startswith("-")
+                         and p.required)
+            found.append(CommandInfo((*path, name), opts, args))
 
     walk(root, ())
     return found
 
 
 def missing_valid_values(commands: list[CommandInfo]) -> list[str]:
-    """'command --flag' for every required option that VALID_VALUES cannot fill."""
-    return [f"{c.name} {o.flag}" for c in commands for o in c.options if o.required and o.flag not in VALID_VALUES]
+    """'command --flag' for every required option that VALID_VALUES cannot fill (and 'command NAME' for every
+    required argument that VALID_ARGUMENTS cannot)."""
+    return ([f"{c.name} {o.flag}" for c in commands for o in c.options if o.required and o.flag not in VALID_VALUES]
+            + [f"{c.name} {a}" for c in commands for a in c.arguments if a not in VALID_ARGUMENTS])
 
 
 def commands_with(flag: str) -> list[CommandInfo]:
@@ -138,8 +154,8 @@ def commands_with(flag: str) -> list[CommandInfo]:
 
 
 def base_args(cmd: CommandInfo, tmp: Path, drop: str | None = None) -> list[str]:
-    """The command's path and valid values for its required options (except `drop`)."""
-    args = list(cmd.path)
+    """The command's path, valid required arguments and valid values for its required options (except `drop`)."""
+    args = [*cmd.path, *(VALID_ARGUMENTS[a] for a in cmd.arguments if a in VALID_ARGUMENTS)]
     for o in cmd.options:
         if o.required and o.flag != drop and o.flag in VALID_VALUES:
             args += [o.flag, VALID_VALUES[o.flag].format(tmp=tmp)]
