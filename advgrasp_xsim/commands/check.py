@@ -190,13 +190,14 @@ def command(
     json: bool = common.JsonOpt,
 ) -> None:
     """Check the agreement properties on your grasps in every engine; exit 1 if one fails or drifts."""
-    if suite is None and object is not None:  # a bad mesh is named before what else is missing
+    # What was given is checked before what is missing: a bad baseline or mesh is named first.
+    base = baselines.load(baseline) if baseline is not None else None
+    if suite is None and object is not None:
         common.object_from_options(object, mass, objects_dir)
     if (grasps is None) == (suite is None):
         raise UserError("give exactly one of --grasps FILE (with --object) or --suite FILE")
     if grasps is not None and object is None:
         raise UserError("--grasps needs --object: the object the grasps are on")
-    base = baselines.load(baseline) if baseline is not None else None  # a bad baseline fails before any work
     props = parse_properties(properties)
     engs = parse_engines(engines)
     cm = common.contact_model(mu, gamma)

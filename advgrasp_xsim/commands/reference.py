@@ -70,6 +70,11 @@ def options_of(cmd: Any) -> list[Any]:
     return [p for p in cmd.params if getattr(p, "opts", None) and p.opts[0].startswith("-") and p.opts[0] != "--help"]
 
 
+def arguments_of(cmd: Any) -> list[Any]:
+    """The command's positional arguments, in order."""
+    return [p for p in cmd.params if getattr(p, "opts", None) and not p.opts[0].startswith("-")]
+
+
 def undocumented(app: Any = None) -> list[str]:
     """'command --flag' for every option without help text, and every command without a docstring."""
     missing = [name for name, cmd in commands(app) if not (cmd.help or "").strip()]
@@ -84,8 +89,12 @@ def render(app: Any = None) -> str:
     lines.append("Commands: " + ", ".join(f"[`{n}`](#{n.replace(' ', '-')})" for n, _ in cmds) + ".\n")
     for name, cmd in cmds:
         doc = " ".join((cmd.help or "").split())
-        lines += [f"## {name}", "", f"`advgrasp-xsim {name} [OPTIONS]`: {doc}", "",
-                  "| option | default | what |", "|---|---|---|"]
+        args = arguments_of(cmd)
+        usage = " ".join(["advgrasp-xsim", name, *(a.name.upper() for a in args), "[OPTIONS]"])
+        lines += [f"## {name}", "", f"`{usage}`: {doc}", "", "| option | default | what |", "|---|---|---|"]
+        for a in args:  # typer keeps an argument's help text on the parameter
+            text = " ".join((getattr(a, "help", None) or "").split()).replace("|", "\\|")
+            lines.append(f"| `{a.name.upper()}` | {_default(a)} | {text} |")
         for p in options_of(cmd):
             text = " ".join((getattr(p, "help", None) or "").split()).replace("|", "\\|")
             lines.append(f"| {_flags(p)} | {_default(p)} | {text} |")

@@ -242,7 +242,7 @@ def grasp(
     object: str = typer.Argument(..., help="object name in the suite"),  # noqa: A002
     family: str = typer.Argument(..., parser=_family, help="dexnet, graspnet or gendex"),
     rank: int = typer.Argument(..., parser=options.bounded_int("RANK", 1, MAX_RANK),
-                               help=f"1-based rank within the family [1 .. {MAX_RANK}]"),
+                               help=f"1-based rank within the family [>= 1, <= {MAX_RANK}]"),
     out: Path = options.out_file_option(..., "--out", help="grasp file to write (JSON)"),
     objects_dir: Path | None = common.ObjectsDirOpt,
     no_verify: bool = typer.Option(False, "--no-verify", help="do not check the mesh's sha256"),
