@@ -136,11 +136,11 @@ def test_check_reads_a_suite(tmp_path):
     (["--object", BOX], "give exactly one of --grasps FILE"),
     (["--grasps", "G"], "--grasps needs --object"),
     (["--grasps", "G", "--object", BOX, "--properties", "lift,speed"], "unknown: speed"),
-    (["--grasps", "missing.jsonl", "--object", BOX], "grasps file not found"),
+    (["--grasps", "missing.jsonl", "--object", BOX], "--grasps missing.jsonl: file not found"),
     (["--grasps", "BAD", "--object", BOX], "line 2 is not valid JSON"),
     (["--grasps", "G", "--object", BOX, "--engines", "bullet3"], "unknown engine 'bullet3'"),
-    (["--grasps", "G", "--object", BOX, "--examples", "0"], "--examples must be at least 1"),
-    (["--grasps", "G", "--object", BOX, "--baseline", "missing.json"], "baseline file not found"),
+    (["--grasps", "G", "--object", BOX, "--examples", "0"], "--examples must be >= 1"),
+    (["--grasps", "G", "--object", BOX, "--baseline", "missing.json"], "--baseline missing.json: file not found"),
 ])
 def test_user_errors_exit_2(tmp_path, monkeypatch, capsys, args, message):
     from advgrasp_xsim import cli
