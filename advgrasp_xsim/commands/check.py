@@ -24,11 +24,11 @@ from advgrasp_xsim.backends.registry import get_backend
 from advgrasp_xsim.commands import common, options
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.models import Grasp, parse_model
+from advgrasp_xsim.progress import make_progress
 from advgrasp_xsim.testing import baseline as baselines
 from advgrasp_xsim.testing.cases import MeshCase
 from advgrasp_xsim.testing.checks import VERDICTS
 from advgrasp_xsim.testing.engines import parse_engines
-from advgrasp_xsim.progress import make_progress
 from advgrasp_xsim.testing.run import (Checked, failures, order_pairs, parse_properties, run_checks, select,
                                       summary)
 

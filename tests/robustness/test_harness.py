@@ -64,3 +64,26 @@ def test_the_shared_error_path_turns_each_kind_into_one_line(tmp_path):
         lines = err.getvalue().splitlines()
         assert code == 2 and len(lines) == 1 and lines[0].startswith("error: ") and fragment in lines[0], (extra, lines)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.json"]
+
+
+def test_required_positional_arguments_are_found_and_filled_first():
+    """`suite grasp FILE OBJECT FAMILY RANK --out`: a case about --out must reach --out, so the arguments are
+    filled from VALID_ARGUMENTS before the options."""
+    from .harness import COMMANDS, VALID_ARGUMENTS, base_args, missing_valid_values
+
+    app = typer.Typer()
+
+    @app.callback()
+    def _root() -> None:
+        """toy"""
+
+    @app.command("pick")
+    def pick(file: Path = typer.Argument(..., help="read"), rank: int = typer.Argument(..., help="n"),
+             out: Path = options.out_file_option(..., "--out", help="written")) -> None:
+        """toy pick"""
+
+    (cmd,) = discover(app)
+    assert cmd.arguments == ("file", "rank") and [o.flag for o in cmd.options] == ["--out"]
+    assert base_args(cmd, Path("/t"), drop="--out") == ["pick", VALID_ARGUMENTS["file"], VALID_ARGUMENTS["rank"]]
+    grasp = next(c for c in COMMANDS if c.path == ("suite", "grasp"))
+    assert grasp.arguments == ("file", "object", "family", "rank") and not missing_valid_values([grasp])
