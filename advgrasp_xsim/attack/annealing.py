@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
@@ -50,6 +50,7 @@ class CycleOutcome:
     improved: int
     rejected_invalid: dict[str, int]
     trace: list[float]
+    recent_bests: list[tuple[np.ndarray, Evaluation]] = field(default_factory=list)
 
 
 def anneal(
@@ -65,10 +66,15 @@ def anneal(
     rng: np.random.Generator,
     on_step: Callable[[int, float], None] | None = None,
     best_check: Callable[[np.ndarray], bool] | None = None,
+    keep_bests: int = 0,
+    keep_gap_m: float = 0.0,
 ) -> CycleOutcome:
     """Anneal from vertices `xt0` (3, V) with evaluation `start`; `weights_t` (n_active, V) are the MVC weights.
 
     `best_check(xt)` (False = reject, counted as 'intersect') is asked only about would-be new bests.
+    `keep_bests` > 0 keeps the last that many new bests (the best shapes of the cycle, best first) in
+    `recent_bests`, for re-ranking by simulation; a new best that no vertex of which is `keep_gap_m` away from
+    the last kept one replaces it, so the kept shapes differ. It draws no random numbers: the run is unchanged.
     """
     xt = xt0.copy()
     cur = start
@@ -78,6 +84,7 @@ def anneal(
     accepted = improved = 0
     invalid: dict[str, int] = {"miss": 0, "flip": 0, "volume": 0, "budget": 0, "solver": 0, "intersect": 0}
     trace: list[float] = []
+    recent: list[tuple[np.ndarray, Evaluation]] = []
     temp = t0
     for step in range(steps):
         s = patch_list[int(rng.integers(n_active))]
@@ -98,9 +105,15 @@ def anneal(
                     if new_best:
                         best, best_xt = ev, cand_xt
                         improved += 1
+                        if keep_bests > 0:
+                            if recent and float(np.abs(cand_xt - recent[-1][0]).max()) < keep_gap_m:
+                                recent[-1] = (cand_xt, ev)
+                            else:
+                                recent.append((cand_xt, ev))
+                                del recent[:-keep_bests]
         trace.append(best.objective)
         temp *= alpha
         if on_step is not None:
             on_step(step, best.objective)
     return CycleOutcome(best_xt=best_xt, best=best, steps=steps, accepted=accepted, improved=improved,
-                        rejected_invalid=invalid, trace=trace)
+                        rejected_invalid=invalid, trace=trace, recent_bests=recent[::-1])

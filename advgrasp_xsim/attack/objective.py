@@ -23,6 +23,11 @@ A displacement budget rejects shapes with a vertex farther than `max_displacemen
 position (not part of the paper's method; the driver sets it to 2% of the bounding-box diagonal by
 default, None here turns it off).
 LC reuses the compiled Clarabel problem of `metrics.lift`; GS is only computed when the objective uses it.
+
+`fingertip="pad"` (not in the paper; `attack.fingertip`) replaces the closing lines' point contacts by the
+contacts a flat pad makes on the candidate shape, and LC and GS by their expectation (or worst case) over the
+nominal grasp and a few perturbed hand poses. `fingertip="point"` (the default) is the paper's objective and
+runs exactly the code path it always ran.
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ import numpy as np
 import scipy.sparse as sp
 import trimesh
 
+from advgrasp_xsim.attack.fingertip import PadLines, pad_contacts, perturbed_lines, vertex_face_incidence
 from advgrasp_xsim.contacts import Contacts, FingerMissError, resolve_lines
 from advgrasp_xsim.metrics.evaluate import grasp_stability
 from advgrasp_xsim.metrics.lift import lift_capability
@@ -41,6 +47,32 @@ from advgrasp_xsim.models import ContactModel, Grasp
 
 Method = Literal["alc", "ags", "advgrasp"]
 METHODS: tuple[str, ...] = ("alc", "ags", "advgrasp")
+AttackFingertip = Literal["point", "pad"]
+ATTACK_FINGERTIPS: tuple[str, ...] = ("point", "pad")
+Robust = Literal["mean", "worst"]
+ROBUST_MODES: tuple[str, ...] = ("mean", "worst")
+
+
+@dataclass(frozen=True)
+class PadModel:
+    """How the `pad` objective models the fingertip (metres, degrees); see `attack.fingertip`.
+
+    `half_w`, `half_l`: half the pad's width and length; `tol_m`: touching points lie within this of the first
+    touch; `flat_spread_m`: the pad rests flat when the touching points spread at least this much both ways;
+    `n_perturb` perturbed hand poses besides the nominal one (`sigma_m` translation per axis, `sigma_rot_deg`
+    rotation), combined by `robust` ("mean": the expectation; "worst": the largest LC / GS, the attack must
+    defeat every pose); `seed` draws the perturbations.
+    """
+
+    half_w: float
+    half_l: float
+    tol_m: float = 0.0005
+    flat_spread_m: float = 0.002
+    n_perturb: int = 4
+    sigma_m: float = 0.002
+    sigma_rot_deg: float = 3.0
+    robust: Robust = "mean"
+    seed: int = 0
 
 
 @dataclass(frozen=True)
@@ -92,9 +124,15 @@ class ShapeEvaluator:
         com_offset: np.ndarray | None = None,
         min_area_ratio: float = 0.1,
         max_displacement_m: float | None = None,
+        pad: PadModel | None = None,
     ):
         if method not in METHODS:
             raise ValueError(f"unknown method {method!r}")
+        self.pad = pad
+        self.pad_lines: PadLines | None = None
+        if pad is not None:
+            self.pad_lines = perturbed_lines(grasp, pad.n_perturb, pad.sigma_m, pad.sigma_rot_deg, pad.seed)
+            self._incidence = vertex_face_incidence(mesh.faces, len(mesh.vertices))
         self.mesh = mesh
         self.faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
         self.f0, self.f1, self.f2 = (np.ascontiguousarray(self.faces[:, k]) for k in range(3))
@@ -221,6 +259,8 @@ class ShapeEvaluator:
         except FingerMissError:
             return "miss"
         com = com + self.com_offset
+        if self.pad is not None:
+            return self._evaluate_pad(xt, n, com, volume, contacts, full)
         need_lc, need_gs = self.terms_needed()
         lc = gs = None
         if need_lc or full:
@@ -238,3 +278,52 @@ class ShapeEvaluator:
         if need_gs:
             obj += self.lambda1 * gs  # type: ignore[operator]
         return Evaluation(objective=float(obj), lc=lc, gs=gs, lap=lap, com=com, volume=volume, contacts=contacts)
+
+    def pad_contact_sets(self, xt: np.ndarray, n: tuple[np.ndarray, ...], line_contacts: Contacts
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Pad contacts per pose: points (k, n, 3), inward normals (k, n, 3), torsional lengths (k, n) in m.
+
+        A finger whose footprint holds no vertex falls back to its closing line's contact (point model)."""
+        assert self.pad is not None and self.pad_lines is not None
+        p, lines = self.pad, self.pad_lines
+        k, nf = lines.n_poses, lines.origins.shape[1]
+        vn = np.stack([self._incidence @ n[0], self._incidence @ n[1], self._incidence @ n[2]])
+        pc = pad_contacts(xt, vn, lines.origins.reshape(-1, 3), lines.closing.reshape(-1, 3),
+                          lines.width.reshape(-1, 3), lines.length.reshape(-1, 3), p.half_w, p.half_l, p.tol_m,
+                          p.flat_spread_m)
+        pts, nrm = pc.points.reshape(k, nf, 3), pc.normals.reshape(k, nf, 3)
+        gam = (self.cm.gamma + self.cm.mu * pc.radius_m).reshape(k, nf)
+        empty = (pc.count == 0).reshape(k, nf)
+        if np.any(empty):
+            for kk, i in zip(*np.nonzero(empty)):
+                pts[kk, i], nrm[kk, i], gam[kk, i] = line_contacts.points[i], line_contacts.normals[i], self.cm.gamma
+        return pts, nrm, gam
+
+    def _evaluate_pad(self, xt: np.ndarray, n: tuple[np.ndarray, ...], com: np.ndarray, volume: float,
+                      contacts: Contacts, full: bool) -> Evaluation | str:
+        """LC and GS over the pad contacts of the nominal and perturbed poses, combined by `PadModel.robust`."""
+        assert self.pad is not None
+        pts, nrm, gam = self.pad_contact_sets(xt, n, contacts)
+        need_lc, need_gs = self.terms_needed()
+        pick = np.mean if self.pad.robust == "mean" else np.max
+        lc = gs = None
+        if need_lc or full:
+            vals = []
+            for kk in range(len(pts)):
+                try:
+                    v, _ = lift_capability(pts[kk], nrm[kk], com, self.mass, self.gravity, self.cm.mu, gam[kk])
+                except RuntimeError:
+                    return "solver"
+                vals.append(v)
+            lc = float(pick(vals))
+        if need_gs or full:
+            gs = float(pick([grasp_stability(Contacts(points=pts[kk], normals=nrm[kk], faces=contacts.faces), com,
+                                             self.cm, self.approach) for kk in range(len(pts))]))
+        lap = laplacian_energy(self.laplacian, xt)
+        obj = self.lambda2 * lap
+        if need_lc:
+            obj += lc  # type: ignore[operator]
+        if need_gs:
+            obj += self.lambda1 * gs  # type: ignore[operator]
+        nominal = Contacts(points=pts[0].copy(), normals=nrm[0].copy(), faces=contacts.faces)
+        return Evaluation(objective=float(obj), lc=lc, gs=gs, lap=lap, com=com, volume=volume, contacts=nominal)

@@ -10,7 +10,11 @@ Per cycle c (cage size s_c = s_0 * shrink^c, 0.04 m halved by default):
 4. anneal with epsilon = epsilon_factor * s_c;
 5. a proposal that would become the best is checked for self-intersection (exact predicates) and
    rejected if it fails, so every cycle's result is free of self-intersection. A mesh that already
-   self-intersects (some scans do) may keep its own intersecting face pairs, but no new pair is accepted.
+   self-intersects (some scans do) may keep its own intersecting face pairs, but no new pair is accepted;
+6. with `sim_engine` (not in the paper, `attack.simloop`), the cycle's few best shapes and its starting shape
+   are measured in that engine and the physically strongest becomes the cycle's result.
+
+`fingertip="pad"` scores shapes by the contacts a flat pad makes (`attack.fingertip`); "point" is the paper's.
 """
 
 from __future__ import annotations
@@ -25,7 +29,8 @@ from pydantic import BaseModel, ConfigDict, Field
 from advgrasp_xsim.attack.annealing import anneal, n_steps, patches
 from advgrasp_xsim.attack.cage import MAX_CAGE_POINTS, box_cage, cage_counts, mean_value_total, surface_point_count
 from advgrasp_xsim.attack.mvc import mean_value_coordinates
-from advgrasp_xsim.attack.objective import Evaluation, Method, ShapeEvaluator
+from advgrasp_xsim.attack.objective import AttackFingertip, Evaluation, Method, PadModel, Robust, ShapeEvaluator
+from advgrasp_xsim.attack.simloop import Reranker, Scorer, engine_scorer
 from advgrasp_xsim.attack.validity import is_watertight, self_intersection_pairs, self_intersects
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.metrics.deformation import Deformation, deformation
@@ -62,6 +67,18 @@ class AttackParams(BaseModel):
                                                                "(not in the paper, see docs/ATTACK.md; 0 = off)")
     check_self_intersection: bool = True
     mvc_memory_mb: float = Field(64.0, gt=0.0, description="temporaries budget of the MVC computation")
+    fingertip: AttackFingertip = Field("point", description="contact model of the objective: point (the paper's: "
+                                                             "the closing line's face) or pad (attack.fingertip)")
+    robust: Robust = Field("mean", description="pad: combine the poses by their mean or worst (largest) LC / GS")
+    robust_samples: int = Field(4, ge=0, le=64, description="pad: perturbed hand poses besides the nominal one")
+    pose_sigma_m: float = Field(0.002, ge=0.0, le=0.05, description="pad: translation sigma per axis, m")
+    pose_sigma_deg: float = Field(3.0, ge=0.0, le=45.0, description="pad: rotation sigma, degrees")
+    pad_tolerance_m: float = Field(0.0005, gt=0.0, le=0.01, description="pad: touching points lie within this "
+                                                                         "of the first touch, m")
+    sim_engine: str | None = Field(None, description="re-rank each cycle's best shapes by MinGF (fast) in this "
+                                                      "engine (attack.simloop); None = off")
+    sim_candidates: int = Field(3, ge=1, le=20, description="sim: best shapes per cycle measured (plus the start)")
+    sim_cycles: int = Field(0, ge=0, le=10, description="sim: re-rank only in the last this many cycles (0 = all)")
 
     def steps_per_cycle(self) -> int:
         return n_steps(self.t0, self.t_min, self.alpha)
@@ -86,6 +103,10 @@ class CycleStats(BaseModel):
     weights_mib: float
     mvc_seconds: float
     anneal_seconds: float
+    sim_scores: list[float | None] = Field(default_factory=list, description="sim: MinGF (N) of the candidates, "
+                                                                             "newest best first, the start last")
+    sim_choice: int | None = Field(None, description="sim: index of the chosen candidate in sim_scores")
+    sim_seconds: float = 0.0
     best_trace: list[float] = Field(default_factory=list, exclude=True, repr=False)
 
 
@@ -163,8 +184,12 @@ def run_attack(
     contact_model: ContactModel | None = None,
     gravity: tuple[float, float, float] | np.ndarray = GRAVITY,
     progress: bool = False,
+    scorer: Scorer | None = None,
 ) -> tuple[AttackResult, trimesh.Trimesh]:
-    """Attack one grasp on one object; returns the result and the adversarial mesh (same topology)."""
+    """Attack one grasp on one object; returns the result and the adversarial mesh (same topology).
+
+    `scorer` replaces the engine measurement of `params.sim_engine` (vertices (3, V) -> strength, higher =
+    harder to grasp); it turns the re-ranking on by itself."""
     params = params or AttackParams()
     cm = contact_model or ContactModel()
     g = np.asarray(gravity, dtype=float)
@@ -178,7 +203,11 @@ def run_attack(
     budget = params.max_displacement * diag if params.max_displacement > 0 else None
     evaluator = ShapeEvaluator(mesh, grasp, obj.mass, cm, g, params.method, params.lambda1, params.lambda2,
                                com_offset=obj.com - com_uniform, min_area_ratio=params.min_area_ratio,
-                               max_displacement_m=budget)
+                               max_displacement_m=budget, pad=_pad_model(grasp, params))
+    if scorer is None and params.sim_engine is not None:
+        scorer = engine_scorer(obj, grasp, cm, params.sim_engine)
+    reranker = None if scorer is None else Reranker(scorer)
+    first_sim_cycle = 0 if params.sim_cycles == 0 else max(0, params.cycles - params.sim_cycles)
     xt0 = np.ascontiguousarray(x0.T)
     base_pairs = self_intersection_pairs(x0, faces)
 
@@ -190,7 +219,7 @@ def run_attack(
     first = evaluator.evaluate(xt0, full=True)
     if isinstance(first, str):
         raise UserError(f"{obj.name}: the grasp cannot be executed on the original object ({first})")
-    if not first.lc or first.lc <= 0.0:
+    if params.fingertip == "point" and (not first.lc or first.lc <= 0.0):
         raise UserError(f"{obj.name}: the grasp does not hold the object before the attack (LC = 0: no contact "
                         "forces balance gravity); attack a grasp that lifts it")
     rng = np.random.default_rng(params.seed)
@@ -217,20 +246,34 @@ def run_attack(
             mvc_total += t_mvc
             t_a = time.perf_counter()
             on_step = None if bar is None else _advance(bar, c + 1, params.cycles)
+            rerank = reranker is not None and c >= first_sim_cycle
             out = anneal(evaluator, xt, cur, weights_t, patch_list, params.epsilon_factor * size, params.t0,
                          params.t_min, params.alpha, rng, on_step,
-                         best_check=no_new_intersection if params.check_self_intersection else None)
+                         best_check=no_new_intersection if params.check_self_intersection else None,
+                         keep_bests=params.sim_candidates if rerank else 0,
+                         keep_gap_m=params.epsilon_factor * size)
             evaluations += out.steps
             for k, v in out.rejected_invalid.items():
                 rejected[k] += v
-            xt, cur = out.best_xt, out.best
+            sim_scores: list[float | None] = []
+            sim_choice = None
+            t_sim = time.perf_counter()
+            if rerank:
+                assert reranker is not None
+                cands = list(out.recent_bests) + [(xt, cur)]  # newest best first, the cycle's start last
+                sim_choice, sim_scores = reranker.choose([(x_, e_.objective) for x_, e_ in cands])
+                xt, cur = cands[sim_choice]
+            else:
+                xt, cur = out.best_xt, out.best
+            t_sim = time.perf_counter() - t_sim
             cycles.append(CycleStats(
                 cycle=c + 1, cage_size_m=size, epsilon_m=params.epsilon_factor * size, cage_cells=list(cage.counts),
                 control_points=cage.n_points, active_points=len(active), steps=out.steps, accepted=out.accepted,
                 improved=out.improved, rejected_invalid=out.rejected_invalid, best_objective=cur.objective,
                 lc=cur.lc, gs=cur.gs,
-                weights_mib=weights_t.nbytes / 2**20, mvc_seconds=t_mvc, anneal_seconds=time.perf_counter() - t_a,
-                best_trace=out.trace))
+                weights_mib=weights_t.nbytes / 2**20, mvc_seconds=t_mvc,
+                anneal_seconds=time.perf_counter() - t_a - t_sim, sim_scores=sim_scores, sim_choice=sim_choice,
+                sim_seconds=t_sim, best_trace=out.trace))
     finally:
         if bar is not None:
             bar.stop()
@@ -256,6 +299,18 @@ def run_attack(
         contacts_before=first.contacts.points.tolist(), contacts_after=final.contacts.points.tolist(),
         mass=obj.mass, gravity=g.tolist(), contact_model=cm, params=params, cycles=cycles)
     return result, adv
+
+
+def _pad_model(grasp: Grasp, params: AttackParams) -> PadModel | None:
+    """The pad objective's fingertip model (the simulated gripper's pad size), or None for point fingertips."""
+    if params.fingertip != "pad":
+        return None
+    from advgrasp_xsim.backends.grippers import PAD_2F85_M, PAD_3F_M  # engine-free geometry constants
+
+    w, ln, _ = PAD_2F85_M if grasp.gripper == "two_finger" else PAD_3F_M
+    return PadModel(half_w=w / 2, half_l=ln / 2, tol_m=params.pad_tolerance_m, n_perturb=params.robust_samples,
+                    sigma_m=params.pose_sigma_m, sigma_rot_deg=params.pose_sigma_deg, robust=params.robust,
+                    seed=params.seed)
 
 
 def _progress(enabled: bool, total: int):

@@ -133,12 +133,12 @@ class _Template:
             vals[self._dir_pos] = direction[self._dir_idx]
         return sp.csc_matrix((vals, self._indices, self._indptr), shape=(self.m, self.nv))
 
-    def solve(self, G: np.ndarray, mu: float, gamma: float, w_ext: np.ndarray,
+    def solve(self, G: np.ndarray, mu: float, gamma: float | np.ndarray, w_ext: np.ndarray,
               direction: np.ndarray | None = None, grip_n: float = 0.0) -> ForceSolution | None:
         # Torsion as a fraction of the normal force (tau = gamma * s, |s| <= f_n): the problem stays well scaled
         # for any gamma, including tiny ones where |tau| <= gamma f_n made the interior-point method stall.
         G = G.copy()
-        G[:, 3:, 3] *= gamma
+        G[:, 3:, 3] *= np.reshape(gamma, (-1, 1))  # a scalar, or one torsional length per contact
         A = self.matrix(G, mu, 1.0, direction)
         b = np.zeros(self.m)
         b[:6] = -w_ext
@@ -168,10 +168,12 @@ def balancing_forces(
     com: np.ndarray,
     w_ext: np.ndarray,
     mu: float,
-    gamma: float,
+    gamma: float | np.ndarray,
     objective: Objective,
 ) -> ForceSolution | None:
-    """Contact forces balancing the external wrench `w_ext` (6,), minimising ||f_n||_2 or max f_n."""
+    """Contact forces balancing the external wrench `w_ext` (6,), minimising ||f_n||_2 or max f_n.
+
+    `gamma` is one torsional length (m) for every contact or one per contact (n,)."""
     G = contact_maps(points, normals, com)
     return _template(len(points), objective).solve(G, mu, gamma, np.asarray(w_ext, dtype=float))
 
