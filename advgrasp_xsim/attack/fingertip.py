@@ -13,7 +13,8 @@ the engines report the contact normal of that touch, not of the face on the line
   `flat_spread_m`), the pad rests flat on them and the normal is the closing direction. When they do not (a
   single point or one line of points, usually at the footprint's edge on a curved or tilted surface) the pad
   touches an edge or a vertex and the normal is the surface's there (the area-weighted normal of the touching
-  vertices), which is what the engines report in that case (measured in PyBullet, docs/ATTACK.md).
+  vertices), which is what the engines report in that case (measured in PyBullet, docs/ATTACK.md). The default
+  tolerance, 1 mm, is about how far the pads sink into the hulls under load in the engines.
 - **Torsion from the patch.** The patch adds mu x (mean distance of the touching points from the centre) to the
   torsional length of the contact model (a uniformly loaded patch twists against that friction torque).
 
@@ -107,7 +108,8 @@ class PadContacts:
 
     `points` (L, 3) pressure centres; `normals` (L, 3) inward unit normals; `first_m` (L,) travel of the first
     touch relative to the line origin along closing; `count` (L,) touching vertices (0 = none in the footprint);
-    `flat` (L,) whether the pad rests flat; `radius_m` (L,) mean distance of the touching points from the centre.
+    `flat` (L,) whether the pad rests flat; `radius_m` (L,) mean distance of the touching points from the centre;
+    `touching` (L, V) which vertices touch.
     """
 
     points: np.ndarray
@@ -116,6 +118,7 @@ class PadContacts:
     count: np.ndarray
     flat: np.ndarray
     radius_m: np.ndarray
+    touching: np.ndarray
 
 
 def pad_contacts(
@@ -170,7 +173,7 @@ def pad_contacts(
             inward[~ok] = closing[edge][~ok]
             normals[edge] = inward
     return PadContacts(points=points, normals=normals, first_m=first_f, count=count.astype(np.int64), flat=flat,
-                       radius_m=radius)
+                       radius_m=radius, touching=sel)
 
 
 __all__ = ["PadContacts", "PadLines", "pad_axes", "pad_contacts", "perturbed_lines", "vertex_face_incidence"]

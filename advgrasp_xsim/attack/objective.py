@@ -66,7 +66,7 @@ class PadModel:
 
     half_w: float
     half_l: float
-    tol_m: float = 0.0005
+    tol_m: float = 0.001
     flat_spread_m: float = 0.002
     n_perturb: int = 4
     sigma_m: float = 0.002

@@ -73,7 +73,7 @@ class AttackParams(BaseModel):
     robust_samples: int = Field(4, ge=0, le=64, description="pad: perturbed hand poses besides the nominal one")
     pose_sigma_m: float = Field(0.002, ge=0.0, le=0.05, description="pad: translation sigma per axis, m")
     pose_sigma_deg: float = Field(3.0, ge=0.0, le=45.0, description="pad: rotation sigma, degrees")
-    pad_tolerance_m: float = Field(0.0005, gt=0.0, le=0.01, description="pad: touching points lie within this "
+    pad_tolerance_m: float = Field(0.001, gt=0.0, le=0.01, description="pad: touching points lie within this "
                                                                          "of the first touch, m")
     sim_engine: str | None = Field(None, description="re-rank each cycle's best shapes by MinGF (fast) in this "
                                                       "engine (attack.simloop); None = off")
@@ -251,7 +251,7 @@ def run_attack(
                          params.t_min, params.alpha, rng, on_step,
                          best_check=no_new_intersection if params.check_self_intersection else None,
                          keep_bests=params.sim_candidates if rerank else 0,
-                         keep_gap_m=params.epsilon_factor * size)
+                         keep_gap_m=5 * params.epsilon_factor * size)
             evaluations += out.steps
             for k, v in out.rejected_invalid.items():
                 rejected[k] += v
