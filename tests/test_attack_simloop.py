@@ -45,9 +45,11 @@ def test_attack_returns_the_candidate_the_measurement_rates_strongest():
         seen.append(v)
         return v
 
-    params = AttackParams(method="alc", seed=2, cycles=2, alpha=0.9, sim_candidates=3)
+    params = AttackParams(method="alc", seed=4, cycles=2, alpha=0.9, sim_candidates=3)
     res, adv = run_attack(obj, grasp, params, scorer=fake)
-    assert max(len(c.sim_scores) for c in res.cycles) >= 3  # the cycle's bests and its start were compared
+    assert all(len(c.sim_scores) >= 2 for c in res.cycles)  # the cycle's best(s) and its start were compared
+    assert any(c.sim_choice == len(c.sim_scores) - 1 for c in res.cycles)  # the start kept when it is stronger
+    assert any(c.sim_choice < len(c.sim_scores) - 1 for c in res.cycles)  # a new shape taken when it is stronger
     for c in res.cycles:
         assert c.sim_choice is not None
         assert c.sim_scores[c.sim_choice] == max(c.sim_scores)
