@@ -284,7 +284,7 @@ def main() -> None:
     records: list[dict[str, Any]] = []
     if a.summary_only:
         records = [json.loads(Path(j["path"]).read_text()) for j in jobs if Path(j["path"]).is_file()]
-        records = [r for r in records if all(v in r.get("variants", {}) for v in variants)]
+        records = [r for r in records if any(v in r.get("variants", {}) for v in variants)]
     elif a.workers <= 1:
         for j in jobs:
             records.append(run_pair(j))
