@@ -257,15 +257,16 @@ def run_attack(
                 rejected[k] += v
             sim_scores: list[float | None] = []
             sim_choice = None
-            t_sim = time.perf_counter()
+            t_sim = 0.0  # seconds spent measuring candidates (0 without re-ranking)
             if rerank:
                 assert reranker is not None
+                t0_sim = time.perf_counter()
                 cands = list(out.recent_bests) + [(xt, cur)]  # newest best first, the cycle's start last
                 sim_choice, sim_scores = reranker.choose([(x_, e_.objective) for x_, e_ in cands])
                 xt, cur = cands[sim_choice]
+                t_sim = time.perf_counter() - t0_sim
             else:
                 xt, cur = out.best_xt, out.best
-            t_sim = time.perf_counter() - t_sim
             cycles.append(CycleStats(
                 cycle=c + 1, cage_size_m=size, epsilon_m=params.epsilon_factor * size, cage_cells=list(cage.counts),
                 control_points=cage.n_points, active_points=len(active), steps=out.steps, accepted=out.accepted,
