@@ -58,9 +58,11 @@ def main() -> None:
             res, _ = run_attack(obj, grasp, AttackParams(method=method, fingertip=tip, alpha=a.alpha))
             cpu[tip] = time.process_time() - t
             cases.append({"object": source, "method": method, "fingertip": tip, "cpu_seconds": round(cpu[tip], 2),
-                          "evaluations": res.evaluations, "cpu_ms_per_evaluation": round(1000 * cpu[tip] / res.evaluations, 3),
+                          "evaluations": res.evaluations,
+                          "cpu_ms_per_evaluation": round(1000 * cpu[tip] / res.evaluations, 3),
                           "lc": [round(res.lc_before, 4), round(res.lc_after, 4)],
-                          "gs": [round(res.gs_before, 6), round(res.gs_after, 6)], "hausdorff": round(res.hausdorff, 5)})
+                          "gs": [round(res.gs_before, 6), round(res.gs_after, 6)],
+                          "hausdorff": round(res.hausdorff, 5)})
         cases[-1]["cpu_ratio_pad_over_point"] = round(cpu["pad"] / cpu["point"], 2)
     data = {"cases": cases, "target_ratio": TARGET_RATIO,
             "met": all(c["cpu_ratio_pad_over_point"] <= TARGET_RATIO for c in cases if "cpu_ratio_pad_over_point" in c)}

@@ -58,8 +58,8 @@ DEFAULT_VARIANTS = ("paper-off", "paper-2%", "pad-2%", "pad-sim-2%")
 
 def _objects_dir(arg: str | None) -> Path:
     d = arg or os.environ.get("ADVGRASP_OBJECTS")
-    p = Path(d) if d else next((q for q in (REPO.parent / "shared" / "objects", REPO.parent.parent / "shared" / "objects")
-                                if (q / "MANIFEST.json").is_file()), REPO.parent / "shared" / "objects")
+    candidates = (REPO.parent / "shared" / "objects", REPO.parent.parent / "shared" / "objects")
+    p = Path(d) if d else next((q for q in candidates if (q / "MANIFEST.json").is_file()), candidates[0])
     if not (p / "MANIFEST.json").is_file():
         raise SystemExit(f"error: no MANIFEST.json in {p}; pass --objects-dir")
     return p
