@@ -65,12 +65,12 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.parametrize("args, message", [
-    (["--fingertip", "finger"], "--fingertip must be point or pad"),
-    (["--fingertip", "pad", "--robust", "median"], "--robust must be mean or worst"),
+    (["--fingertip", "finger"], "--fingertip must be one of point, pad"),
+    (["--fingertip", "pad", "--robust", "median"], "--robust must be one of mean, worst"),
     (["--robust-samples", "3"], "apply to --fingertip pad only"),
     (["--sim-candidates", "2"], "need --sim-engine"),
     (["--sim-engine", "bullet"], "unknown engine 'bullet'"),
-    (["--fingertip", "pad", "--robust-samples", "-1"], "robust_samples"),
+    (["--fingertip", "pad", "--robust-samples", "-1"], "--robust-samples must be >= 0"),
 ])
 def test_cli_bad_input_is_one_line_error(tmp_path, args, message):
     r = subprocess.run([sys.executable, "-m", "advgrasp_xsim.cli", "attack", "--object", "builtin:box", "--out",
