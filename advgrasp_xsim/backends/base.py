@@ -229,6 +229,7 @@ class Backend(ABC):
         self.gripper: GripperGeometry | None = None
         self.pieces: ConvexPieces | None = None
         self.contact_model: ContactModel | None = None
+        self.grasp: Grasp | None = None
         self._steps = 0
         self._epoch = 0
         self._closed = False
@@ -326,6 +327,7 @@ class Backend(ABC):
         """Build the scene for one object, grasp and fingertip kind; leaves it reset."""
         self.obj = obj
         self.contact_model = contact_model
+        self.grasp = grasp
         self.pieces = convex_pieces(obj)
         self.gripper = build_gripper(obj, grasp, fingertip, self.pieces.all_vertices(), self.pieces.all_triangles(),
                                      self.gravity_vector)

@@ -7,12 +7,19 @@ direction held.
 
 Paper: every (f, direction) is a fresh trial (close, lift, hold, pulse, settle), directions in index order.
 Fast: one settled hold is simulated and snapshotted; each disturbance restores it and simulates only the
-pulse and settling. The force is bracketed and bisected on the same 1 N grid, and at each level the
-directions are tried worst first (largest slip measure seen so far), so a failing level usually costs one
-trial. Both answer the same question; with exact restore they agree wherever slip is monotone in f.
+pulse and settling. Where slip is monotone in f, MaxED is (the smallest per-direction slip threshold) - 1 N,
+so fast mode searches per direction (`per_direction`): the statically weakest direction (analytic bound,
+`metrics.lift.max_disturbance`) is bracketed and bisected on the 1 N grid first; every other direction is
+then tried once at the current answer, and only one that slips there is bisected below it. That costs
+about 10 + (n - 1) + 6 k trials (k directions that lower the answer; usually 0-2) instead of about 50 per
+held level. The previous fast search (`levelwise`: bracket-and-bisect over force levels, every direction
+tried at each held level, worst first) is kept as the reference the regression tests compare with. All
+three answer the same question; with exact restore they agree wherever slip is monotone in f.
 """
 
 from __future__ import annotations
+
+from typing import Literal
 
 import numpy as np
 
@@ -20,7 +27,7 @@ from advgrasp_xsim.backends.base import Backend, Disturbance, Snapshot, TrialRes
 from advgrasp_xsim.protocols.fibonacci import fibonacci_sphere
 from advgrasp_xsim.protocols.result import Ledger, LevelRecord, Progress, ProtocolResult, from_sweep
 from advgrasp_xsim.protocols.slip import severity
-from advgrasp_xsim.protocols.sweep import Mode, Outcome, grid_last, grid_value, search
+from advgrasp_xsim.protocols.sweep import Mode, Outcome, SweepOutcome, fast_search, grid_last, grid_value, search
 from advgrasp_xsim.protocols.trial import run_disturbance, run_trial, settled_hold
 
 START_N = 1.0
@@ -30,12 +37,38 @@ N_DIRECTIONS = 50
 MASS_KG = 1.0
 GRIP_N = 50.0
 
+#: fast-mode search strategies: the per-direction search (default) and the former level-by-level search
+Algorithm = Literal["per_direction", "levelwise"]
+ALGORITHMS: tuple[str, ...] = ("per_direction", "levelwise")
+
+
+def static_bounds(backend: Backend, dirs: np.ndarray, mass_kg: float, grip_force_n: float) -> np.ndarray | None:
+    """Per direction, the analytic static disturbance bound at the CoM (N); None when the grasp's contacts
+    cannot be resolved on this backend's object (then the search falls back to index order)."""
+    from advgrasp_xsim.contacts import resolve_contacts
+    from advgrasp_xsim.metrics.lift import max_disturbance
+
+    grasp = getattr(backend, "grasp", None)
+    obj, cm = backend.obj, backend.contact_model
+    if grasp is None or obj is None or cm is None:
+        return None
+    try:
+        c = resolve_contacts(obj.mesh, grasp)
+        bounds = max_disturbance(c.points, c.normals, obj.com, mass_kg, backend.gravity_vector, cm.mu, cm.gamma,
+                                 grip_force_n, dirs)
+    except Exception:  # noqa: BLE001 - only a search heuristic: any failure falls back to index order
+        return None
+    return np.where(np.isfinite(bounds), bounds, -1e18)
+
 
 def max_external_disturbance(backend: Backend, mode: Mode = "fast", mass_kg: float = MASS_KG,
                              grip_force_n: float = GRIP_N, start_n: float = START_N, step_n: float = STEP_N,
                              cap_n: float = CAP_N, n_directions: int = N_DIRECTIONS,
-                             progress: Progress | None = None) -> ProtocolResult:
-    """MaxED on a set-up backend."""
+                             progress: Progress | None = None,
+                             algorithm: Algorithm = "per_direction") -> ProtocolResult:
+    """MaxED on a set-up backend; `algorithm` chooses the fast-mode search (paper mode ignores it)."""
+    if algorithm not in ALGORITHMS:
+        raise ValueError(f"unknown MaxED algorithm {algorithm!r}")
     ledger = Ledger(progress)
     dirs = fibonacci_sphere(n_directions)
     last = grid_last(start_n, step_n, cap_n)
@@ -94,7 +127,78 @@ def max_external_disturbance(backend: Backend, mode: Mode = "fast", mass_kg: flo
         order = sorted(range(n_directions), key=lambda j: (-sev[j], j))
         return "held"
 
-    out = search(test, last, mode)
+    if mode == "fast" and algorithm == "per_direction":
+        bounds = static_bounds(backend, dirs, mass_kg, grip_force_n)
+        if bounds is None:
+            order, guess = list(range(n_directions)), None
+        else:  # weakest first; the weakest's static bound (a lower reference) is the first probe
+            order = [int(i) for i in np.lexsort((np.arange(n_directions), bounds))]
+            b0 = float(bounds[order[0]])
+            guess = int(np.floor((b0 - start_n) / step_n)) if b0 >= start_n + step_n else None
+        out = _per_direction(disturb, order, guess, last, value, ledger, levels, dirs)
+    else:
+        out = search(test, last, mode)
+    extra["algorithm"] = algorithm if mode == "fast" else "paper"
     reasons = [x for lv in levels for x in lv.invalid_reasons]
     return from_sweep(backend, "maxed", mode, "N", out.index, out.capped, value, last, start_n, step_n, ledger,
                       levels, "<", fixed, reasons, extra=extra)
+
+
+def _per_direction(disturb, order: list[int], guess: int | None, last: int, value, ledger: Ledger, levels: list[LevelRecord],
+                   dirs: np.ndarray) -> SweepOutcome:
+    """The per-direction search: `m` is the lowest grid index known to slip in some direction (last + 1 while
+    none has); the answer is m - 1. A direction is first tried at m - 1; only if it slips there is its own
+    threshold searched below m - 1 (bracketing down from m - 1, then bisecting)."""
+    out = SweepOutcome(index=None)
+
+    def trial(i: int, k: int) -> Outcome:
+        f = value(k)
+        r = ledger.add(disturb(f, i), f"MaxED {f:g} N, direction {i}")
+        levels.append(LevelRecord(value=f, outcome=r.outcome, trials=1, displacement_m=r.displacement_m,
+                                  rotation_deg=r.rotation_deg, direction=dirs[i].tolist(),
+                                  invalid_reasons=r.invalid_reasons))
+        out.tested[k] = "slipped" if out.tested.get(k) == "slipped" else r.outcome  # type: ignore[assignment]
+        return r.outcome  # type: ignore[return-value]
+
+    first = order[0]
+    sub = fast_search(lambda k: trial(first, k), last, guess)
+    if sub.index is None:
+        out.invalid_at = sub.invalid_at
+        return out
+    m = sub.index + 1  # == last + 1 when the first direction held at the cap
+    for i in order[1:]:
+        if m == 0:
+            break  # some direction already slips at the start: nothing lower to find
+        o = trial(i, m - 1)
+        if o == "invalid":
+            out.invalid_at = m - 1
+            return out
+        if o == "held":
+            continue
+        hi, lo, step = m - 1, -1, 1  # slipped at hi; find the highest held index below it
+        while True:
+            k = hi - step
+            if k < 0:
+                break
+            o = trial(i, k)
+            if o == "invalid":
+                out.invalid_at = k
+                return out
+            if o == "held":
+                lo = k
+                break
+            hi, step = k, step * 2
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            o = trial(i, mid)
+            if o == "invalid":
+                out.invalid_at = mid
+                return out
+            if o == "held":
+                lo = mid
+            else:
+                hi = mid
+        m = hi
+    out.index = m - 1
+    out.capped = m == last + 1
+    return out
