@@ -44,8 +44,8 @@ class AttackRecord(BaseModel):
     settings_hash: str
     status: JobStatus
     reason: str | None = None
-    mesh_sha256: str | None = Field(None, description="the adversarial mesh, stored as meshes/<sha>.obj beside "
-                                                      "the store")
+    mesh_sha256: str | None = Field(None, description="the adversarial mesh, stored as <store>.meshes/<sha>.obj "
+                                                      "(runner.store.mesh_path)")
     lc_before: float | None = None
     lc_after: float | None = None
     gs_before: float | None = None
@@ -67,6 +67,8 @@ class MeasurementRecord(BaseModel):
     grasp: GraspRef
     variant: str
     attack_key: str | None = Field(None, description="the attack job whose mesh this measured (None for origin)")
+    mesh_sha256: str | None = Field(None, description="the mesh measured (origin copy or adversarial), see "
+                                                      "runner.store.mesh_path")
     engine: str
     engine_version: str | None = None
     metric: MeasureKind
@@ -123,3 +125,7 @@ class BenchmarkData(BaseModel):
     attacks: list[AttackRecord] = Field(default_factory=list)
     measurements: list[MeasurementRecord] = Field(default_factory=list)
     classifications: list[ClassifierRecord] = Field(default_factory=list)
+    origin_meshes: dict[str, str] = Field(default_factory=dict, description="object name -> sha256 of its origin "
+                                                                            "mesh, stored like the adversarial ones")
+    mesh_dir: str | None = Field(None, description="where the meshes are: <mesh_dir>/<sha256>.obj "
+                                                   "(runner.store.mesh_path)")

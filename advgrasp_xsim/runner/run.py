@@ -1,0 +1,327 @@
+"""The driver of `bench run`: plan the jobs, skip the finished ones, feed the executor, commit every result.
+
+Flow: load and verify the suite -> copy the origin meshes into the store -> plan every job (runner.jobs) ->
+insert the new ones, reset interrupted ones -> loop: give each idle worker a ready job (one of its last
+scene first, attacks next: they unlock measurements), commit each output in one transaction as it arrives.
+A measurement waits on its attack; when the attack failed, the measurement is recorded failed with the
+attack's reason (nothing asked for is silently dropped).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import sys
+import time
+from collections import Counter, deque
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from advgrasp_xsim import __version__ as PACKAGE_VERSION
+from advgrasp_xsim.errors import UserError
+from advgrasp_xsim.runner.jobs import JobSpec, Selection, Settings, plan, settings_hash, sha256_text
+from advgrasp_xsim.runner.records import (AttackRecord, ClassifierRecord, GraspRef,  # noqa: F401 - re-exported
+                                          MeasurementRecord)
+from advgrasp_xsim.runner.store import FINISHED, RECORD_TYPES, Store, mesh_path, write_mesh
+from advgrasp_xsim.suite.model import Suite, load_suite, verify_meshes
+
+QUICK_OBJECTS: tuple[str, ...] = ("mustard_bottle", "tomato_soup_can", "banana", "potted_meat_can")
+QUICK_RANKS: tuple[int, ...] = (1,)
+
+
+@dataclass
+class RunConfig:
+    """A bench run's arguments besides the selection and the job settings."""
+
+    suite_file: Path
+    store: Path
+    objects_dir: Path
+    executor: str = "local"
+    workers: int | None = None
+    timeout_s: float | None = 3600.0
+    ray_address: str | None = None
+    progress: str = "auto"  # auto | rich | plain | off
+    plain_interval_s: float = 30.0
+
+
+def check_classifier(name: str | None) -> None:
+    """Fail before the run starts when the classifier cannot be loaded (a missing torch is one line)."""
+    if name is None:
+        return
+    if ":" in name:
+        module = name.partition(":")[0]
+        try:
+            found = importlib.util.find_spec(module) is not None
+        except (ImportError, ValueError):
+            found = False
+        if not found:
+            raise UserError(f"--classifier {name}: module {module!r} not found")
+        return
+    if importlib.util.find_spec("torch") is None:
+        raise UserError(f"--classifier {name} needs PyTorch: pip install torch")
+    try:
+        found = importlib.util.find_spec("advgrasp_xsim.dnn.api") is not None
+    except ImportError:
+        found = False
+    if not found:
+        raise UserError(f"--classifier {name} needs advgrasp_xsim.dnn (the DNN classifiers), not in this install")
+
+
+def store_origin_meshes(store: Path, suite: Suite, objects_dir: Path, names: list[str]) -> dict[str, str]:
+    """Copy each origin mesh into the store's mesh directory; object name -> sha256 of the stored file."""
+    import trimesh
+
+    out: dict[str, str] = {}
+    for name in names:
+        o = suite.object(name)
+        src = objects_dir / o.mesh_file
+        if src.suffix.lower() == ".obj":
+            out[name] = write_mesh(store, src.read_bytes())  # the same bytes: sha == the suite's pin
+        else:
+            mesh = trimesh.load(src, force="mesh", process=False)
+            out[name] = write_mesh(store, trimesh.exchange.obj.export_obj(mesh, include_normals=False).encode())
+    return out
+
+
+def build_record(job: JobSpec, out: dict[str, Any], mesh_sha: str | None) -> dict[str, Any]:
+    """The result record (runner.records) of a finished job, as JSON data, validated by its model."""
+    s = job.spec
+    g = s["grasp"]
+    rec: dict[str, Any] = {
+        "key": job.key, "grasp": {"object": s["object"]["name"], "family": g["family"], "rank": g["rank"],
+                                  "gripper": g["grasp"]["gripper"]},
+        "settings_hash": settings_hash(s), "seed": s["seed"], "status": out["status"], "reason": out.get("reason"),
+        **out.get("record", {})}
+    if job.kind == "attack":
+        rec.update(method=s["method"], mesh_sha256=mesh_sha)
+        rec.setdefault("seconds", out.get("wall_seconds"))
+    elif job.kind == "measure":
+        rec.update(variant=s["variant"], attack_key=s["attack_key"], engine=s["engine"], metric=s["metric"],
+                   mode=s["mode"], fingertip=s["fingertip"], contact_model=s["contact_model"], mesh_sha256=mesh_sha)
+        rec.setdefault("engine_version", s.get("engine_version"))
+        rec.setdefault("wall_seconds", out.get("wall_seconds"))
+    else:
+        rec.update(variant=s["variant"], attack_key=s["attack_key"], classifier=s["classifier"],
+                   threshold=s["threshold"])
+    return RECORD_TYPES[job.kind].model_validate(rec).model_dump(mode="json")
+
+
+class _Reporter:
+    """Progress: a rich display on a terminal, plain periodic lines otherwise."""
+
+    def __init__(self, mode: str, totals: Counter, done: Counter, failed: Counter, interval_s: float):
+        from advgrasp_xsim.commands.common import console
+
+        self.console = console
+        if mode == "auto":
+            mode = "rich" if console.is_terminal else "plain"
+        self.mode, self.totals, self.done, self.failed = mode, totals, done, failed
+        self.interval_s, self.last = interval_s, 0.0
+        self.t0 = time.monotonic()
+        self.start_done = sum(done.values())
+        self.bar = None
+        if mode == "rich":
+            from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
+                                       TimeRemainingColumn)
+
+            self.bar = Progress(TextColumn("{task.description:>10}"), BarColumn(), MofNCompleteColumn(),
+                                TextColumn("{task.fields[failed]} failed"), TimeElapsedColumn(),
+                                TextColumn("ETA"), TimeRemainingColumn(), console=console)
+            self.tasks = {g: self.bar.add_task(g, total=n, completed=done[g], failed=failed[g])
+                          for g, n in [("all", sum(totals.values())), *sorted(totals.items())]}
+            self.bar.start()
+
+    def _eta(self) -> str:
+        total, now_done = sum(self.totals.values()), sum(self.done.values())
+        ran = now_done - self.start_done
+        if ran <= 0:
+            return "?"
+        left = (time.monotonic() - self.t0) / ran * (total - now_done)
+        return f"{left / 60:.0f} min" if left >= 60 else f"{left:.0f} s"
+
+    def line(self) -> str:
+        parts = ", ".join(f"{g} {self.done[g]}/{n}" for g, n in sorted(self.totals.items()))
+        return (f"bench: {sum(self.done.values())}/{sum(self.totals.values())} jobs done ({parts}); "
+                f"{sum(self.failed.values())} failed; elapsed {time.monotonic() - self.t0:.0f} s; ETA {self._eta()}")
+
+    def update(self, force: bool = False) -> None:
+        if self.mode == "off":
+            return
+        if self.bar is not None:
+            for g, t in self.tasks.items():
+                if g == "all":
+                    self.bar.update(t, completed=sum(self.done.values()), failed=sum(self.failed.values()))
+                else:
+                    self.bar.update(t, completed=self.done[g], failed=self.failed[g])
+            return
+        now = time.monotonic()
+        if force or now - self.last >= self.interval_s:
+            self.last = now
+            print(self.line(), file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.stop()
+        elif self.mode != "off":
+            self.update(force=True)
+
+
+def _group(job: JobSpec) -> str:
+    return job.spec["engine"] if job.kind == "measure" else {"attack": "attacks", "classify": "classifier"}[job.kind]
+
+
+def run_bench(cfg: RunConfig, sel: Selection, st: Settings) -> dict[str, Any]:
+    """Run (or resume) a benchmark; returns a summary: jobs by status, this run's wall time."""
+    suite = load_suite(cfg.suite_file)
+    for name in sel.objects:
+        suite.object(name)
+    verify_meshes(suite, cfg.objects_dir, sel.objects)
+    check_classifier(st.classifier)
+    jobs = plan(suite, sel, st)
+    if not jobs:
+        raise UserError("the selection holds no grasp: check --objects, --families and --ranks against the suite")
+    store = Store(cfg.store)
+    try:
+        return _run(cfg, sel, st, suite, jobs, store)
+    finally:
+        store.close()
+
+
+def _run(cfg: RunConfig, sel: Selection, st: Settings, suite: Suite, jobs: list[JobSpec],
+         store: Store) -> dict[str, Any]:
+    t_start = time.monotonic()
+    origin = {**store.meta("origin_meshes", {}),
+              **store_origin_meshes(cfg.store, suite, cfg.objects_dir, sel.objects)}
+    run_settings = {"selection": asdict(sel), "settings": asdict(st), "executor": cfg.executor,
+                    "workers": cfg.workers, "timeout_s": cfg.timeout_s}
+    store.add_jobs(jobs)
+    store.set_meta({"suite_file": str(cfg.suite_file), "suite_sha256": sha256_text(cfg.suite_file.read_text()),
+                    "package_version": PACKAGE_VERSION, "run_settings": run_settings, "origin_meshes": origin})
+    run_id = store.begin_run(PACKAGE_VERSION, run_settings)
+    by_key = {j.key: j for j in jobs}
+    status = store.statuses(by_key)
+    totals: Counter = Counter(_group(j) for j in jobs)
+    done: Counter = Counter()
+    failed: Counter = Counter()
+    todo: list[JobSpec] = []
+    for j in jobs:
+        if status[j.key] in FINISHED and not (j.kind == "attack" and _attack_mesh(store, cfg.store, j.key) is None
+                                              and status[j.key] == "done"):
+            done[_group(j)] += 1
+        else:
+            todo.append(j)
+    waiting: dict[str, list[JobSpec]] = {}  # attack key -> jobs waiting on it
+    ready_attacks: deque[JobSpec] = deque()
+    ready_scenes: dict[str, deque[JobSpec]] = {}
+    todo_keys = {j.key for j in todo}
+    mesh_of: dict[str, str] = {}
+
+    def release(j: JobSpec) -> None:
+        if j.kind == "attack":
+            ready_attacks.append(j)
+        else:
+            ready_scenes.setdefault(j.scene or f"classify:{j.key}", deque()).append(j)
+
+    def commit(j: JobSpec, out: dict[str, Any], mesh_sha: str | None) -> None:
+        rec = build_record(j, out, mesh_sha)
+        store.finish(j.key, j.kind, rec)
+        done[_group(j)] += 1
+        if rec["status"] == "failed":
+            failed[_group(j)] += 1
+
+    reporter = _Reporter(cfg.progress, totals, done, failed, cfg.plain_interval_s)
+    pending_fail: list[tuple[JobSpec, str]] = []
+    for j in todo:
+        if j.depends_on is None:
+            release(j)
+        elif j.depends_on in todo_keys:
+            waiting.setdefault(j.depends_on, []).append(j)
+        else:
+            rec = store.record(j.depends_on)
+            if rec is not None and rec["status"] == "done" and rec.get("mesh_sha256"):
+                mesh_of[j.depends_on] = rec["mesh_sha256"]
+                release(j)
+            else:
+                pending_fail.append((j, (rec or {}).get("reason") or "no result"))
+    for j, reason in pending_fail:
+        commit(j, {"status": "failed", "reason": f"its attack failed: {reason}"}, None)
+
+    executor = _executor(cfg) if ready_attacks or any(ready_scenes.values()) else None
+    running: dict[str, JobSpec] = {}
+    outcome = "finished"
+    try:
+        while executor is not None and (ready_attacks or any(ready_scenes.values()) or running):
+            for slot, last_scene in executor.idle():
+                j = _pick(last_scene, ready_attacks, ready_scenes, {x.scene for x in running.values()})
+                if j is None:
+                    break
+                meshes = {"origin": origin[j.spec["object"]["name"]]}
+                meshes["variant"] = meshes["origin"] if j.depends_on is None else mesh_of[j.depends_on]
+                payload = {"kind": j.kind, "spec": j.spec, "label": j.label, "meshes": meshes, "scene": j.scene}
+                store.mark_running(j.key)
+                executor.start(slot, j.key, payload)
+                running[j.key] = j
+            reporter.update()
+            for key, out in executor.wait(0.5):
+                j = running.pop(key)
+                mesh_sha = None
+                if j.kind == "attack" and out["status"] == "done":
+                    mesh_sha = write_mesh(cfg.store, out.pop("mesh_obj").encode())
+                    mesh_of[j.key] = mesh_sha
+                elif j.kind != "attack":
+                    mesh_sha = (origin[j.spec["object"]["name"]] if j.depends_on is None
+                                else mesh_of.get(j.depends_on))
+                out.pop("mesh_obj", None)
+                commit(j, out, mesh_sha)
+                if j.kind == "attack":
+                    for w in waiting.pop(j.key, []):
+                        if mesh_sha is not None:
+                            release(w)
+                        else:
+                            commit(w, {"status": "failed", "reason": f"its attack failed: {out.get('reason')}"},
+                                   None)
+            reporter.update()
+    except KeyboardInterrupt:
+        outcome = "interrupted"
+    finally:
+        if executor is not None:
+            executor.close()
+        reporter.close()
+    store.end_run(run_id)
+    counts = Counter(s for k, s in store.statuses(by_key).items())
+    return {"outcome": outcome, "store": str(cfg.store), "jobs": len(jobs), "by_status": dict(counts),
+            "failed": sum(failed.values()), "wall_seconds": time.monotonic() - t_start}
+
+
+def _attack_mesh(store: Store, path: Path, key: str) -> str | None:
+    rec = store.record(key)
+    sha = None if rec is None else rec.get("mesh_sha256")
+    return sha if sha and mesh_path(path, sha).is_file() else None
+
+
+def _pick(last_scene: str | None, attacks: deque[JobSpec], scenes: dict[str, deque[JobSpec]],
+          busy_scenes: set[str | None]) -> JobSpec | None:
+    """Next job for an idle worker: its last scene's, else an attack, else a scene no other worker holds."""
+    if last_scene is not None and scenes.get(last_scene):
+        return scenes[last_scene].popleft()
+    if attacks:
+        return attacks.popleft()
+    fallback = None
+    for scene, q in scenes.items():
+        if q:
+            if scene not in busy_scenes:
+                return q.popleft()
+            fallback = fallback or q
+    return fallback.popleft() if fallback else None
+
+
+def _executor(cfg: RunConfig):
+    from advgrasp_xsim.runner.executors import LocalExecutor, RayExecutor
+
+    if cfg.executor == "local":
+        return LocalExecutor(cfg.workers if cfg.workers is not None else (os.cpu_count() or 1), cfg.store,
+                             cfg.timeout_s)
+    if cfg.executor == "ray":
+        return RayExecutor(cfg.workers, cfg.store, cfg.timeout_s, cfg.ray_address)
+    raise UserError(f"--executor must be local or ray, got {cfg.executor!r}")
