@@ -9,9 +9,9 @@ Paper: every (f, direction) is a fresh trial (close, lift, hold, pulse, settle),
 Fast: one settled hold is simulated and snapshotted; each disturbance restores it and simulates only the
 pulse and settling. Where slip is monotone in f, MaxED is (the smallest per-direction slip threshold) - 1 N,
 so fast mode searches per direction (`per_direction`): the statically weakest direction (analytic bound,
-`metrics.lift.max_disturbance`) is bracketed and bisected on the 1 N grid first; every other direction is
+`metrics.lift.max_disturbance`) is bracketed (1, 2, 4, ... N) and bisected on the 1 N grid first; every other direction is
 then tried once at the current answer, and only one that slips there is bisected below it. That costs
-about 10 + (n - 1) + 6 k trials (k directions that lower the answer; usually 0-2) instead of about 50 per
+about 2 log2(MaxED) + (n - 1) + 6 k trials (k directions that lower the answer; usually 0-2) instead of about 50 per
 held level. The previous fast search (`levelwise`: bracket-and-bisect over force levels, every direction
 tried at each held level, worst first) is kept as the reference the regression tests compare with. All
 three answer the same question; with exact restore they agree wherever slip is monotone in f.
@@ -129,13 +129,9 @@ def max_external_disturbance(backend: Backend, mode: Mode = "fast", mass_kg: flo
 
     if mode == "fast" and algorithm == "per_direction":
         bounds = static_bounds(backend, dirs, mass_kg, grip_force_n)
-        if bounds is None:
-            order, guess = list(range(n_directions)), None
-        else:  # weakest first; the weakest's static bound (a lower reference) is the first probe
-            order = [int(i) for i in np.lexsort((np.arange(n_directions), bounds))]
-            b0 = float(bounds[order[0]])
-            guess = int(np.floor((b0 - start_n) / step_n)) if b0 >= start_n + step_n else None
-        out = _per_direction(disturb, order, guess, last, value, ledger, levels, dirs)
+        order = (list(range(n_directions)) if bounds is None  # else statically weakest first
+                 else [int(i) for i in np.lexsort((np.arange(n_directions), bounds))])
+        out = _per_direction(disturb, order, last, value, ledger, levels, dirs)
     else:
         out = search(test, last, mode)
     extra["algorithm"] = algorithm if mode == "fast" else "paper"
@@ -144,7 +140,7 @@ def max_external_disturbance(backend: Backend, mode: Mode = "fast", mass_kg: flo
                       levels, "<", fixed, reasons, extra=extra)
 
 
-def _per_direction(disturb, order: list[int], guess: int | None, last: int, value, ledger: Ledger, levels: list[LevelRecord],
+def _per_direction(disturb, order: list[int], last: int, value, ledger: Ledger, levels: list[LevelRecord],
                    dirs: np.ndarray) -> SweepOutcome:
     """The per-direction search: `m` is the lowest grid index known to slip in some direction (last + 1 while
     none has); the answer is m - 1. A direction is first tried at m - 1; only if it slips there is its own
@@ -161,7 +157,7 @@ def _per_direction(disturb, order: list[int], guess: int | None, last: int, valu
         return r.outcome  # type: ignore[return-value]
 
     first = order[0]
-    sub = fast_search(lambda k: trial(first, k), last, guess)
+    sub = fast_search(lambda k: trial(first, k), last)
     if sub.index is None:
         out.invalid_at = sub.invalid_at
         return out

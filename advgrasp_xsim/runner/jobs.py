@@ -10,7 +10,9 @@ What the key covers (see docs/BENCHMARK.md):
 - attack: method, seed, the full `AttackParams`, contact model, gravity;
 - measurement: variant and the key of the attack that made its mesh (so all the attack's inputs), engine
   and the engine package's installed version, metric, mode, fingertip, contact model, `MetricOptions`, the
-  trial configuration, and for `hold` its thresholds;
+  trial configuration, and for `hold` its thresholds. The physics is deterministic, so a measurement's
+  `seed` is that of the attack that made its mesh (0 on the origin): changing --seed re-runs the attacks and
+  the measurements of their meshes, not the origin's;
 - classifier: variant, attack key, classifier name, seed, threshold.
 The package version is NOT in the key (a patch release must not rerun a six-hour benchmark); it is recorded
 with every row instead. Changing what a job computes bumps `KEY_VERSION`.
@@ -175,7 +177,8 @@ def plan(suite: Suite, sel: Selection, st: Settings) -> list[JobSpec]:
                         for metric in sel.metrics:
                             spec = {**base, "engine": engine, "engine_version": versions[engine], "metric": metric,
                                     "mode": st.mode if metric != "hold" else "single", "fingertip": st.fingertip,
-                                    "contact_model": cm, "trial_config": trial_cfg, "seed": st.seed,
+                                    "contact_model": cm, "trial_config": trial_cfg,
+                                    "seed": st.seed if variant != "origin" else 0,
                                     "options": opts if metric != "hold" else
                                     {"grip_force_n": HOLD_GRIP_N, "mass_kg": HOLD_MASS_KG,
                                      "distance_m": HOLD_DISTANCE_M, "rotation_deg": HOLD_ROTATION_DEG}}

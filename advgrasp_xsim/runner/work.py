@@ -10,8 +10,9 @@ A worker keeps its last set-up engine scene per engine (`SceneCache`): consecuti
 mesh, grasp, engine and fingertips (the four metrics) reuse it; `Backend.reset` returns it to its built
 state before every trial, so the results are those of a fresh scene.
 
-Test hook (tests only): `ADVGRASP_BENCH_FAULT="<text>:<action>"` makes a job whose label contains <text>
-raise (`raise`), kill its process (`exit`, `segv`) or hang (`hang`), to test crash and timeout handling.
+Test hook (tests only): `ADVGRASP_BENCH_FAULT="<text>:<action>[;...]"` makes a job whose label contains
+<text> raise (`raise`), end its process (`exit`, `segv`, `sigkill`) or hang (`hang`), to test crash and
+timeout handling.
 """
 
 from __future__ import annotations
@@ -46,12 +47,13 @@ def strict(data: Any) -> Any:
 
 
 def _fault(label: str) -> None:
-    spec = os.environ.get(FAULT_ENV)
-    if not spec:
-        return
-    text, _, action = spec.rpartition(":")
-    if text not in label:
-        return
+    for spec in filter(None, os.environ.get(FAULT_ENV, "").split(";")):
+        text, _, action = spec.rpartition(":")
+        if text in label:
+            _inject(label, action)
+
+
+def _inject(label: str, action: str) -> None:
     if action == "raise":
         raise RuntimeError(f"injected fault in {label}")
     if action == "exit":
