@@ -67,6 +67,10 @@ def death_reason(exitcode: int | None) -> str:
     return f"worker process exited with code {exitcode}"
 
 
+def _failed(reason: str, started: float) -> dict[str, Any]:
+    return {"status": "failed", "reason": reason, "record": {"job_seconds": time.monotonic() - started}}
+
+
 class _Worker:
     def __init__(self, ctx: Any, store: str):
         self.conn, child = ctx.Pipe()
@@ -144,18 +148,17 @@ class LocalExecutor:
                     out = w.conn.recv()
                 except (EOFError, OSError):
                     w.proc.join(timeout=5.0)
-                    out = {"status": "failed", "reason": death_reason(w.proc.exitcode), "record": {}}
+                    out = _failed(death_reason(w.proc.exitcode), w.started)
                     self._replace(slot)
                 else:
                     w.key = None
                 done.append((key, out))
             elif w.proc.sentinel in ready or not w.proc.is_alive():
                 w.proc.join(timeout=5.0)
-                done.append((key, {"status": "failed", "reason": death_reason(w.proc.exitcode), "record": {}}))
+                done.append((key, _failed(death_reason(w.proc.exitcode), w.started)))
                 self._replace(slot)
             elif self.timeout_s is not None and time.monotonic() - w.started > self.timeout_s:
-                done.append((key, {"status": "failed", "reason": f"timed out after {self.timeout_s:g} s "
-                                                                  "(--timeout)", "record": {}}))
+                done.append((key, _failed(f"timed out after {self.timeout_s:g} s (--timeout)", w.started)))
                 self._replace(slot)
         return done
 

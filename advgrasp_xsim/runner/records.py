@@ -56,6 +56,9 @@ class AttackRecord(BaseModel):
     diagonal_m: float | None = Field(None, description="the original's bounding-box diagonal")
     evaluations: int | None = None
     seconds: float | None = None
+    job_seconds: float | None = Field(None, description="the whole job's wall time in its worker (loading, "
+                                                        "decomposition, scene set-up included)")
+    cpu_seconds: float | None = Field(None, description="the worker process's CPU time for the job")
     package_version: str = ""
     result: dict[str, Any] = Field(default_factory=dict, description="the full attack.json (AttackResult)")
 
@@ -91,6 +94,9 @@ class MeasurementRecord(BaseModel):
     held: bool | None = Field(None, description="hold kind only: physics' verdict")
     trials: int | None = None
     wall_seconds: float | None = None
+    job_seconds: float | None = Field(None, description="the whole job's wall time in its worker (loading, "
+                                                        "decomposition, scene set-up included)")
+    cpu_seconds: float | None = Field(None, description="the worker process's CPU time for the job")
     package_version: str = ""
     result: dict[str, Any] = Field(default_factory=dict, description="the full ProtocolResult / TrialResult JSON")
 
@@ -109,6 +115,9 @@ class ClassifierRecord(BaseModel):
     good: bool | None = Field(None, description="score >= threshold")
     threshold: float = 0.5
     seed: int = 0
+    job_seconds: float | None = Field(None, description="the whole job's wall time in its worker (loading, "
+                                                        "decomposition, scene set-up included)")
+    cpu_seconds: float | None = Field(None, description="the worker process's CPU time for the job")
     package_version: str = ""
     result: dict[str, Any] = Field(default_factory=dict)
 

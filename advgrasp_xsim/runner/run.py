@@ -95,12 +95,12 @@ def build_record(job: JobSpec, out: dict[str, Any], mesh_sha: str | None) -> dic
         **out.get("record", {})}
     if job.kind == "attack":
         rec.update(method=s["method"], mesh_sha256=mesh_sha)
-        rec.setdefault("seconds", out.get("wall_seconds"))
+        rec.setdefault("seconds", rec.get("job_seconds"))
     elif job.kind == "measure":
         rec.update(variant=s["variant"], attack_key=s["attack_key"], engine=s["engine"], metric=s["metric"],
                    mode=s["mode"], fingertip=s["fingertip"], contact_model=s["contact_model"], mesh_sha256=mesh_sha)
         rec.setdefault("engine_version", s.get("engine_version"))
-        rec.setdefault("wall_seconds", out.get("wall_seconds"))
+        rec.setdefault("wall_seconds", rec.get("job_seconds"))
     else:
         rec.update(variant=s["variant"], attack_key=s["attack_key"], classifier=s["classifier"],
                    threshold=s["threshold"])

@@ -110,7 +110,7 @@ def load_variant(spec: dict[str, Any], sha: str, meshes: MeshPath) -> RigidObjec
 
 def execute(payload: dict[str, Any], meshes: MeshPath) -> dict[str, Any]:
     """Run one job; see the module docstring for the returned data."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     kind, spec = payload["kind"], payload["spec"]
     try:
         _fault(payload["label"])
@@ -130,7 +130,8 @@ def execute(payload: dict[str, Any], meshes: MeshPath) -> dict[str, Any]:
         out = {"status": "failed", "reason": f"{type(err).__name__}: {err}".splitlines()[0][:500], "record": {}}
     out.setdefault("record", {})
     out["record"].setdefault("package_version", PACKAGE_VERSION)
-    out["wall_seconds"] = time.perf_counter() - t0
+    out["record"]["job_seconds"] = time.perf_counter() - t0
+    out["record"]["cpu_seconds"] = time.process_time() - c0
     return strict(out)
 
 
