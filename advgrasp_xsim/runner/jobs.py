@@ -107,6 +107,11 @@ class JobSpec:
         return f"{self.kind} {s['object']['name']} {g['family']}#{g['rank']} {what}"
 
     @property
+    def mesh_id(self) -> str:
+        """Which mesh the job works on (its attack's key, or the origin object's name)."""
+        return self.depends_on or self.spec["object"]["name"]
+
+    @property
     def scene(self) -> str | None:
         """Measurements sharing this key can reuse one set-up engine scene (same mesh, grasp, engine, tips)."""
         if self.kind != "measure":
