@@ -43,6 +43,10 @@ def _worker_main(conn: Connection, store: str) -> None:
     def meshes(sha: str) -> Path:
         return mesh_path(store, sha)
 
+    try:
+        conn.send("ready")  # imports done: the per-job clock starts only now
+    except OSError:
+        return
     while True:
         try:
             payload = conn.recv()
@@ -80,6 +84,7 @@ class _Worker:
         self.key: str | None = None
         self.started = 0.0
         self.scene: str | None = None
+        self.ready = False
 
     def stop(self, kill: bool = False) -> None:
         if kill:
@@ -112,18 +117,33 @@ class LocalExecutor:
         return len(self.workers)
 
     def idle(self) -> list[Idle]:
-        return [(i, w.scene) for i, w in enumerate(self.workers) if w.key is None]
+        return [(i, w.scene) for i, w in enumerate(self.workers) if w.key is None and w.ready]
 
     def busy(self) -> int:
         return sum(w.key is not None for w in self.workers)
+
+    def _check_starting(self, ready: list[Any]) -> None:
+        """Workers still importing: mark the ones that said so ready, replace the ones that died."""
+        for slot, w in enumerate(self.workers):
+            if w.ready:
+                continue
+            if w.conn in ready:
+                try:
+                    w.ready = w.conn.recv() == "ready"
+                except (EOFError, OSError):
+                    self._replace(slot)
+            elif w.proc.sentinel in ready or not w.proc.is_alive():
+                self._replace(slot)
 
     def start(self, slot: int, key: str, payload: dict[str, Any]) -> None:
         w = self.workers[slot]
         try:
             w.conn.send(payload)
-        except OSError:  # the idle worker died: replace it and try once more
+        except OSError:  # the idle worker died: its replacement takes the job once it has started
             self._replace(slot)
             w = self.workers[slot]
+            w.conn.recv()  # "ready"
+            w.ready = True
             w.conn.send(payload)
         w.key, w.started, w.scene = key, time.monotonic(), payload.get("scene")
 
@@ -133,12 +153,13 @@ class LocalExecutor:
 
     def wait(self, timeout: float) -> list[tuple[str, dict[str, Any]]]:
         """Outputs of the jobs that finished (or died, or timed out) within `timeout` seconds."""
-        busy = [w for w in self.workers if w.key is not None]
+        watch = [w for w in self.workers if w.key is not None or not w.ready]
         done: list[tuple[str, dict[str, Any]]] = []
-        if not busy:
+        if not watch:
             time.sleep(min(timeout, 0.05))
             return done
-        ready = wait([w.conn for w in busy] + [w.proc.sentinel for w in busy], timeout)
+        ready = wait([w.conn for w in watch] + [w.proc.sentinel for w in watch], timeout)
+        self._check_starting(ready)
         for slot, w in enumerate(self.workers):
             if w.key is None:
                 continue
