@@ -253,7 +253,7 @@ def _run(cfg: RunConfig, sel: Selection, st: Settings, suite: Suite, jobs: list[
     try:
         while executor is not None and (ready_attacks or any(ready_scenes.values()) or running):
             for slot, last_scene in executor.idle():
-                j = _pick(last_scene, ready_attacks, ready_scenes, list(running.values()))
+                j = _pick(last_scene, ready_attacks, ready_scenes, list(running.values()), executor.slots)
                 if j is None:
                     break
                 meshes = {"origin": origin[j.spec["object"]["name"]]}
@@ -301,16 +301,19 @@ def _attack_mesh(store: Store, path: Path, key: str) -> str | None:
 
 
 def _pick(last_scene: str | None, attacks: deque[JobSpec], scenes: dict[str, deque[JobSpec]],
-          busy: list[JobSpec]) -> JobSpec | None:
-    """Next job for an idle worker: its last scene's, else an attack, else a job on a mesh no other worker is
-    on (a new mesh is decomposed once, not by two workers at the same time), else any."""
+          busy: list[JobSpec], slots: int) -> JobSpec | None:
+    """Next job for an idle worker: its last scene's; else an attack while at most half the workers are on
+    attacks (attacks unlock measurements, measurements give early results); else a job on a mesh no other
+    worker is on (a new mesh is decomposed once, not by two workers at the same time); else any."""
     if last_scene is not None and scenes.get(last_scene):
         return scenes[last_scene].popleft()
-    if attacks:
+    if attacks and (2 * sum(j.kind == "attack" for j in busy) < slots or not any(scenes.values())):
         return attacks.popleft()
     busy_meshes = {j.mesh_id for j in busy}
     busy_scenes = {j.scene for j in busy}
     fallback = None
+    if not any(scenes.values()):
+        return attacks.popleft() if attacks else None
     for scene, q in scenes.items():
         if q:
             if q[0].mesh_id not in busy_meshes:
