@@ -21,8 +21,6 @@ from typing import Any
 from advgrasp_xsim import __version__ as PACKAGE_VERSION
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.runner.jobs import JobSpec, Selection, Settings, plan, settings_hash, sha256_text
-from advgrasp_xsim.runner.records import (AttackRecord, ClassifierRecord, GraspRef,  # noqa: F401 - re-exported
-                                          MeasurementRecord)
 from advgrasp_xsim.runner.store import FINISHED, RECORD_TYPES, Store, mesh_path, write_mesh
 from advgrasp_xsim.suite.model import Suite, load_suite, verify_meshes
 
