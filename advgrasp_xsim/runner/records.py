@@ -44,8 +44,8 @@ class AttackRecord(BaseModel):
     settings_hash: str
     status: JobStatus
     reason: str | None = None
-    mesh_sha256: str | None = Field(None, description="the adversarial mesh, stored as meshes/<sha>.obj beside "
-                                                      "the store")
+    mesh_sha256: str | None = Field(None, description="the adversarial mesh, stored as <store>.meshes/<sha>.obj "
+                                                      "(runner.store.mesh_path)")
     lc_before: float | None = None
     lc_after: float | None = None
     gs_before: float | None = None
@@ -56,6 +56,9 @@ class AttackRecord(BaseModel):
     diagonal_m: float | None = Field(None, description="the original's bounding-box diagonal")
     evaluations: int | None = None
     seconds: float | None = None
+    job_seconds: float | None = Field(None, description="the whole job's wall time in its worker (loading, "
+                                                        "decomposition, scene set-up included)")
+    cpu_seconds: float | None = Field(None, description="the worker process's CPU time for the job")
     package_version: str = ""
     result: dict[str, Any] = Field(default_factory=dict, description="the full attack.json (AttackResult)")
 
@@ -67,6 +70,8 @@ class MeasurementRecord(BaseModel):
     grasp: GraspRef
     variant: str
     attack_key: str | None = Field(None, description="the attack job whose mesh this measured (None for origin)")
+    mesh_sha256: str | None = Field(None, description="the mesh measured (origin copy or adversarial), see "
+                                                      "runner.store.mesh_path")
     engine: str
     engine_version: str | None = None
     metric: MeasureKind
@@ -89,6 +94,9 @@ class MeasurementRecord(BaseModel):
     held: bool | None = Field(None, description="hold kind only: physics' verdict")
     trials: int | None = None
     wall_seconds: float | None = None
+    job_seconds: float | None = Field(None, description="the whole job's wall time in its worker (loading, "
+                                                        "decomposition, scene set-up included)")
+    cpu_seconds: float | None = Field(None, description="the worker process's CPU time for the job")
     package_version: str = ""
     result: dict[str, Any] = Field(default_factory=dict, description="the full ProtocolResult / TrialResult JSON")
 
@@ -107,6 +115,9 @@ class ClassifierRecord(BaseModel):
     good: bool | None = Field(None, description="score >= threshold")
     threshold: float = 0.5
     seed: int = 0
+    job_seconds: float | None = Field(None, description="the whole job's wall time in its worker (loading, "
+                                                        "decomposition, scene set-up included)")
+    cpu_seconds: float | None = Field(None, description="the worker process's CPU time for the job")
     package_version: str = ""
     result: dict[str, Any] = Field(default_factory=dict)
 
@@ -123,3 +134,7 @@ class BenchmarkData(BaseModel):
     attacks: list[AttackRecord] = Field(default_factory=list)
     measurements: list[MeasurementRecord] = Field(default_factory=list)
     classifications: list[ClassifierRecord] = Field(default_factory=list)
+    origin_meshes: dict[str, str] = Field(default_factory=dict, description="object name -> sha256 of its origin "
+                                                                            "mesh, stored like the adversarial ones")
+    mesh_dir: str | None = Field(None, description="where the meshes are: <mesh_dir>/<sha256>.obj "
+                                                   "(runner.store.mesh_path)")
