@@ -9,7 +9,7 @@ import sys
 
 import typer
 
-from advgrasp_xsim.commands import attack, demo, metrics, trial, xsim
+from advgrasp_xsim.commands import attack, demo, metrics, report, trial, xsim
 from advgrasp_xsim.errors import UserError
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
@@ -26,6 +26,7 @@ app.command("attack")(attack.command)
 app.command("trial")(trial.command)
 app.command("xsim")(xsim.command)
 app.command("demo")(demo.command)
+app.command("report")(report.command)
 
 
 def main() -> None:

@@ -1,0 +1,67 @@
+"""Section 5, DNN vs physics: how a learned grasp classifier and the engines judge the original and the
+adversarial grasps.
+
+The classifier's judgement is ClassifierRecord.good (score >= its threshold); physics' is the `hold`
+measurement's `held` (50 N, 1 kg, bad beyond 0.03 m or 10 degrees) in each engine. Per classifier and engine:
+the proportions judged good by each, on the original and on the adversarial objects, and the confusion
+matrix (classifier good / bad against held / not held). Shown only when the store has classifier records.
+"""
+
+from __future__ import annotations
+
+from advgrasp_xsim.reports.benchmark.document import Paragraph, Section, Table
+from advgrasp_xsim.reports.benchmark.provenance import provenance_note
+from advgrasp_xsim.reports.benchmark.store_index import BenchmarkIndex
+
+
+def _pct(k: int, n: int) -> str:
+    return f"{k}/{n} ({100.0 * k / n:.0f} %)" if n else "—"
+
+
+def dnn_section(idx: BenchmarkIndex) -> Section | None:
+    classified = [c for c in idx.classifications.values() if c.status == "done" and c.good is not None]
+    if not idx.data.classifications:
+        return None
+    sec = Section("5. DNN vs physics", "dnn")
+    if not classified:
+        sec.blocks.append(Paragraph(f"{len(idx.data.classifications)} classifier records, none finished."))
+        return sec
+    holds = {(k[0], k[1], k[2]): m for k, m in idx.measurements.items() if k[3] == "hold"}
+    engines = sorted({k[2] for k in holds}, key=lambda e: idx.engines.index(e) if e in idx.engines else 99)
+    note = provenance_note(idx, "counts of grasps; hold: 50 N per finger, 1 kg, bad beyond 0.03 m or 10 degrees")
+    prop_rows, prop_csv, conf_rows, conf_csv = [], [], [], []
+    for clf in sorted({c.classifier for c in classified}):
+        for group, variants in (("original", ("origin",)), ("adversarial", tuple(idx.methods))):
+            cs = [c for c in classified if c.classifier == clf and c.variant in variants]
+            k = sum(bool(c.good) for c in cs)
+            row: list[object] = [clf, group, _pct(k, len(cs))]
+            csv: list[object] = [clf, group, k, len(cs)]
+            for e in engines:
+                hs = [holds.get(((c.grasp.object, c.grasp.family, c.grasp.rank), c.variant, e)) for c in cs]
+                valid = [h for h in hs if h is not None and h.status == "done" and h.held is not None]
+                kh = sum(bool(h.held) for h in valid)
+                row.append(_pct(kh, len(valid)))
+                csv += [kh, len(valid)]
+                tab = {(g, p): 0 for g in (True, False) for p in (True, False)}
+                for c, h in zip(cs, hs):
+                    if h is not None and h.status == "done" and h.held is not None:
+                        tab[(bool(c.good), bool(h.held))] += 1
+                conf_rows.append([clf, group, e, tab[(True, True)], tab[(True, False)], tab[(False, True)],
+                                  tab[(False, False)]])
+                conf_csv.append(conf_rows[-1])
+            prop_rows.append(row)
+            prop_csv.append(csv)
+    sec.blocks.append(Paragraph("Judged good: by the classifier (score at or above its threshold) and by physics "
+                                "(the grasp held in the engine's lift-and-hold trial)."))
+    sec.blocks.append(Table("dnn_proportions", "Proportion judged good, classifier and physics",
+                            ["classifier", "grasps", "classifier good"] + [f"held in {e}" for e in engines],
+                            prop_rows, note,
+                            ["classifier", "grasps", "classifier_good", "classified"]
+                            + [f"{e}_{x}" for e in engines for x in ("held", "valid")], prop_csv))
+    if engines:
+        sec.blocks.append(Table("dnn_confusion", "Confusion matrices: classifier against physics",
+                                ["classifier", "grasps", "engine", "good & held", "good & not held",
+                                 "bad & held", "bad & not held"], conf_rows, note))
+    else:
+        sec.blocks.append(Paragraph("No `hold` measurement in the store: physics' side is missing."))
+    return sec

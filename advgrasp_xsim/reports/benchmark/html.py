@@ -1,0 +1,81 @@
+"""Render a Document as one self-contained HTML page: inline CSS, figures as base64 PNG data URIs, no script,
+no external resource, so the page opens anywhere without a network."""
+
+from __future__ import annotations
+
+import base64
+from html import escape
+
+from advgrasp_xsim.reports.benchmark.document import (Block, Details, Document, Figure, ListBlock, Paragraph,
+                                                      Section, Table)
+
+CSS = """
+body{font-family:system-ui,-apple-system,Segoe UI,Roboto,Helvetica,Arial,sans-serif;margin:2em auto;
+max-width:1200px;padding:0 1em;color:#222;line-height:1.4}
+h1{font-size:1.6em}h2{font-size:1.3em;border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:2em}
+table{border-collapse:collapse;margin:.6em 0;font-size:.82em}
+th,td{border:1px solid #ccc;padding:.2em .45em;text-align:right;white-space:nowrap}
+th{background:#f2f2f2}td:first-child,th:first-child{text-align:left}
+caption{caption-side:top;text-align:left;font-weight:600;padding:.3em 0}
+.note{font-size:.75em;color:#555;max-width:1100px;margin:.1em 0 1em}
+.scroll{overflow-x:auto}
+figure{margin:1em 0}figure img{max-width:100%;height:auto}figcaption{font-size:.8em;color:#444}
+details{border:1px solid #ddd;border-radius:4px;padding:.3em .7em;margin:.4em 0}
+summary{cursor:pointer;font-weight:600}
+.missing{background:#fff6e0;border-left:4px solid #e0a000;padding:.4em .8em}
+nav ul{columns:2}
+"""
+
+
+def table_html(t: Table) -> str:
+    parts = ['<div class="scroll"><table>', f"<caption>{escape(t.caption)}</caption><thead>"]
+    if t.group_header:
+        parts.append("<tr>" + "".join(f'<th colspan="{span}">{escape(label)}</th>' for label, span in t.group_header)
+                     + "</tr>")
+    parts.append("<tr>" + "".join(f"<th>{escape(h)}</th>" for h in t.header) + "</tr></thead><tbody>")
+    for row in t.rows:
+        parts.append("<tr>" + "".join(f"<td><b>{escape(c.text)}</b></td>" if c.bold and c.text
+                                      else f"<td>{escape(c.text)}</td>" for c in row) + "</tr>")
+    parts.append("</tbody></table></div>")
+    if t.note:
+        parts.append(f'<p class="note">{escape(t.note)}</p>')
+    return "".join(parts)
+
+
+def figure_html(f: Figure) -> str:
+    data = base64.b64encode(f.png.read_bytes()).decode("ascii")
+    return (f'<figure><img alt="{escape(f.caption)}" src="data:image/png;base64,{data}">'
+            f"<figcaption>{escape(f.caption)}</figcaption></figure>")
+
+
+def blocks_html(blocks: list[Block]) -> list[str]:
+    out: list[str] = []
+    for b in blocks:
+        if isinstance(b, Paragraph):
+            out.append(f"<p>{escape(b.text)}</p>")
+        elif isinstance(b, ListBlock):
+            out.append("<ul>" + "".join(f"<li>{escape(x)}</li>" for x in b.items) + "</ul>")
+        elif isinstance(b, Table):
+            if not b.hidden:
+                out.append(table_html(b))
+        elif isinstance(b, Figure):
+            out.append(figure_html(b))
+        elif isinstance(b, Details):
+            out.append(f"<details><summary>{escape(b.title)}</summary>" + "".join(blocks_html(b.blocks))
+                       + "</details>")
+    return out
+
+
+def section_html(s: Section, level: int = 2) -> str:
+    body = "".join(blocks_html(s.blocks)) + "".join(section_html(x, level + 1) for x in s.subsections)
+    return f'<section id="{escape(s.anchor)}"><h{level}>{escape(s.title)}</h{level}>{body}</section>'
+
+
+def render_html(doc: Document, missing_class: bool = True) -> str:
+    nav = "<nav><ul>" + "".join(f'<li><a href="#{escape(s.anchor)}">{escape(s.title)}</a></li>'
+                                for s in doc.sections) + "</ul></nav>"
+    intro = "".join(blocks_html(doc.intro))
+    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+            f"<title>{escape(doc.title)}</title><style>{CSS}</style></head><body>"
+            f"<h1>{escape(doc.title)}</h1>{intro}{nav}"
+            + "".join(section_html(s) for s in doc.sections) + "</body></html>\n")

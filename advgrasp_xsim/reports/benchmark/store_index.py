@@ -1,0 +1,143 @@
+"""Lookups over one BenchmarkData: the records by grasp, variant, engine and metric, and what is missing.
+
+The report never recomputes a number the store holds; this module only files the records so every section
+reads the same ones. When the store holds two finished records for one slot (a rerun with other settings in
+the same store) the first finished one is used and the duplicates are counted, so the report can say so.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+
+from advgrasp_xsim.runner.records import (ATTACK_METHODS, VARIANTS, AttackRecord, BenchmarkData, ClassifierRecord,
+                                          MeasurementRecord)
+
+GraspKey = tuple[str, str, int]  # object, family, rank
+PROTOCOL_METRICS: tuple[str, ...] = ("mingf", "maxlm", "maxed")
+ENGINE_ORDER: tuple[str, ...] = ("pybullet", "mujoco", "sapien")
+GRIPPERS: tuple[str, ...] = ("two_finger", "three_finger")
+
+
+def grasp_key(rec: AttackRecord | MeasurementRecord | ClassifierRecord) -> GraspKey:
+    return (rec.grasp.object, rec.grasp.family, rec.grasp.rank)
+
+
+def grasp_label(key: GraspKey) -> str:
+    return f"{key[0]} {key[1]} #{key[2]}"
+
+
+def _ordered(names: set[str], order: tuple[str, ...]) -> list[str]:
+    return [n for n in order if n in names] + sorted(names - set(order))
+
+
+@dataclass
+class BenchmarkIndex:
+    """The store's records filed for the report."""
+
+    data: BenchmarkData
+    measurements: dict[tuple[GraspKey, str, str, str], MeasurementRecord] = field(default_factory=dict)
+    attacks: dict[tuple[GraspKey, str], AttackRecord] = field(default_factory=dict)
+    classifications: dict[tuple[GraspKey, str, str], ClassifierRecord] = field(default_factory=dict)
+    grippers: dict[GraspKey, str] = field(default_factory=dict)
+    duplicates: int = 0
+
+    @classmethod
+    def build(cls, data: BenchmarkData) -> BenchmarkIndex:
+        idx = cls(data)
+        for a in data.attacks:
+            idx._file(idx.attacks, (grasp_key(a), a.method), a, a.status == "done")
+            idx.grippers.setdefault(grasp_key(a), a.grasp.gripper)
+        for m in data.measurements:
+            idx._file(idx.measurements, (grasp_key(m), m.variant, m.engine, m.metric), m, m.status != "failed")
+            idx.grippers.setdefault(grasp_key(m), m.grasp.gripper)
+        for c in data.classifications:
+            idx._file(idx.classifications, (grasp_key(c), c.variant, c.classifier), c, c.status == "done")
+            idx.grippers.setdefault(grasp_key(c), c.grasp.gripper)
+        return idx
+
+    def _file(self, table: dict, key: tuple, rec: object, good: bool) -> None:  # type: ignore[type-arg]
+        old = table.get(key)
+        if old is None:
+            table[key] = rec
+        elif good and getattr(old, "status", "") in ("failed", "pending", "running"):
+            table[key] = rec
+        else:
+            self.duplicates += 1
+
+    # --- what is in the store -------------------------------------------------------------------------------
+    @property
+    def engines(self) -> list[str]:
+        found = {m.engine for m in self.data.measurements}
+        return _ordered(found | set(self.expected("engines", ())), ENGINE_ORDER)
+
+    @property
+    def measured_engines(self) -> list[str]:
+        return _ordered({m.engine for m in self.data.measurements if m.status == "done"}, ENGINE_ORDER)
+
+    @property
+    def metrics(self) -> list[str]:
+        found = {m.metric for m in self.data.measurements if m.metric in PROTOCOL_METRICS}
+        return [m for m in PROTOCOL_METRICS if m in found | set(self.expected("metrics", ()))]
+
+    @property
+    def methods(self) -> list[str]:
+        found = {a.method for a in self.data.attacks} | {m.variant for m in self.data.measurements}
+        found |= set(self.expected("methods", ()))
+        return [v for v in ATTACK_METHODS if v in found]
+
+    @property
+    def objects(self) -> list[str]:
+        return sorted({k[0] for k in self.grippers})
+
+    def grasps(self, obj: str | None = None, gripper: str | None = None) -> list[GraspKey]:
+        return sorted(k for k, g in self.grippers.items()
+                      if (obj is None or k[0] == obj) and (gripper is None or g == gripper))
+
+    def expected(self, name: str, default: tuple[str, ...]) -> tuple[str, ...]:
+        """A list the run asked for (run_settings[name], a list or a comma-separated string)."""
+        v = self.data.run_settings.get(name)
+        if isinstance(v, str):
+            return tuple(x.strip() for x in v.split(",") if x.strip())
+        if isinstance(v, (list, tuple)):
+            return tuple(str(x) for x in v)
+        return default
+
+    def missing(self) -> list[str]:
+        """Plain sentences for what the report cannot show: unfinished jobs, absent engines and methods."""
+        out: list[str] = []
+        jobs = {k: v for k, v in self.data.jobs_by_status.items() if v}
+        unfinished = {k: v for k, v in jobs.items() if k in ("pending", "running")}
+        if unfinished:
+            out.append("unfinished jobs: " + ", ".join(f"{v} {k}" for k, v in sorted(unfinished.items())))
+        statuses = Counter(m.status for m in self.data.measurements)
+        a_statuses = Counter(a.status for a in self.data.attacks)
+        for what, counts in (("measurements", statuses), ("attacks", a_statuses)):
+            bad = {k: counts[k] for k in ("failed", "invalid") if counts.get(k)}
+            if bad:
+                out.append(f"{what} not usable: " + ", ".join(f"{v} {k}" for k, v in bad.items()))
+        asked = set(self.expected("engines", ()))
+        for e in sorted(asked - set(self.measured_engines)):
+            out.append(f"engine {e} was asked for but has no finished measurement")
+        for name, have in (("methods", {a.method for a in self.data.attacks if a.status == "done"}),):
+            for m in self.expected(name, ATTACK_METHODS):
+                if m != "origin" and m not in have:
+                    out.append(f"method {m} has no finished attack")
+        for m in self.expected("metrics", ()):
+            if m in PROTOCOL_METRICS and not any(r.metric == m and r.status == "done" for r in self.data.measurements):
+                out.append(f"metric {m} has no finished measurement")
+        if self.duplicates:
+            out.append(f"{self.duplicates} duplicate records for one slot (first finished one used)")
+        return out
+
+    # --- lookups ---------------------------------------------------------------------------------------------
+    def measurement(self, key: GraspKey, variant: str, engine: str, metric: str) -> MeasurementRecord | None:
+        return self.measurements.get((key, variant, engine, metric))
+
+    def attack(self, key: GraspKey, method: str) -> AttackRecord | None:
+        return self.attacks.get((key, method))
+
+    def done_attacks(self) -> list[AttackRecord]:
+        return [self.attacks[k] for k in sorted(self.attacks, key=lambda k: (k[0], VARIANTS.index(k[1])
+                                                                              if k[1] in VARIANTS else 99))
+                if self.attacks[k].status == "done"]
