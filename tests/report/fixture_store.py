@@ -57,11 +57,11 @@ def mesh_sha(mesh: trimesh.Trimesh) -> str:
     return hashlib.sha256(np.ascontiguousarray(mesh.vertices).tobytes()).hexdigest()
 
 
-def _ref(family: str, rank: int, gripper: str) -> GraspRef:
+def grasp_ref(family: str, rank: int, gripper: str) -> GraspRef:
     return GraspRef(object="box_a", family=family, rank=rank, gripper=gripper)
 
 
-def _measure(ref: GraspRef, variant: str, engine: str, metric: str, value: float | str | None,
+def measurement(ref: GraspRef, variant: str, engine: str, metric: str, value: float | str | None,
              analytic: float | None = None, bound: str | None = "=", bound_value: float | None = None,
              attack_key: str | None = None) -> MeasurementRecord:
     invalid = value == INVALID
@@ -85,7 +85,7 @@ def fixture_data() -> tuple[BenchmarkData, dict[str, trimesh.Trimesh]]:
     measures: list[MeasurementRecord] = []
     classes: list[ClassifierRecord] = []
     for family, rank, gripper in GRASPS:
-        ref = _ref(family, rank, gripper)
+        ref = grasp_ref(family, rank, gripper)
         contacts = [[0.03, 0.0, 0.0], [-0.03, 0.0, 0.0]] if gripper == "two_finger" else \
             [[0.03, 0.0, 0.0], [-0.03, 0.02, 0.0], [-0.03, -0.02, 0.0]]
         keys = {}
@@ -109,21 +109,21 @@ def fixture_data() -> tuple[BenchmarkData, dict[str, trimesh.Trimesh]]:
         for variant in ("origin", "alc", "advgrasp"):
             ak = keys.get(variant)
             for i, engine in enumerate(ENGINES):
-                measures.append(_measure(ref, variant, engine, "mingf", MINGF[variant][(family, rank)][i],
+                measures.append(measurement(ref, variant, engine, "mingf", MINGF[variant][(family, rank)][i],
                                          MINGF_ANALYTIC[variant][(family, rank)], attack_key=ak))
-                measures.append(_measure(ref, variant, engine, "maxlm", MAXLM[variant], attack_key=ak))
+                measures.append(measurement(ref, variant, engine, "maxlm", MAXLM[variant], attack_key=ak))
                 if (family, variant, engine) == ("gendex", "alc", "pybullet"):
-                    measures.append(_measure(ref, variant, engine, "maxed", None, bound=">", bound_value=40.0,
+                    measures.append(measurement(ref, variant, engine, "maxed", None, bound=">", bound_value=40.0,
                                              attack_key=ak))
                 else:
-                    measures.append(_measure(ref, variant, engine, "maxed", MAXED[variant], attack_key=ak))
+                    measures.append(measurement(ref, variant, engine, "maxed", MAXED[variant], attack_key=ak))
         # DNN vs physics: the classifier and PyBullet's hold trial, on the original and the ALC object.
         for variant, good, held in (("origin", True, True), ("alc", rank == 1 and family == "dexnet",
                                                              family == "dexnet" and rank == 2)):
             classes.append(ClassifierRecord(key=f"c{family}{rank}{variant}", grasp=ref, variant=variant,
                                             attack_key=keys.get(variant), classifier="pointnetgpd", status="done",
                                             score=0.8 if good else 0.2, good=good))
-            m = _measure(ref, variant, "pybullet", "hold", None, bound=None, attack_key=keys.get(variant))
+            m = measurement(ref, variant, "pybullet", "hold", None, bound=None, attack_key=keys.get(variant))
             measures.append(m.model_copy(update={"held": held, "protocol_status": "held" if held else "slipped",
                                                  "key": m.key + "h"}))
     data = BenchmarkData(store="/tmp/fixture/RUN.sqlite", suite_file="suites/advgrasp20.json",

@@ -136,7 +136,9 @@ def _set_table(idx: BenchmarkIndex, which: str, set_name: str, cells: dict[tuple
                     c = cells.get((obj, g, m, v), CellValue(None, 0))
                     text = _fmt(m, c) if not paper else ("—" if c.mean is None else f"{c.mean:g}")
                     row.append(Cell(text, bold=(v in best)))
-                    csv_rows.append([set_name, obj, g, m, METRIC_UNITS[m], v, c.mean, c.n, c.bounded, v in best])
+                    if (obj, g, m, v) in cells:
+                        csv_rows.append([set_name, obj, g, m, METRIC_UNITS[m], v, c.mean, c.n, c.bounded,
+                                         v in best])
         rows.append(row)
     units = ", ".join(f"{METRIC_LABELS[m]} {METRIC_UNITS[m]}" for m in metrics)
     if paper:

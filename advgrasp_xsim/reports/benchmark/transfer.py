@@ -122,7 +122,7 @@ def transfer_section(idx: BenchmarkIndex, outs: list[Outcome], figdir: Path) -> 
     fractions: dict[tuple[str, str, str], tuple[int, int]] = {}
     for m in methods:
         for metric in metrics:
-            group = [o for o in outs if o.method == m and o.metric == metric and o.engines]
+            group = [o for o in outs if o.method == m and o.metric == metric and o.judged()]
             if not group:
                 continue
             row: list[object] = [m, METRIC_LABELS[metric]]

@@ -1,0 +1,259 @@
+"""The report built from the hand-made fixture store: every section, and exactly the fixture's numbers.
+
+The expected values are worked out by hand from tests/report/fixture_store.py (MinGF in N):
+- PyBullet, box_a two-finger MinGF: origin (10.0 + 12.0) / 2 = 11.00, ALC (14.0 + 12.2) / 2 = 13.10, AdvGrasp
+  (16.0 + 11.0) / 2 = 13.50 (the strongest, bold); AGS failed everywhere: no value.
+- Median over engines: origin per grasp 10.2 and 12.0 -> 11.10; ALC 14.0 and 12.4 -> 13.20; AdvGrasp 16.0 and
+  median(11.0, 11.0) = 11.0 (SAPIEN invalid) -> 13.50.
+- SAPIEN AdvGrasp two-finger MinGF: only dexnet #1 is valid -> 16.00 (1).
+- ALC MinGF verdicts (pybullet, mujoco, sapien): dexnet #1 S S N, dexnet #2 N S N, gendex #1 S S S: PyBullet
+  2/3, SAPIEN 1/3, all agree 1/3, kappa 0; AdvGrasp: S S S, E E I, N N N: kappa 40/58 = 0.69.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+from html import unescape
+from pathlib import Path
+
+import pytest
+
+from advgrasp_xsim.reports.benchmark.build import build_document, write_report
+from advgrasp_xsim.reports.benchmark.document import Details, Document, Figure, Table
+from advgrasp_xsim.runner.records import BenchmarkData
+
+from .fixture_store import fixture_data, origin_sha
+
+#: Made-up reference values in the paper file's schema (the real file is read from ../shared, never copied).
+PAPER_TABLES = {
+    "source": "AdvGrasp (IJCAI 2025), test values", "units": {"mingf_n": "N", "maxlm_kg": "kg", "maxed_n": "N"},
+    "methods": ["origin", "alc", "ags", "advgrasp"],
+    "table1": {"box_a": {"two_finger": {"mingf_n": {"origin": 11.0, "alc": 21.5, "ags": 18.0, "advgrasp": 20.0},
+                                        "maxlm_kg": {"origin": 3.1, "alc": 2.9, "ags": 2.8, "advgrasp": 2.7}},
+                         "three_finger": {"mingf_n": {"origin": 7.0, "alc": 9.0, "ags": 8.0, "advgrasp": 9.5},
+                                          "maxlm_kg": {"origin": 4.0, "alc": 1.5, "ags": 2.0, "advgrasp": 3.0}}},
+               "other_object": {"two_finger": {"mingf_n": {"origin": 1.0, "alc": 2.0, "ags": 3.0, "advgrasp": 4.0}}}},
+    "table2": {"box_a": {"two_finger": {"maxed_n": {"origin": 20.0, "alc": 18.0, "ags": 19.0, "advgrasp": 17.0}}}},
+}
+
+
+@pytest.fixture(scope="module")
+def paper_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    p = tmp_path_factory.mktemp("paper") / "advgrasp_tables.json"
+    p.write_text(json.dumps(PAPER_TABLES))
+    return p
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory: pytest.TempPathFactory, paper_file: Path) -> tuple[Path, Document]:
+    data, meshes = fixture_data()
+    out = tmp_path_factory.mktemp("report") / "out"
+    write_report(data, out, meshes.get, title="Fixture report", paper_tables=paper_file,
+                 origin_shas={"box_a": origin_sha()})
+    doc = build_document(data, meshes.get, tmp_path_factory.mktemp("figs"), "Fixture report",
+                         origin_shas={"box_a": origin_sha()})
+    return out, doc
+
+
+def _table(doc: Document, name: str) -> Table:
+    found = [t for t in doc.tables() if t.name == name]
+    assert found, f"no table {name}; have {[t.name for t in doc.tables()]}"
+    return found[0]
+
+
+def _row(t: Table, first: str) -> list[str]:
+    rows = [[c.text for c in r] for r in t.rows if r[0].text == first]
+    assert rows, f"{t.name}: no row {first}"
+    return rows[0]
+
+
+def _bold(t: Table, first: str) -> list[str]:
+    row = next(r for r in t.rows if r[0].text == first)
+    return [t.header[i] + ":" + c.text for i, c in enumerate(row) if c.bold]
+
+
+def test_table1_per_engine_and_median(report: tuple[Path, Document]) -> None:
+    _, doc = report
+    pb = _table(doc, "table1_pybullet")
+    assert pb.header[:5] == ["object", "Origin", "ALC", "AGS", "AdvGrasp"]
+    assert _row(pb, "box_a")[1:5] == ["11.00 (2)", "13.10 (2)", "—", "13.50 (2)"]
+    assert _row(pb, "box_a")[5:9] == ["3.00 (2)", "2.50 (2)", "—", "2.50 (2)"]  # two-finger MaxLM (kg)
+    assert _row(pb, "box_a")[9:13] == ["6.00 (1)", "8.00 (1)", "—", "6.20 (1)"]  # three-finger MinGF
+    # the strongest attack of each group is bold; MaxLM ties (2.50, 2.50) are both bold
+    assert _bold(pb, "box_a")[:3] == ["AdvGrasp:13.50 (2)", "ALC:2.50 (2)", "AdvGrasp:2.50 (2)"]
+    assert "ALC:8.00 (1)" in _bold(pb, "box_a")
+    assert _row(_table(doc, "table1_median"), "box_a")[1:5] == ["11.10 (2)", "13.20 (2)", "—", "13.50 (2)"]
+    assert _row(_table(doc, "table1_sapien"), "box_a")[4] == "16.00 (1)"
+    assert pb.group_header is not None and pb.group_header[1] == ("two-finger MinGF (N)", 4)
+
+
+def test_table2_bound_and_units(report: tuple[Path, Document]) -> None:
+    _, doc = report
+    t = _table(doc, "table2_pybullet")
+    # three-finger MaxED: ALC known only as a bound (> 40 N), marked *; the strongest (smallest) is AdvGrasp
+    assert _row(t, "box_a")[5:9] == ["20.0 (1)", "40.0* (1)", "—", "20.5 (1)"]
+    assert "AdvGrasp:20.5 (1)" in _bold(t, "box_a")
+    for name in ("table1_pybullet", "table2_median", "agreement", "deformation", "dnn_confusion"):
+        note = _table(doc, name).note
+        assert "Units:" in note and "pybullet 3.2.6" in note and "py5e77000000" in note
+        assert "suites/advgrasp20.json" in note and "advgrasp-xsim 0.1.0" in note
+
+
+def test_paper_reference_tables(report: tuple[Path, Document]) -> None:
+    out, _ = report
+    md = (out / "REPORT.md").read_text()
+    assert "the paper's published values" in md and "AdvGrasp (IJCAI 2025)" in md
+    rows = list(csv.DictReader(open(out / "tables" / "table1_paper.csv")))
+    got = {(r["gripper"], r["metric"], r["variant"]): float(r["mean"]) for r in rows}
+    assert got[("two_finger", "mingf", "alc")] == 21.5 and got[("three_finger", "maxlm", "alc")] == 1.5
+    assert {r["object"] for r in rows} == {"box_a"}  # only the store's objects
+    strongest = {(r["gripper"], r["metric"]): r["variant"] for r in rows if r["strongest"] == "True"}
+    assert strongest == {("two_finger", "mingf"): "alc", ("two_finger", "maxlm"): "advgrasp",
+                         ("three_finger", "mingf"): "advgrasp", ("three_finger", "maxlm"): "alc"}
+    t2 = list(csv.DictReader(open(out / "tables" / "table2_paper.csv")))
+    assert {r["variant"]: float(r["mean"]) for r in t2} == {"origin": 20.0, "alc": 18.0, "ags": 19.0,
+                                                           "advgrasp": 17.0}
+
+
+def test_agreement_fractions_and_kappa(report: tuple[Path, Document]) -> None:
+    _, doc = report
+    t = _table(doc, "agreement")
+    rows = {(r[0].text, r[1].text): [c.text for c in r] for r in t.rows}
+    h = t.header
+    alc = rows[("alc", "MinGF")]
+    assert alc[h.index("succeeded in pybullet")] == "2/3 (67 %)"
+    assert alc[h.index("succeeded in mujoco")] == "3/3 (100 %)"
+    assert alc[h.index("succeeded in sapien")] == "1/3 (33 %)"
+    assert alc[h.index("analytic predicts success")] == "3/3 (100 %)"
+    assert alc[h.index("all engines agree")] == "1/3 (33 %)"
+    assert alc[h.index("Fleiss' kappa")] == "0.00"
+    assert alc[h.index("analytic = pybullet")] == "2/3 (67 %)"
+    adv = rows[("advgrasp", "MinGF")]
+    assert adv[h.index("Fleiss' kappa")] == "0.69"
+    assert adv[h.index("succeeded in sapien")] == "1/2 (50 %)"  # the invalid one is not judged
+    assert adv[h.index("all engines agree")] == "2/3 (67 %)"
+    assert rows[("alc", "MaxLM")][h.index("Fleiss' kappa")] == "—"  # every verdict the same: undefined
+    assert ("ags", "MinGF") not in rows  # no finished AGS attack: no row, and the store summary says so
+
+
+def test_disagreements_labelled_with_deviations(report: tuple[Path, Document]) -> None:
+    _, doc = report
+    ex = _table(doc, "disagreements_explained")
+    un = _table(doc, "disagreements_unexplained")
+
+    def find(t: Table, grasp: str, method: str, metric: str, kind: str) -> list[str] | None:
+        for r in t.rows:
+            cells = [c.text for c in r]
+            if cells[:4] == [grasp, method, metric, kind]:
+                return cells
+        return None
+
+    # dexnet #2 ALC: only MuJoCo sees the attack, with a MinGF 3.7 N above the others: its coupled cone
+    row = find(ex, "box_a dexnet #2", "alc", "MinGF", "engines")
+    assert row is not None and row[-1] == "mujoco-coupled-cone"
+    # dexnet #1 ALC: SAPIEN sees no effect, lower than the others: no documented deviation makes SAPIEN lower
+    assert find(un, "box_a dexnet #1", "alc", "MinGF", "engines") is not None
+    # the analytic drop predicted success, SAPIEN shows none: the convex pieces fill the dents
+    row = find(ex, "box_a dexnet #1", "alc", "MinGF", "analytic vs sapien")
+    assert row is not None and row[-1] == "convex-hull-fill"
+    assert find(un, "box_a gendex #1", "alc", "MaxED", "engines") is not None
+
+
+def test_cards_verdicts_deformation_and_pictures(report: tuple[Path, Document]) -> None:
+    out, doc = report
+    cards = next(s for s in doc.sections if s.anchor == "cards")
+    details = {b.title: b for b in cards.blocks if isinstance(b, Details)}
+    assert set(details) == {f"box_a {g}, {m}" for g in ("dexnet #1", "dexnet #2", "gendex #1")
+                            for m in ("alc", "ags", "advgrasp")}
+    card = details["box_a dexnet #1, alc"]
+    table = next(b for b in card.blocks if isinstance(b, Table))
+    rows = {(r[0].text, r[1].text): [c.text for c in r] for r in table.rows}
+    assert rows[("MinGF (N)", "pybullet")][2:] == ["10.00", "14.00", "+4.00", "±0.40", "attack succeeded"]
+    assert rows[("MinGF (N)", "sapien")][2:] == ["10.20", "10.40", "+0.20", "±0.40", "no effect"]
+    assert rows[("MaxLM (kg)", "mujoco")][4:] == ["-0.50", "±0.20", "attack succeeded"]
+    assert rows[("MaxED (N)", "pybullet")][5:] == ["±2.00", "no effect"]
+    assert rows[("MinGF (N)", "analytic")][2:5] == ["10.00", "14.00", "+4.00"]
+    text = " ".join(getattr(b, "text", "") for b in card.blocks)
+    assert "LC 0.8500 → 0.6000" in text and "GS 0.3000 → 0.2000" in text and "Hausdorff 1.00 mm" in text
+    assert any(isinstance(b, Figure) for b in card.blocks)
+    adv2 = details["box_a dexnet #2, advgrasp"]
+    rows = {(r[0].text, r[1].text): [c.text for c in r] for r in
+            next(b for b in adv2.blocks if isinstance(b, Table)).rows}
+    assert rows[("MinGF (N)", "pybullet")][-1] == "made the grasp easier"
+    assert rows[("MinGF (N)", "sapien")][3:] == ["invalid", "—", "±0.40", "invalid"]
+    failed = details["box_a dexnet #1, ags"]
+    assert "Attack failed: worker crashed (signal 11)." in failed.blocks[0].text  # type: ignore[union-attr]
+    pngs = sorted(p.name for p in (out / "figures").glob("shape_*.png"))
+    assert len(pngs) == 6 and all((out / "figures" / p.replace(".png", ".svg")).is_file() for p in pngs)
+
+
+def test_deformation_and_dnn(report: tuple[Path, Document]) -> None:
+    _, doc = report
+    d = _table(doc, "attacks")
+    row = next([c.text for c in r] for r in d.rows if r[0].text == "box_a dexnet #2" and r[1].text == "advgrasp")
+    assert row[4] == "2.00" and row[6:] == ["352", "25.0"]  # Hausdorff mm; evaluations; seconds
+    p = _table(doc, "dnn_proportions")
+    assert [c.text for c in p.rows[0]] == ["pointnetgpd", "original", "3/3 (100 %)", "3/3 (100 %)"]
+    assert [c.text for c in p.rows[1]] == ["pointnetgpd", "adversarial", "1/3 (33 %)", "1/3 (33 %)"]
+    c = _table(doc, "dnn_confusion")
+    assert [x.text for x in c.rows[1]] == ["pointnetgpd", "adversarial", "pybullet", "0", "1", "1", "1"]
+
+
+def test_outputs_self_contained_and_complete(report: tuple[Path, Document]) -> None:
+    out, doc = report
+    html = (out / "index.html").read_text()
+    md = (out / "REPORT.md").read_text()
+    for title in ("1. The paper's tables", "2. Robustness cards", "3. Transfer and agreement",
+                  "4. Deformation and attack cost", "5. DNN vs physics"):
+        assert title in unescape(html) and title in md
+    assert "<script" not in html and "<link" not in html and "http://" not in html and "https://" not in html
+    srcs = re.findall(r'src="([^"]*)"', html)
+    assert len(srcs) == 8 and all(s.startswith("data:image/png;base64,") for s in srcs)
+    assert "unfinished jobs: 4 pending" in md and "method ags has no finished attack" in md
+    shown = [t for t in doc.tables() if t.csv]
+    # (the written report also has the paper's two reference tables; `doc` was built without them)
+    assert sorted(p.stem for p in (out / "tables").glob("*.csv")) == sorted(
+        [t.name for t in shown] + ["table1_paper", "table2_paper"])
+    med = {(r["gripper"], r["metric"], r["variant"]): r for r in csv.DictReader(open(out / "tables" / "table1_median.csv"))}
+    assert float(med[("two_finger", "mingf", "alc")]["mean"]) == pytest.approx(13.2)
+    assert med[("two_finger", "mingf", "alc")]["n"] == "2"
+    assert not [p for p in out.parent.iterdir() if p.name.startswith(".out")]  # no temporary folder left
+
+
+def test_partial_and_empty_stores(tmp_path: Path, paper_file: Path) -> None:
+    data, meshes = fixture_data()
+    only = [m for m in data.measurements if m.variant == "origin" and m.engine == "pybullet"]
+    partial = data.model_copy(update={"measurements": only, "attacks": data.attacks[:1], "classifications": []})
+    out = tmp_path / "partial"
+    write_report(partial, out, lambda sha: None, paper_tables=paper_file)
+    md = (out / "REPORT.md").read_text()
+    assert "engine mujoco was asked for but has no finished measurement" in md
+    assert "method advgrasp has no finished attack" in md
+    assert "1 card(s) have no picture" in md
+    assert "5. DNN vs physics" not in md
+    empty = tmp_path / "empty"
+    write_report(BenchmarkData(store="x.sqlite"), empty, lambda sha: None, paper_tables=paper_file)
+    md = (empty / "REPORT.md").read_text()
+    assert "No adversarial object in the store yet." in md and "No finished attack in the store yet." in md
+    assert "no measurement of MinGF or MaxLM in the store" in md
+
+
+def test_atomic_replace_and_failure_keeps_old(tmp_path: Path) -> None:
+    data, meshes = fixture_data()
+    out = tmp_path / "rep"
+    out.mkdir()
+    (out / "stale.txt").write_text("old")
+    small = data.model_copy(update={"attacks": [], "classifications": []})
+    write_report(small, out, meshes.get)
+    assert not (out / "stale.txt").exists() and (out / "index.html").is_file()
+    before = (out / "index.html").read_text()
+
+    def broken(sha: str) -> None:
+        raise RuntimeError("disk gone")
+
+    with pytest.raises(RuntimeError):
+        write_report(data, out, broken, origin_shas={"box_a": origin_sha()})
+    assert (out / "index.html").read_text() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["rep"]
