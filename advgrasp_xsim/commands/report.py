@@ -25,12 +25,10 @@ def command(
     """Write the cross-engine robustness report (HTML, Markdown, figures, CSV tables) for a benchmark store."""
     if not store.is_file():
         raise UserError(f"--store {store} is not a file")
-    try:
-        from advgrasp_xsim.runner.store import load_benchmark_data
-    except ImportError as err:  # the runner is a separate part of the package
-        raise UserError(f"the benchmark runner's store reader is not available: {err}") from None
     from advgrasp_xsim.reports.benchmark.build import store_mesh_loader, write_report  # matplotlib: load late
+    from advgrasp_xsim.runner.store import load_benchmark_data, mesh_dir
 
     data = load_benchmark_data(store)
-    files = write_report(data, out, store_mesh_loader(store), title=title, paper_tables=paper_tables)
+    meshes = Path(data.mesh_dir) if data.mesh_dir else mesh_dir(store)
+    files = write_report(data, out, store_mesh_loader(meshes), title=title, paper_tables=paper_tables)
     typer.echo(f"wrote {files.html} and {files.markdown} ({files.figures} figures, {files.tables} tables)")

@@ -36,32 +36,16 @@ from advgrasp_xsim.reports.benchmark.transfer import transfer_section
 from advgrasp_xsim.runner.records import BenchmarkData
 
 MeshLoader = Callable[[str], "trimesh.Trimesh | None"]
-#: BenchmarkData fields that may map object name -> origin mesh sha256 (the runner's name for it).
-ORIGIN_MESH_FIELDS = ("origin_meshes", "origin_mesh_sha256", "object_meshes", "mesh_sha256_by_object")
-
-
-def origin_mesh_shas(data: BenchmarkData) -> dict[str, str]:
-    """object name -> sha256 of the original mesh in the store's mesh folder, when the store records it."""
-    for name in ORIGIN_MESH_FIELDS:
-        v = getattr(data, name, None)
-        if v is None and data.model_extra:
-            v = data.model_extra.get(name)
-        if isinstance(v, dict) and v:
-            return {str(k): str(s) for k, s in v.items()}
-    return {}
-
-
-def store_mesh_loader(store: Path) -> MeshLoader:
-    """sha -> mesh from `<store>.meshes/<sha>.obj` (or `meshes/<sha>.obj` beside the store); None if absent."""
-    folders = [Path(str(store) + ".meshes"), store.parent / "meshes"]
+def store_mesh_loader(folder: Path) -> MeshLoader:
+    """sha -> mesh from `<folder>/<sha>.obj` (the store's mesh folder, runner.store.mesh_path); None if absent."""
+    folder = Path(folder)
 
     def load(sha: str) -> trimesh.Trimesh | None:
-        for d in folders:
-            p = d / f"{sha}.obj"
-            if p.is_file():
-                mesh = trimesh.load(p, file_type="obj", force="mesh", process=False)
-                return mesh if isinstance(mesh, trimesh.Trimesh) else None
-        return None
+        p = folder / f"{sha}.obj"
+        if not p.is_file():
+            return None
+        mesh = trimesh.load(p, file_type="obj", force="mesh", process=False)
+        return mesh if isinstance(mesh, trimesh.Trimesh) else None
 
     return load
 
@@ -108,12 +92,12 @@ def build_document(data: BenchmarkData, load: MeshLoader, figdir: Path, title: s
                    paper: dict[str, Any] | None = None, paper_path: Path | None = None,
                    origin_shas: dict[str, str] | None = None) -> Document:
     """The report's content; figures are written into `figdir`. `origin_shas` (object -> original mesh sha256)
-    defaults to what the store records."""
+    defaults to the store's `origin_meshes`."""
     idx = BenchmarkIndex.build(data)
     outs = outcomes(idx)
     sections = [paper_section(idx, paper, paper_path),
                 cards_section(idx, outs, figdir, load, origin_shas if origin_shas is not None
-                              else origin_mesh_shas(data)),
+                              else data.origin_meshes),
                 transfer_section(idx, outs, figdir),
                 deformation_section(idx, figdir)]
     dnn = dnn_section(idx)

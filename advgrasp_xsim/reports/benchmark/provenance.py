@@ -14,7 +14,8 @@ def engine_versions(idx: BenchmarkIndex) -> dict[str, list[str]]:
     out: dict[str, set[str]] = defaultdict(set)
     for m in idx.data.measurements:
         if m.engine_version:
-            out[m.engine].add(m.engine_version)
+            v = m.engine_version
+            out[m.engine].add(v[len(m.engine):].strip() if v.lower().startswith(m.engine.lower()) else v)
     return {e: sorted(out.get(e, set())) for e in idx.engines}
 
 

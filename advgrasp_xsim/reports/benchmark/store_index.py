@@ -95,8 +95,12 @@ class BenchmarkIndex:
                       if (obj is None or k[0] == obj) and (gripper is None or g == gripper))
 
     def expected(self, name: str, default: tuple[str, ...]) -> tuple[str, ...]:
-        """A list the run asked for (run_settings[name], a list or a comma-separated string)."""
-        v = self.data.run_settings.get(name)
+        """A list the run asked for (run_settings[name] or run_settings['selection'][name]: a list or a
+        comma-separated string)."""
+        rs = self.data.run_settings
+        v = rs.get(name)
+        if v is None and isinstance(rs.get("selection"), dict):
+            v = rs["selection"].get(name)
         if isinstance(v, str):
             return tuple(x.strip() for x in v.split(",") if x.strip())
         if isinstance(v, (list, tuple)):

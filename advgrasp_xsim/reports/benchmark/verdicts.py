@@ -88,9 +88,10 @@ def classify(metric: str, delta: float | None, noise: float) -> Verdict:
     if delta is None:
         return Verdict.MISSING
     signed = delta * ATTACK_DIRECTION[metric]
-    if signed > noise:
+    edge = noise + 1e-9 * max(1.0, noise)  # values on the grid: 5.8 - 5.6 is two steps, not more
+    if signed > edge:
         return Verdict.SUCCEEDED
-    if signed < -noise:
+    if signed < -edge:
         return Verdict.EASIER
     return Verdict.NO_EFFECT
 
