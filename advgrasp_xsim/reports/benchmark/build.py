@@ -32,7 +32,7 @@ from advgrasp_xsim.reports.benchmark.outcomes import outcomes
 from advgrasp_xsim.reports.benchmark.provenance import engine_versions, package_versions, settings_hashes
 from advgrasp_xsim.reports.benchmark.store_index import BenchmarkIndex
 from advgrasp_xsim.reports.benchmark.tables import find_paper_tables, load_paper_tables, paper_section
-from advgrasp_xsim.reports.benchmark.transfer import transfer_section
+from advgrasp_xsim.reports.benchmark.transfer import headline, transfer_section
 from advgrasp_xsim.runner.records import BenchmarkData
 
 MeshLoader = Callable[[str], "trimesh.Trimesh | None"]
@@ -48,6 +48,20 @@ def store_mesh_loader(folder: Path) -> MeshLoader:
         return mesh if isinstance(mesh, trimesh.Trimesh) else None
 
     return load
+
+
+def _flat(settings: dict[str, Any], prefix: str = "") -> list[str]:
+    """Run settings as 'key=value' items: nested dicts dotted, lists comma-joined, None left out."""
+    out: list[str] = []
+    for k, v in sorted(settings.items()):
+        name = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out += _flat(v, name + ".") if v else []
+        elif isinstance(v, (list, tuple)):
+            out.append(f"{name}={','.join(str(x) for x in v)}")
+        elif v is not None:
+            out.append(f"{name}={v}")
+    return out
 
 
 def _status_block(idx: BenchmarkIndex) -> list[Block]:
@@ -75,7 +89,7 @@ def _status_block(idx: BenchmarkIndex) -> list[Block]:
                                       f"{', '.join(hashes.get(e, [])) or '—'}" for e in idx.engines) or "none"),
             "attack settings: " + (", ".join(hashes.get("attack", [])) or "—")]
     if d.run_settings:
-        prov.append("run: " + ", ".join(f"{k}={v}" for k, v in sorted(d.run_settings.items())))
+        prov.append("run: " + ", ".join(_flat(d.run_settings)))
     blocks: list[Block] = [ListBlock(prov),
                            Table("status", "What the store holds", header, rows,
                                  "Counts of records by status; invalid: the simulation went bad (never counted as "
@@ -103,7 +117,12 @@ def build_document(data: BenchmarkData, load: MeshLoader, figdir: Path, title: s
     dnn = dnn_section(idx)
     if dnn is not None:
         sections.append(dnn)
-    return Document(title, _status_block(idx), sections)
+    intro = _status_block(idx)
+    glance = headline(outs, idx.measured_engines, idx.methods, idx.metrics)
+    if glance is not None:
+        intro += [Paragraph("At a glance (attacks whose change exceeds the noise band, of those each engine "
+                            "judged; details in section 3):"), glance]
+    return Document(title, intro, sections)
 
 
 def _write_csv(t: Table, folder: Path) -> None:

@@ -15,7 +15,7 @@ max-width:1200px;padding:0 1em;color:#222;line-height:1.4}
 h1{font-size:1.6em}h2{font-size:1.3em;border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:2em}
 table{border-collapse:collapse;margin:.6em 0;font-size:.82em}
 th,td{border:1px solid #ccc;padding:.2em .45em;text-align:right;white-space:nowrap}
-th{background:#f2f2f2}td:first-child,th:first-child{text-align:left}
+th{background:#f2f2f2}th[colspan]{border-left:2px solid #999}td:first-child,th:first-child{text-align:left}
 caption{caption-side:top;text-align:left;font-weight:600;padding:.3em 0}
 .note{font-size:.75em;color:#555;max-width:1100px;margin:.1em 0 1em}
 .scroll{overflow-x:auto}

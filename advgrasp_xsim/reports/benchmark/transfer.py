@@ -104,6 +104,28 @@ def disagreements(outs: list[Outcome], engines: list[str]) -> list[Disagreement]
     return out
 
 
+def headline(outs: list[Outcome], engines: list[str], methods: list[str], metrics: list[str]) -> ListBlock | None:
+    """One line per method: in how many attacks each engine saw the attack work, per metric."""
+    items = []
+    for m in methods:
+        parts = []
+        for metric in metrics:
+            group = [o for o in outs if o.method == m and o.metric == metric and o.judged()]
+            if not group:
+                continue
+            per = []
+            for e in engines:
+                vs = [o.engines[e].verdict for o in group if e in o.engines and o.engines[e].verdict in
+                      (Verdict.SUCCEEDED, Verdict.NO_EFFECT, Verdict.EASIER)]
+                if vs:
+                    per.append(f"{e} {sum(v is Verdict.SUCCEEDED for v in vs)}/{len(vs)}")
+            if per:
+                parts.append(f"{METRIC_LABELS[metric]} " + ", ".join(per))
+        if parts:
+            items.append(f"{m}: attack succeeded in " + "; ".join(parts))
+    return ListBlock(items) if items else None
+
+
 def _frac(k: int, n: int) -> str:
     return f"{k}/{n} ({100.0 * k / n:.0f} %)" if n else "—"
 
