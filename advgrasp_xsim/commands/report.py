@@ -21,6 +21,8 @@ def command(
     title: str = typer.Option(DEFAULT_TITLE, "--title", help="the report's title"),
     paper_tables: Path | None = typer.Option(None, "--paper-tables", help="the paper's published tables (JSON); "
                                              "default $ADVGRASP_PAPER_TABLES or ../shared/paper/advgrasp_tables.json"),
+    shape_svg: bool = typer.Option(True, "--shape-svg/--no-shape-svg", help="also write each card's shape "
+                                   "picture as SVG (the largest files; the PNG is always written)"),
 ) -> None:
     """Write the cross-engine robustness report (HTML, Markdown, figures, CSV tables) for a benchmark store."""
     if not store.is_file():
@@ -30,5 +32,6 @@ def command(
 
     data = load_benchmark_data(store)
     meshes = Path(data.mesh_dir) if data.mesh_dir else mesh_dir(store)
-    files = write_report(data, out, store_mesh_loader(meshes), title=title, paper_tables=paper_tables)
+    files = write_report(data, out, store_mesh_loader(meshes), title=title, paper_tables=paper_tables,
+                         shape_svg=shape_svg)
     typer.echo(f"wrote {files.html} and {files.markdown} ({files.figures} figures, {files.tables} tables)")

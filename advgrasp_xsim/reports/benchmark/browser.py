@@ -72,11 +72,25 @@ def rendered_check(index_html: Path, timeout: float = 120.0) -> dict[str, Any]:
     return json.loads(m.group(1).replace("&quot;", '"').replace("&amp;", "&"))
 
 
-def screenshot(index_html: Path, png: Path, width: int = 1280, height: int = 1600, timeout: float = 120.0) -> Path:
-    """A PNG of the top of the rendered page."""
+def screenshot(index_html: Path, png: Path, width: int = 1280, height: int = 1600, timeout: float = 120.0,
+               section: str | None = None, open_cards: int = 0) -> Path:
+    """A PNG of the top of the rendered page; `section` (an anchor: tables, cards, agreement, ...) shows that
+    section alone at the top, `open_cards` unfolds the first cards. Works on a copy; the report is unchanged."""
+    page = Path(index_html).resolve()
+    html = page.read_text()
+    if section is not None:
+        css = f"<style>body>*:not(section):not(h1){{display:none}}section:not(#{section}){{display:none}}</style>"
+        html = html.replace("</head>", css + "</head>", 1)
+    for _ in range(open_cards):
+        html = html.replace("<details>", "<details open>", 1)
+    probe = page.with_name(f".{page.stem}.screenshot.html")
+    probe.write_text(html)
     png = Path(png).resolve()
-    r = _run([f"--screenshot={png}", f"--window-size={width},{height}", "--virtual-time-budget=5000",
-              Path(index_html).resolve().as_uri()], timeout)
+    try:
+        r = _run([f"--screenshot={png}", f"--window-size={width},{height}", "--virtual-time-budget=5000",
+                  probe.as_uri()], timeout)
+    finally:
+        probe.unlink(missing_ok=True)
     if not png.is_file():
         raise RuntimeError(f"chromium wrote no screenshot (exit {r.returncode}): {r.stderr[-2000:]}")
     return png

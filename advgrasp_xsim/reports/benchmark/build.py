@@ -90,38 +90,38 @@ def _status_block(idx: BenchmarkIndex) -> list[Block]:
             "attack settings: " + (", ".join(hashes.get("attack", [])) or "—")]
     if d.run_settings:
         prov.append("run: " + ", ".join(_flat(d.run_settings)))
-    blocks: list[Block] = [ListBlock(prov),
-                           Table("status", "What the store holds", header, rows,
-                                 "Counts of records by status; invalid: the simulation went bad (never counted as "
-                                 "a result); failed: the job raised, crashed or timed out.")]
     missing = idx.missing()
-    if missing:
-        blocks.append(Paragraph("Partial store, the report shows what is there. Missing: " + "; ".join(missing) + "."))
-    else:
-        blocks.append(Paragraph("Every job the store knows of is finished."))
+    blocks: list[Block] = [Paragraph("Partial store, the report shows what is there. Missing: " + "; ".join(missing)
+                                     + ".") if missing else Paragraph("Every job the store knows of is finished.")]
+    blocks += [ListBlock(prov),
+               Table("status", "What the store holds", header, rows,
+                     "Counts of records by status; invalid: the simulation went bad (never counted as a result); "
+                     "failed: the job raised, crashed or timed out.")]
     return blocks
 
 
 def build_document(data: BenchmarkData, load: MeshLoader, figdir: Path, title: str = DEFAULT_TITLE,
                    paper: dict[str, Any] | None = None, paper_path: Path | None = None,
-                   origin_shas: dict[str, str] | None = None) -> Document:
+                   origin_shas: dict[str, str] | None = None, shape_svg: bool = True) -> Document:
     """The report's content; figures are written into `figdir`. `origin_shas` (object -> original mesh sha256)
     defaults to the store's `origin_meshes`."""
     idx = BenchmarkIndex.build(data)
     outs = outcomes(idx)
     sections = [paper_section(idx, paper, paper_path),
                 cards_section(idx, outs, figdir, load, origin_shas if origin_shas is not None
-                              else data.origin_meshes),
+                              else data.origin_meshes, shape_svg),
                 transfer_section(idx, outs, figdir),
                 deformation_section(idx, figdir)]
     dnn = dnn_section(idx)
     if dnn is not None:
         sections.append(dnn)
-    intro = _status_block(idx)
+    status = _status_block(idx)
+    intro = status[:1]
     glance = headline(outs, idx.measured_engines, idx.methods, idx.metrics)
     if glance is not None:
         intro += [Paragraph("At a glance (attacks whose change exceeds the noise band, of those each engine "
                             "judged; details in section 3):"), glance]
+    intro += status[1:]
     return Document(title, intro, sections)
 
 
@@ -145,7 +145,8 @@ class ReportFiles:
 
 
 def write_report(data: BenchmarkData, out: Path, load: MeshLoader, title: str = DEFAULT_TITLE,
-                 paper_tables: Path | None = None, origin_shas: dict[str, str] | None = None) -> ReportFiles:
+                 paper_tables: Path | None = None, origin_shas: dict[str, str] | None = None,
+                 shape_svg: bool = True) -> ReportFiles:
     """Build the report into a temporary folder beside `out`, then rename it to `out`."""
     out = Path(out)
     if out.exists() and not out.is_dir():
@@ -164,7 +165,7 @@ def write_report(data: BenchmarkData, out: Path, load: MeshLoader, title: str = 
         figdir, tabdir = tmp / "figures", tmp / "tables"
         figdir.mkdir()
         tabdir.mkdir()
-        doc = build_document(data, load, figdir, title, paper, paper_path, origin_shas)
+        doc = build_document(data, load, figdir, title, paper, paper_path, origin_shas, shape_svg)
         tables = [t for t in doc.tables() if t.csv]
         for t in tables:
             _write_csv(t, tabdir)

@@ -75,7 +75,7 @@ def _origin_mesh(origin_shas: dict[str, str], obj: str, load: MeshLoader) -> tri
 
 
 def cards_section(idx: BenchmarkIndex, outs: list[Outcome], figdir: Path, load: MeshLoader,
-                  origin_shas: dict[str, str]) -> Section:
+                  origin_shas: dict[str, str], shape_svg: bool = True) -> Section:
     sec = Section("2. Robustness cards", "cards")
     groups: dict[tuple[GraspKey, str], list[Outcome]] = {}
     for o in outs:
@@ -114,7 +114,8 @@ def cards_section(idx: BenchmarkIndex, outs: list[Outcome], figdir: Path, load: 
         if a is not None and a.status == "done" and a.mesh_sha256:
             fig = figures.shape_figure(figdir, f"shape_{_slug(key, method)}", title,
                                        _origin_mesh(origin_shas, key[0], cached), cached(a.mesh_sha256),
-                                       a.result.get("contacts_before"), a.result.get("contacts_after"))
+                                       a.result.get("contacts_before"), a.result.get("contacts_after"),
+                                       svg=shape_svg)
         if fig is not None:
             blocks.append(fig)
             pictures += 1

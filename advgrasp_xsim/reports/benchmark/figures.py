@@ -8,6 +8,7 @@ The meshes are drawn rasterised inside the SVG so the vector file stays the size
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +19,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import trimesh  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
+from PIL import Image  # noqa: E402
 
 from advgrasp_xsim.reports.benchmark.document import Figure  # noqa: E402
 
@@ -25,13 +27,23 @@ DPI = 80
 ENGINE_COLOURS = {"pybullet": "#1f77b4", "mujoco": "#ff7f0e", "sapien": "#2ca02c", "analytic": "#7f7f7f"}
 
 
-def _save(fig: Any, figures: Path, name: str, caption: str) -> Figure:
+def _save(fig: Any, figures: Path, name: str, caption: str, svg: bool = True, palette: bool = False) -> Figure:
+    """PNG (and SVG); `palette`: a 256-colour PNG, 40 % of the size for the shaded shape pictures."""
     figures.mkdir(parents=True, exist_ok=True)
-    png, svg = figures / f"{name}.png", figures / f"{name}.svg"
-    fig.savefig(png, dpi=DPI, bbox_inches="tight", metadata={"Software": None})
-    fig.savefig(svg, dpi=DPI, bbox_inches="tight", metadata={"Date": None})
+    png = figures / f"{name}.png"
+    if palette:
+        buf = io.BytesIO()
+        fig.savefig(buf, dpi=DPI, bbox_inches="tight", format="png")
+        buf.seek(0)
+        with Image.open(buf) as im:
+            im.convert("RGB").quantize(256, method=Image.Quantize.MEDIANCUT).save(png, optimize=True)
+    else:
+        fig.savefig(png, dpi=DPI, bbox_inches="tight", metadata={"Software": None})
+    svg_path = figures / f"{name}.svg" if svg else None
+    if svg_path is not None:
+        fig.savefig(svg_path, dpi=DPI, bbox_inches="tight", metadata={"Date": None})
     plt.close(fig)
-    return Figure(name, caption, png, svg)
+    return Figure(name, caption, png, svg_path)
 
 
 def displacement(original: trimesh.Trimesh, adversarial: trimesh.Trimesh) -> np.ndarray | None:
@@ -82,7 +94,7 @@ def _draw(ax: Any, mesh: trimesh.Trimesh, colours: np.ndarray | None, contacts: 
 
 def shape_figure(figures: Path, name: str, title: str, original: trimesh.Trimesh | None,
                  adversarial: trimesh.Trimesh | None, contacts_before: list[list[float]] | None,
-                 contacts_after: list[list[float]] | None) -> Figure | None:
+                 contacts_after: list[list[float]] | None, svg: bool = True) -> Figure | None:
     """Original and adversarial shape with contacts; displacement (mm) as colour. None without both meshes."""
     if original is None or adversarial is None:
         return None
@@ -116,7 +128,7 @@ def shape_figure(figures: Path, name: str, title: str, original: trimesh.Trimesh
     fig.colorbar(sm, cax=cax, label="displacement (mm)")
     fig.suptitle(title, fontsize=10)
     return _save(fig, figures, name, f"{title}: original and adversarial shape, contacts in red, "
-                                     "displacement in mm as colour")
+                                     "displacement in mm as colour", svg, palette=True)
 
 
 def deformation_chart(figures: Path, rows: list[dict[str, Any]], methods: list[str]) -> Figure | None:

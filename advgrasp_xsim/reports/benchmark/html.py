@@ -4,18 +4,21 @@ no external resource, so the page opens anywhere without a network."""
 from __future__ import annotations
 
 import base64
+import re
 from html import escape
 
 from advgrasp_xsim.reports.benchmark.document import (Block, Details, Document, Figure, ListBlock, Paragraph,
                                                       Section, Table)
 
+#: Cells that read as numbers ('12.40', '>50.00', '+0.20', '±0.40', '2/3 (67 %)', '—') are right-aligned.
+NUMERIC = re.compile(r"^([<>]?[-+±]?\d[\d.,]*(\*| \(\d+\)|\*? \(\d+\)|/\d+ \(\d+ %\))?|—)$")
 CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Roboto,Helvetica,Arial,sans-serif;margin:2em auto;
 max-width:1200px;padding:0 1em;color:#222;line-height:1.4}
 h1{font-size:1.6em}h2{font-size:1.3em;border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:2em}
 table{border-collapse:collapse;margin:.6em 0;font-size:.82em}
-th,td{border:1px solid #ccc;padding:.2em .45em;text-align:right;white-space:nowrap}
-th{background:#f2f2f2}th[colspan]{border-left:2px solid #999}td:first-child,th:first-child{text-align:left}
+th,td{border:1px solid #ccc;padding:.2em .45em;text-align:left;white-space:nowrap}td.n{text-align:right}
+th{background:#f2f2f2}th[colspan]{border-left:2px solid #999}
 caption{caption-side:top;text-align:left;font-weight:600;padding:.3em 0}
 .note{font-size:.75em;color:#555;max-width:1100px;margin:.1em 0 1em}
 .scroll{overflow-x:auto}
@@ -34,8 +37,12 @@ def table_html(t: Table) -> str:
                      + "</tr>")
     parts.append("<tr>" + "".join(f"<th>{escape(h)}</th>" for h in t.header) + "</tr></thead><tbody>")
     for row in t.rows:
-        parts.append("<tr>" + "".join(f"<td><b>{escape(c.text)}</b></td>" if c.bold and c.text
-                                      else f"<td>{escape(c.text)}</td>" for c in row) + "</tr>")
+        cells = []
+        for c in row:
+            cls = ' class="n"' if NUMERIC.match(c.text) else ""
+            body = f"<b>{escape(c.text)}</b>" if c.bold and c.text else escape(c.text)
+            cells.append(f"<td{cls}>{body}</td>")
+        parts.append("<tr>" + "".join(cells) + "</tr>")
     parts.append("</tbody></table></div>")
     if t.note:
         parts.append(f'<p class="note">{escape(t.note)}</p>')

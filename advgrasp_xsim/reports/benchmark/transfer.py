@@ -45,9 +45,12 @@ def _harder(metric: str, diff: float, noise: float) -> str | None:
 
 
 def _explain_engine(o: Outcome, e: str, others: list[str]) -> tuple[Deviation, ...]:
-    """Engine-specific deviations whose direction matches e's values against the other engines' median."""
+    """Engine-specific deviations whose direction matches e's MinGF against the other engines' median (the
+    deviations are measured on MinGF, so other metrics are not labelled with them)."""
     c = o.engines[e]
     found: list[Deviation] = []
+    if o.metric != "mingf":
+        return ()
     for rec_attr in ("origin", "adversarial"):
         mine = effective_value(getattr(c, rec_attr))
         theirs = [effective_value(getattr(o.engines[x], rec_attr)) for x in others]
@@ -65,9 +68,10 @@ def _explain_analytic(o: Outcome, e: str) -> tuple[Deviation, ...]:
     """Deviations that explain an engine departing from the analytic prediction.
 
     The attack worked analytically but not in the engine: the convex pieces fill its dents (convex-hull-fill).
-    Otherwise the engine's adversarial value departs from the analytic one in a direction an engine-specific
-    deviation names; a deviation of every engine (off-centre-tilt) also needs the same departure on the
-    original, so it is a property of the grasp and not of the attack.
+    Otherwise (MinGF only: the deviations are measured on it) the engine's adversarial value departs from the
+    analytic one in a direction an engine-specific deviation names; a deviation of every engine
+    (off-centre-tilt) also needs the same departure on the original, so it is a property of the grasp and not
+    of the attack.
     """
     c = o.engines[e]
     a = o.analytic
@@ -76,7 +80,7 @@ def _explain_analytic(o: Outcome, e: str) -> tuple[Deviation, ...]:
     if a.verdict is Verdict.SUCCEEDED and c.verdict is Verdict.NO_EFFECT:
         return tuple(d for d in DEVIATIONS if d.key == "convex-hull-fill" and e in d.engines)
     sim_adv, sim_org = effective_value(c.adversarial), effective_value(c.origin)
-    if sim_adv is None or a.adversarial is None:
+    if o.metric != "mingf" or sim_adv is None or a.adversarial is None:
         return ()
     d_adv = _harder(o.metric, sim_adv - a.adversarial, c.band)
     d_org = None if sim_org is None or a.origin is None else _harder(o.metric, sim_org - a.origin, c.band)
