@@ -29,7 +29,8 @@ from advgrasp_xsim.reports.benchmark.document import DEFAULT_TITLE, Block, Docum
 from advgrasp_xsim.reports.benchmark.html import render_html
 from advgrasp_xsim.reports.benchmark.markdown import render_markdown
 from advgrasp_xsim.reports.benchmark.outcomes import outcomes
-from advgrasp_xsim.reports.benchmark.provenance import engine_versions, package_versions, settings_hashes
+from advgrasp_xsim.reports.benchmark.provenance import (engine_versions, package_versions, provenance_note,
+                                                        settings_hashes)
 from advgrasp_xsim.reports.benchmark.store_index import BenchmarkIndex
 from advgrasp_xsim.reports.benchmark.tables import find_paper_tables, load_paper_tables, paper_section
 from advgrasp_xsim.reports.benchmark.transfer import headline, transfer_section
@@ -96,7 +97,7 @@ def _status_block(idx: BenchmarkIndex) -> list[Block]:
     blocks += [ListBlock(prov),
                Table("status", "What the store holds", header, rows,
                      "Counts of records by status; invalid: the simulation went bad (never counted as a result); "
-                     "failed: the job raised, crashed or timed out.")]
+                     "failed: the job raised, crashed or timed out. " + provenance_note(idx, "counts of records"))]
     return blocks
 
 

@@ -134,7 +134,7 @@ def _set_table(idx: BenchmarkIndex, which: str, set_name: str, cells: dict[tuple
                 best = strongest(m, vals)
                 for v in variants:
                     c = cells.get((obj, g, m, v), CellValue(None, 0))
-                    text = _fmt(m, c) if not paper else ("—" if c.mean is None else f"{c.mean:g}")
+                    text = _fmt(m, c) if not paper else ("—" if c.mean is None else f"{c.mean:.1f}")
                     row.append(Cell(text, bold=(v in best)))
                     if (obj, g, m, v) in cells:
                         csv_rows.append([set_name, obj, g, m, METRIC_UNITS[m], v, c.mean, c.n, c.bounded,
@@ -183,7 +183,7 @@ def paper_section(idx: BenchmarkIndex, paper: dict[str, Any] | None, paper_path:
             sec.blocks.append(_set_table(idx, which, e, cells, variants))
         if paper is not None and which in paper:
             cells = {}
-            for obj in idx.objects:
+            for obj in sorted(set(idx.objects) | set(idx.expected("objects", ()))):
                 for g in GRIPPERS:
                     for m in metrics:
                         for v in VARIANTS:
