@@ -137,7 +137,11 @@ def deformation_chart(figures: Path, rows: list[dict[str, Any]], methods: list[s
         return None
     objects = sorted({r["object"] for r in rows})
     measures = (("chamfer_m", "Chamfer"), ("hausdorff_m", "Hausdorff"), ("l2_m", "l2"))
-    fig, axes = plt.subplots(1, 3, figsize=(max(7.0, 1.0 + 0.9 * len(objects) * 1.0) * 1.2, 3.3), sharey=False)
+    if len(objects) <= 4:  # side by side
+        fig, axes = plt.subplots(1, 3, figsize=(max(7.0, 2.2 * len(objects) + 1.0), 3.3))
+    else:  # stacked, one wide panel per measure
+        fig, axes = plt.subplots(3, 1, figsize=(max(7.0, 0.5 * len(objects) * max(1, len(methods)) / 2 + 1.5),
+                                                8.5))
     width = 0.8 / max(1, len(methods))
     x = np.arange(len(objects))
     for ax, (field, label) in zip(axes, measures):
