@@ -20,8 +20,10 @@ from pathlib import Path
 
 import pytest
 
+from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.reports.benchmark.build import build_document, write_report
 from advgrasp_xsim.reports.benchmark.document import Details, Document, Figure, Table
+from advgrasp_xsim.reports.benchmark.tables import find_paper_tables
 from advgrasp_xsim.runner.records import BenchmarkData
 
 from .fixture_store import fixture_data, origin_sha
@@ -258,3 +260,16 @@ def test_atomic_replace_and_failure_keeps_old(tmp_path: Path) -> None:
         write_report(data, out, broken, origin_shas={"box_a": origin_sha()})
     assert (out / "index.html").read_text() == before
     assert [p.name for p in tmp_path.iterdir()] == ["rep"]
+
+
+def test_paper_tables_option_and_default(tmp_path: Path, paper_file: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    data, _ = fixture_data()
+    with pytest.raises(UserError, match="--paper-tables .* is not a file"):
+        write_report(data, tmp_path / "rep", lambda sha: None, paper_tables=tmp_path / "none.json")
+    assert list(tmp_path.iterdir()) == []
+    monkeypatch.setenv("ADVGRASP_PAPER_TABLES", str(paper_file))
+    assert find_paper_tables(None) == paper_file
+    monkeypatch.setenv("ADVGRASP_PAPER_TABLES", str(tmp_path / "absent.json"))
+    write_report(data, tmp_path / "rep", lambda sha: None)
+    md = (tmp_path / "rep" / "REPORT.md").read_text()
+    assert "The paper's published values are absent" in md and "absent.json not found" in md
