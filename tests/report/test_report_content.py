@@ -214,6 +214,8 @@ def test_outputs_self_contained_and_complete(report: tuple[Path, Document]) -> N
     srcs = re.findall(r'src="([^"]*)"', html)
     assert len(srcs) == 8 and all(s.startswith("data:image/png;base64,") for s in srcs)
     assert "unfinished jobs: 4 pending" in md and "method ags has no finished attack" in md
+    assert "- attack ags failed: worker crashed (signal 11) (x3)" in md
+    assert "- mingf invalid (sapien): object left the gripper's workspace (x1)" in md
     assert "- alc: attack succeeded in MinGF pybullet 2/3, mujoco 3/3, sapien 1/3; MaxLM pybullet 3/3" in md
     shown = [t for t in doc.tables() if t.csv]
     # (the written report also has the paper's two reference tables; `doc` was built without them)

@@ -98,6 +98,9 @@ def _status_block(idx: BenchmarkIndex) -> list[Block]:
                Table("status", "What the store holds", header, rows,
                      "Counts of records by status; invalid: the simulation went bad (never counted as a result); "
                      "failed: the job raised, crashed or timed out. " + provenance_note(idx, "counts of records"))]
+    reasons = idx.failure_reasons()
+    if reasons:
+        blocks += [Paragraph("Why records failed or are invalid:"), ListBlock(reasons)]
     return blocks
 
 

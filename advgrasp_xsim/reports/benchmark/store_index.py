@@ -134,6 +134,23 @@ class BenchmarkIndex:
             out.append(f"{self.duplicates} duplicate records for one slot (first finished one used)")
         return out
 
+    def failure_reasons(self, limit: int = 12) -> list[str]:
+        """The most frequent reasons of failed and invalid records: 'kind status (engine): reason xN'."""
+        counts: Counter[str] = Counter()
+        for a in self.data.attacks:
+            if a.status in ("failed", "invalid"):
+                counts[f"attack {a.method} {a.status}: {a.reason or 'no reason recorded'}"] += 1
+        for m in self.data.measurements:
+            if m.status in ("failed", "invalid"):
+                counts[f"{m.metric} {m.status} ({m.engine}): {m.reason or 'no reason recorded'}"] += 1
+        for c in self.data.classifications:
+            if c.status in ("failed", "invalid"):
+                counts[f"classifier {c.status}: {c.reason or 'no reason recorded'}"] += 1
+        items = [f"{k} (x{n})" for k, n in counts.most_common(limit)]
+        if len(counts) > limit:
+            items.append(f"... and {len(counts) - limit} other reasons")
+        return items
+
     # --- lookups ---------------------------------------------------------------------------------------------
     def measurement(self, key: GraspKey, variant: str, engine: str, metric: str) -> MeasurementRecord | None:
         return self.measurements.get((key, variant, engine, metric))
