@@ -95,12 +95,12 @@ def build_record(job: JobSpec, out: dict[str, Any], mesh_sha: str | None) -> dic
         **out.get("record", {})}
     if job.kind == "attack":
         rec.update(method=s["method"], mesh_sha256=mesh_sha)
-        rec.setdefault("seconds", out.get("wall_seconds"))
+        rec.setdefault("seconds", rec.get("job_seconds"))
     elif job.kind == "measure":
         rec.update(variant=s["variant"], attack_key=s["attack_key"], engine=s["engine"], metric=s["metric"],
                    mode=s["mode"], fingertip=s["fingertip"], contact_model=s["contact_model"], mesh_sha256=mesh_sha)
         rec.setdefault("engine_version", s.get("engine_version"))
-        rec.setdefault("wall_seconds", out.get("wall_seconds"))
+        rec.setdefault("wall_seconds", rec.get("job_seconds"))
     else:
         rec.update(variant=s["variant"], attack_key=s["attack_key"], classifier=s["classifier"],
                    threshold=s["threshold"])
@@ -253,7 +253,7 @@ def _run(cfg: RunConfig, sel: Selection, st: Settings, suite: Suite, jobs: list[
     try:
         while executor is not None and (ready_attacks or any(ready_scenes.values()) or running):
             for slot, last_scene in executor.idle():
-                j = _pick(last_scene, ready_attacks, ready_scenes, {x.scene for x in running.values()})
+                j = _pick(last_scene, ready_attacks, ready_scenes, list(running.values()), executor.slots)
                 if j is None:
                     break
                 meshes = {"origin": origin[j.spec["object"]["name"]]}
@@ -301,18 +301,27 @@ def _attack_mesh(store: Store, path: Path, key: str) -> str | None:
 
 
 def _pick(last_scene: str | None, attacks: deque[JobSpec], scenes: dict[str, deque[JobSpec]],
-          busy_scenes: set[str | None]) -> JobSpec | None:
-    """Next job for an idle worker: its last scene's, else an attack, else a scene no other worker holds."""
+          busy: list[JobSpec], slots: int) -> JobSpec | None:
+    """Next job for an idle worker: its last scene's; else an attack while at most half the workers are on
+    attacks (attacks unlock measurements, measurements give early results); else a job on a mesh no other
+    worker is on (a new mesh is decomposed once, not by two workers at the same time); else any."""
     if last_scene is not None and scenes.get(last_scene):
         return scenes[last_scene].popleft()
-    if attacks:
+    if attacks and (2 * sum(j.kind == "attack" for j in busy) < slots or not any(scenes.values())):
         return attacks.popleft()
+    busy_meshes = {j.mesh_id for j in busy}
+    busy_scenes = {j.scene for j in busy}
     fallback = None
+    if not any(scenes.values()):
+        return attacks.popleft() if attacks else None
     for scene, q in scenes.items():
         if q:
-            if scene not in busy_scenes:
+            if q[0].mesh_id not in busy_meshes:
                 return q.popleft()
-            fallback = fallback or q
+            if scene not in busy_scenes:
+                fallback = fallback or q
+    if fallback is None:
+        fallback = next((q for q in scenes.values() if q), None)
     return fallback.popleft() if fallback else None
 
 
