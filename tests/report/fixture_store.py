@@ -104,7 +104,8 @@ def fixture_data() -> tuple[BenchmarkData, dict[str, trimesh.Trimesh]]:
                 mesh_sha256=mesh_sha(adv), lc_before=0.85, lc_after=0.60 if method == "alc" else 0.55,
                 gs_before=0.30, gs_after=0.20, chamfer_m=float(disp.mean() / 2), hausdorff_m=float(disp.max()),
                 l2_m=float(np.sqrt((disp ** 2).mean())), diagonal_m=float(np.linalg.norm(box.extents)),
-                evaluations=350 + rank, seconds=12.5 * rank, package_version="0.1.0",
+                evaluations=350 + rank, seconds=12.5 * rank, job_seconds=15.0 * rank, cpu_seconds=12.0 * rank,
+                package_version="0.1.0",
                 result={"contacts_before": contacts, "contacts_after": contacts}))
         for variant in ("origin", "alc", "advgrasp"):
             ak = keys.get(variant)

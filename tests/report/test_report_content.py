@@ -195,7 +195,7 @@ def test_deformation_and_dnn(report: tuple[Path, Document]) -> None:
     _, doc = report
     d = _table(doc, "attacks")
     row = next([c.text for c in r] for r in d.rows if r[0].text == "box_a dexnet #2" and r[1].text == "advgrasp")
-    assert row[4] == "2.00" and row[6:] == ["352", "25.0"]  # Hausdorff mm; evaluations; seconds
+    assert row[4] == "2.00" and row[6:] == ["352", "25.0", "30.0", "24.0"]  # Hausdorff mm; evaluations; s
     p = _table(doc, "dnn_proportions")
     assert [c.text for c in p.rows[0]] == ["pointnetgpd", "original", "3/3 (100 %)", "3/3 (100 %)"]
     assert [c.text for c in p.rows[1]] == ["pointnetgpd", "adversarial", "1/3 (33 %)", "1/3 (33 %)"]

@@ -52,15 +52,21 @@ def deformation_section(idx: BenchmarkIndex, figdir: Path) -> Section:
                             ["object", "method", "attacks", "chamfer_m", "hausdorff_m", "l2_m", "evaluations",
                              "seconds"], csv_summary))
     per, csv_per = [], []
+
+    def sec_text(x: float | None) -> str:
+        return "—" if x is None else f"{x:.1f}"
+
     for a in attacks:
+        job_s, cpu_s = a.job_seconds, a.cpu_seconds
         per.append([grasp_label(grasp_key(a)), a.method, a.seed, _mm(a.chamfer_m), _mm(a.hausdorff_m), _mm(a.l2_m),
-                    "—" if a.evaluations is None else a.evaluations,
-                    "—" if a.seconds is None else f"{a.seconds:.1f}"])
+                    "—" if a.evaluations is None else a.evaluations, sec_text(a.seconds), sec_text(job_s),
+                    sec_text(cpu_s)])
         csv_per.append([a.grasp.object, a.grasp.family, a.grasp.rank, a.method, a.seed, a.chamfer_m, a.hausdorff_m,
-                        a.l2_m, a.diagonal_m, a.evaluations, a.seconds])
-    sec.blocks.append(Table("attacks", "Each attack: deformation, evaluations and seconds",
+                        a.l2_m, a.diagonal_m, a.evaluations, a.seconds, job_s, cpu_s])
+    sec.blocks.append(Table("attacks", "Each attack: deformation, evaluations and seconds (the attack's own time; "
+                                       "the whole job's wall and CPU time in its worker)",
                             ["grasp", "method", "seed", "Chamfer (mm)", "Hausdorff (mm)", "l2 (mm)", "evaluations",
-                             "seconds"], per, note,
+                             "attack s", "job s", "CPU s"], per, note,
                             ["object", "family", "rank", "method", "seed", "chamfer_m", "hausdorff_m", "l2_m",
-                             "diagonal_m", "evaluations", "seconds"], csv_per))
+                             "diagonal_m", "evaluations", "seconds", "job_seconds", "cpu_seconds"], csv_per))
     return sec
