@@ -238,6 +238,8 @@ def test_partial_and_empty_stores(tmp_path: Path, paper_file: Path) -> None:
     assert "method advgrasp has no finished attack" in md
     assert "1 card(s) have no picture" in md
     assert "5. DNN vs physics" not in md
+    assert "No attack has both its original and its adversarial measurement in one engine yet" in md
+    assert "Transfer and agreement per method and metric" not in md  # no empty table
     empty = tmp_path / "empty"
     write_report(BenchmarkData(store="x.sqlite"), empty, lambda sha: None, paper_tables=paper_file)
     md = (empty / "REPORT.md").read_text()

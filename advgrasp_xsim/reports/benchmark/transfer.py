@@ -182,6 +182,10 @@ def transfer_section(idx: BenchmarkIndex, outs: list[Outcome], figdir: Path) -> 
                 csv += [k, len(pairs)]
             rows.append(row)
             csv_rows.append(csv)
+    if not rows:
+        sec.blocks.append(Paragraph("No attack has both its original and its adversarial measurement in one engine "
+                                    "yet: nothing to compare."))
+        return sec
     csv_header = ["method", "metric"] + [f"{e}_{x}" for e in engines for x in ("succeeded", "judged")]
     csv_header += ["analytic_succeeded", "analytic_judged", "all_agree", "all_judged", "fleiss_kappa"]
     csv_header += [f"analytic_eq_{e}_{x}" for e in engines for x in ("agree", "pairs")]
