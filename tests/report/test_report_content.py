@@ -277,3 +277,15 @@ def test_paper_tables_option_and_default(tmp_path: Path, paper_file: Path, monke
     write_report(data, tmp_path / "rep", lambda sha: None)
     md = (tmp_path / "rep" / "REPORT.md").read_text()
     assert "The paper's published values are absent" in md and "absent.json not found" in md
+
+
+@pytest.mark.parametrize("keep", [2, 3, 5, 7])
+def test_any_partial_store_gives_a_report_without_empty_tables(tmp_path: Path, keep: int) -> None:
+    """Every keep-th record only (as a run still going might hold): the report builds, no shown table is empty."""
+    data, _ = fixture_data()
+    part = data.model_copy(update={"attacks": data.attacks[::keep], "measurements": data.measurements[::keep],
+                                   "classifications": data.classifications[::keep]})
+    doc = build_document(part, lambda sha: None, tmp_path)
+    empty = [t.name for t in doc.tables() if not t.hidden and not t.rows]
+    assert empty == []
+    assert len(doc.sections) >= 4
