@@ -229,7 +229,7 @@ def test_outputs_self_contained_and_complete(report: tuple[Path, Document]) -> N
 
 def test_partial_and_empty_stores(tmp_path: Path, paper_file: Path) -> None:
     data, meshes = fixture_data()
-    only = [m for m in data.measurements if m.variant == "origin" and m.engine == "pybullet"]
+    only = [m for m in data.measurements if m.variant == "origin" and m.engine == "pybullet" and m.metric != "hold"]
     partial = data.model_copy(update={"measurements": only, "attacks": data.attacks[:1], "classifications": []})
     out = tmp_path / "partial"
     write_report(partial, out, lambda sha: None, paper_tables=paper_file)
@@ -237,7 +237,7 @@ def test_partial_and_empty_stores(tmp_path: Path, paper_file: Path) -> None:
     assert "engine mujoco was asked for but has no finished measurement" in md
     assert "method advgrasp has no finished attack" in md
     assert "1 card(s) have no picture" in md
-    assert "5. DNN vs physics" not in md
+    assert "5. DNN vs physics" not in md  # neither classifier nor hold records
     assert "No attack has both its original and its adversarial measurement in one engine yet" in md
     assert "Transfer and agreement per method and metric" not in md  # no empty table
     empty = tmp_path / "empty"
@@ -245,6 +245,14 @@ def test_partial_and_empty_stores(tmp_path: Path, paper_file: Path) -> None:
     md = (empty / "REPORT.md").read_text()
     assert "No adversarial object in the store yet." in md and "No finished attack in the store yet." in md
     assert "no measurement of MinGF or MaxLM in the store" in md
+
+
+def test_physics_side_without_classifier(tmp_path: Path) -> None:
+    data, _ = fixture_data()
+    doc = build_document(data.model_copy(update={"classifications": []}), lambda sha: None, tmp_path)
+    t = _table(doc, "physics_hold")
+    # PyBullet hold trials: the three originals held; on ALC only dexnet #2 held
+    assert [[c.text for c in r] for r in t.rows] == [["original", "3/3 (100 %)"], ["adversarial", "1/3 (33 %)"]]
 
 
 def test_atomic_replace_and_failure_keeps_old(tmp_path: Path) -> None:

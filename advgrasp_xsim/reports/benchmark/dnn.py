@@ -18,17 +18,41 @@ def _pct(k: int, n: int) -> str:
     return f"{k}/{n} ({100.0 * k / n:.0f} %)" if n else "—"
 
 
+def _physics_only(idx: BenchmarkIndex, holds: dict, engines: list[str], note: str) -> Table:  # type: ignore[type-arg]
+    """Held proportions of the original and the adversarial grasps per engine (no classifier to compare)."""
+    rows, csv_rows = [], []
+    for group, variants in (("original", ("origin",)), ("adversarial", tuple(idx.methods))):
+        row: list[object] = [group]
+        csv: list[object] = [group]
+        for e in engines:
+            valid = [h for (g, v, eng), h in holds.items() if eng == e and v in variants and h.status == "done"
+                     and h.held is not None]
+            k = sum(bool(h.held) for h in valid)
+            row.append(_pct(k, len(valid)))
+            csv += [k, len(valid)]
+        rows.append(row)
+        csv_rows.append(csv)
+    return Table("physics_hold", "Proportion of grasps held by physics (no classifier records)",
+                 ["grasps"] + [f"held in {e}" for e in engines], rows, note,
+                 ["grasps"] + [f"{e}_{x}" for e in engines for x in ("held", "valid")], csv_rows)
+
+
 def dnn_section(idx: BenchmarkIndex) -> Section | None:
     classified = [c for c in idx.classifications.values() if c.status == "done" and c.good is not None]
-    if not idx.data.classifications:
-        return None
-    sec = Section("5. DNN vs physics", "dnn")
-    if not classified:
-        sec.blocks.append(Paragraph(f"{len(idx.data.classifications)} classifier records, none finished."))
-        return sec
     holds = {(k[0], k[1], k[2]): m for k, m in idx.measurements.items() if k[3] == "hold"}
     engines = sorted({k[2] for k in holds}, key=lambda e: idx.engines.index(e) if e in idx.engines else 99)
     note = provenance_note(idx, "counts of grasps; hold: 50 N per finger, 1 kg, bad beyond 0.03 m or 10 degrees")
+    if not idx.data.classifications and not holds:
+        return None
+    sec = Section("5. DNN vs physics", "dnn")
+    if not idx.data.classifications:
+        sec.blocks.append(Paragraph("No classifier records in the store (bench run --classifier adds them): "
+                                    "physics' side only."))
+        sec.blocks.append(_physics_only(idx, holds, engines, note))
+        return sec
+    if not classified:
+        sec.blocks.append(Paragraph(f"{len(idx.data.classifications)} classifier records, none finished."))
+        return sec
     prop_rows, prop_csv, conf_rows, conf_csv = [], [], [], []
     for clf in sorted({c.classifier for c in classified}):
         for group, variants in (("original", ("origin",)), ("adversarial", tuple(idx.methods))):
