@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from advgrasp_xsim.reports.benchmark.store_index import BenchmarkIndex, GraspKey
-from advgrasp_xsim.reports.benchmark.verdicts import Change, Verdict, band, classify, compare
+from advgrasp_xsim.reports.benchmark.verdicts import JUDGED, Change, Verdict, band, classify, compare
 from advgrasp_xsim.runner.records import AttackRecord, MeasurementRecord
 
 
@@ -35,7 +35,8 @@ class Outcome:
     analytic: AnalyticChange | None = None
 
     def judged(self) -> dict[str, Verdict]:
-        return {e: c.verdict for e, c in self.engines.items() if c.verdict is not Verdict.MISSING}
+        """engine -> verdict, for the engines that judged this attack (a missing measurement is no judgement)."""
+        return {e: c.verdict for e, c in self.engines.items() if c.verdict in JUDGED}
 
 
 def _analytic(metric: str, origin: list[MeasurementRecord | None], adv: list[MeasurementRecord | None]) -> AnalyticChange:

@@ -22,8 +22,8 @@ from advgrasp_xsim.reports.benchmark.kappa import fleiss_kappa
 from advgrasp_xsim.reports.benchmark.outcomes import Outcome
 from advgrasp_xsim.reports.benchmark.provenance import provenance_note
 from advgrasp_xsim.reports.benchmark.store_index import BenchmarkIndex, grasp_label
-from advgrasp_xsim.reports.benchmark.verdicts import (ATTACK_DIRECTION, METRIC_LABELS, METRIC_UNITS, Verdict,
-                                                      display_value, effective_value)
+from advgrasp_xsim.reports.benchmark.verdicts import (ATTACK_DIRECTION, MEASURED, METRIC_LABELS, METRIC_UNITS,
+                                                      Verdict, display_value, effective_value)
 
 
 @dataclass(frozen=True)
@@ -119,8 +119,7 @@ def headline(outs: list[Outcome], engines: list[str], methods: list[str], metric
                 continue
             per = []
             for e in engines:
-                vs = [o.engines[e].verdict for o in group if e in o.engines and o.engines[e].verdict in
-                      (Verdict.SUCCEEDED, Verdict.NO_EFFECT, Verdict.EASIER)]
+                vs = [o.engines[e].verdict for o in group if e in o.engines and o.engines[e].verdict in MEASURED]
                 if vs:
                     per.append(f"{e} {sum(v is Verdict.SUCCEEDED for v in vs)}/{len(vs)}")
             if per:
@@ -154,8 +153,7 @@ def transfer_section(idx: BenchmarkIndex, outs: list[Outcome], figdir: Path) -> 
             row: list[object] = [m, METRIC_LABELS[metric]]
             csv: list[object] = [m, metric]
             for e in engines:
-                vs = [o.engines[e].verdict for o in group if e in o.engines and o.engines[e].verdict in
-                      (Verdict.SUCCEEDED, Verdict.NO_EFFECT, Verdict.EASIER)]
+                vs = [o.engines[e].verdict for o in group if e in o.engines and o.engines[e].verdict in MEASURED]
                 k = sum(v is Verdict.SUCCEEDED for v in vs)
                 fractions[(m, metric, e)] = (k, len(vs))
                 row.append(_frac(k, len(vs)))
@@ -176,7 +174,7 @@ def transfer_section(idx: BenchmarkIndex, outs: list[Outcome], figdir: Path) -> 
             for e in engines:
                 pairs = [(o.analytic.verdict, o.engines[e].verdict) for o in group if e in o.engines
                          and o.analytic is not None and o.analytic.verdict is not Verdict.MISSING
-                         and o.engines[e].verdict in (Verdict.SUCCEEDED, Verdict.NO_EFFECT, Verdict.EASIER)]
+                         and o.engines[e].verdict in MEASURED]
                 k = sum(a is s for a, s in pairs)
                 row.append(_frac(k, len(pairs)))
                 csv += [k, len(pairs)]

@@ -38,6 +38,8 @@ class Verdict(str, Enum):
 
 #: The verdicts that count as an engine's judgement (kappa, agreement); MISSING is not one.
 JUDGED: tuple[Verdict, ...] = (Verdict.SUCCEEDED, Verdict.NO_EFFECT, Verdict.EASIER, Verdict.INVALID)
+#: The verdicts of two valid measurements (success fractions are over these).
+MEASURED: tuple[Verdict, ...] = (Verdict.SUCCEEDED, Verdict.NO_EFFECT, Verdict.EASIER)
 
 
 def effective_value(rec: MeasurementRecord | None) -> float | None:
