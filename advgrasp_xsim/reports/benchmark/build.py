@@ -92,8 +92,15 @@ def _status_block(idx: BenchmarkIndex) -> list[Block]:
     if d.run_settings:
         prov.append("run: " + ", ".join(_flat(d.run_settings)))
     missing = idx.missing()
-    blocks: list[Block] = [Paragraph("Partial store, the report shows what is there. Missing: " + "; ".join(missing)
-                                     + ".") if missing else Paragraph("Every job the store knows of is finished.")]
+    unfinished = d.jobs_by_status.get("pending", 0) + d.jobs_by_status.get("running", 0)
+    if missing and unfinished:
+        first = Paragraph("Partial store, the report shows what is there. Missing: " + "; ".join(missing) + ".")
+    elif missing:
+        first = Paragraph("Every job the store knows of is finished. Not shown as results: " + "; ".join(missing)
+                          + ".")
+    else:
+        first = Paragraph("Every job the store knows of is finished.")
+    blocks: list[Block] = [first]
     blocks += [ListBlock(prov),
                Table("status", "What the store holds", header, rows,
                      "Counts of records by status; invalid: the simulation went bad (never counted as a result); "
