@@ -36,6 +36,8 @@ VALID_VALUES: dict[str, str] = {
     "--engine": "pybullet",
     "--method": "advgrasp",
     "--grasp": str(Path(__file__).resolve().parent / "data" / "box_grasp.json"),  # a two-finger grasp on builtin:box
+    "--suite": str(Path(__file__).resolve().parents[2] / "suites" / "advgrasp20.json"),  # the shipped suite
+    "--store": "{tmp}/run.sqlite",  # bench run creates it; status / export / report refuse it as missing
 }
 
 #: Valid values for required positional arguments, by their name (`suite grasp FILE OBJECT FAMILY RANK`), so a
