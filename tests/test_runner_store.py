@@ -148,3 +148,16 @@ def test_bad_inputs_end_in_one_line(tmp_path, suite_file):
     _one_error_line(_cli("run", "--suite", str(suite2), "--objects-dir", str(changed / "objects"), "--engines",
                          "pybullet", "--store", str(tmp_path / "y.sqlite")), "not the mesh this suite was built on")
     assert not (tmp_path / "y.sqlite").exists()
+
+
+def test_pointnetgpd_gets_two_finger_grasps_only_a_plugin_gets_every_grasp():
+    suite = load_suite(Path(__file__).resolve().parents[1] / "suites" / "advgrasp20.json")
+    sel = Selection(objects=["banana"], families=["dexnet", "gendex"], ranks=[1], methods=["origin", "alc"],
+                    engines=["pybullet"], metrics=["hold"])
+
+    def grippers(classifier: str) -> list[str]:
+        jobs = plan(suite, sel, replace(Settings(), classifier=classifier))
+        return sorted(j.spec["grasp"]["grasp"]["gripper"] for j in jobs if j.kind == "classify")
+
+    assert grippers("pointnetgpd") == ["two_finger", "two_finger"]  # origin and alc of the dexnet grasp
+    assert grippers("runner_fake_classifier:score") == ["three_finger", "three_finger", "two_finger", "two_finger"]

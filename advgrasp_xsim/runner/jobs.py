@@ -153,6 +153,11 @@ class Selection:
     metrics: list[str]
 
 
+#: Built-in classifiers that judge two-finger grasps only (PointNetGPD crops the parallel jaw's closing region):
+#: they get no job for a three-finger grasp. A user's `module:function` classifier is asked about every grasp.
+TWO_FINGER_CLASSIFIERS = ("pointnetgpd",)
+
+
 def plan(suite: Suite, sel: Selection, st: Settings) -> list[JobSpec]:
     """Every job of a run, attacks before the measurements that wait on them."""
     cm = st.contact_model().model_dump(mode="json")
@@ -188,7 +193,8 @@ def plan(suite: Suite, sel: Selection, st: Settings) -> list[JobSpec]:
                                     {"grip_force_n": HOLD_GRIP_N, "mass_kg": HOLD_MASS_KG,
                                      "distance_m": HOLD_DISTANCE_M, "rotation_deg": HOLD_ROTATION_DEG}}
                             jobs.append(make_job("measure", spec, attack_key))
-                    if st.classifier is not None:
+                    if st.classifier is not None and (st.classifier not in TWO_FINGER_CLASSIFIERS
+                                                      or g.grasp.gripper == "two_finger"):
                         jobs.append(make_job("classify", {**base, "classifier": st.classifier, "seed": st.seed,
                                                           "threshold": CLASSIFIER_THRESHOLD}, attack_key))
     return jobs
