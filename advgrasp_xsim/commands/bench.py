@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import csv
 import json
-import os
 import sqlite3
 from pathlib import Path
 from typing import Any
@@ -15,9 +14,10 @@ from rich.table import Table
 
 from advgrasp_xsim.backends.grippers import FINGERTIPS
 from advgrasp_xsim.backends.registry import ENGINES, available_engines, is_installed
-from advgrasp_xsim.commands import common
+from advgrasp_xsim.commands import common, options
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.objects import objects_dir as default_objects_dir
+from advgrasp_xsim.outputs import atomic_file
 from advgrasp_xsim.protocols.sweep import MODES
 from advgrasp_xsim.runner.jobs import METRIC_KINDS, Selection, Settings
 from advgrasp_xsim.runner.records import VARIANTS
@@ -29,15 +29,55 @@ app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_
                   help="The whole benchmark: a resumable SQLite store of attacks and measurements.")
 
 
-def _split(text: str, allowed: tuple[str, ...] | list[str] | None, flag: str) -> list[str]:
+#: Upper bounds of the counts (a request's cost is checked before it runs).
+MAX_WORKERS = 1024
+MAX_DIRECTIONS = 10_000
+MAX_TIMEOUT_S = 7 * 24 * 3600.0
+MAX_RANK = 10_000
+PROGRESS_MODES = ("auto", "rich", "plain", "off")
+EXECUTORS = ("local", "ray")
+DEFAULT_ENGINES = ("pybullet", "mujoco", "sapien")
+
+
+def _split(text: str, flag: str) -> list[str]:
+    """A free comma-separated list (suite objects, ranks): at least one name."""
     items = list(dict.fromkeys(x.strip() for x in text.split(",") if x.strip()))
     if not items:
         raise UserError(f"{flag} needs at least one name")
-    if allowed is not None:
-        for x in items:
-            if x not in allowed:
-                raise UserError(f"{flag}: unknown {x!r}; choose from {', '.join(allowed)}")
     return items
+
+
+def _engines(text: str) -> str:
+    """--engines, checked at parse time: every name registered and installed; an explicit empty list is refused."""
+    for e in options.check_names(str(text), "--engines", available_engines(), "engine"):
+        if not is_installed(e):
+            raise UserError(f"--engines: engine {e!r} is not installed: pip install {ENGINES[e].package}")
+    return str(text)
+
+
+_engines.__name__ = "ENGINES"
+_engines.choices = tuple(available_engines())  # type: ignore[attr-defined]  # read by tests/robustness
+
+
+def _ranks(text: str) -> str:
+    """--ranks, checked at parse time: positive integers."""
+    for x in _split(str(text), "--ranks"):
+        try:
+            options.check_range(int(x), "--ranks", ge=1, le=MAX_RANK)
+        except ValueError:
+            raise UserError(f"--ranks needs integers, got {text!r}") from None
+    return str(text)
+
+
+_ranks.__name__ = "RANKS"
+
+
+def _run_store(text: str) -> Path:
+    """bench run --store: a file that can be created, or an existing store to resume (not any other file)."""
+    return options.check_store_file(str(text), "--store", must_exist=False)
+
+
+_run_store.__name__ = "OUTFILE"  # an output: the robustness harness gives it the unwritable-file cases
 
 
 def _objects_root(explicit: Path | None) -> Path:
@@ -52,65 +92,62 @@ def _objects_root(explicit: Path | None) -> Path:
 
 @app.command("run")
 def run(
-    suite: Path = typer.Option(..., "--suite", help="suite file (suite build output)"),
-    store: Path = typer.Option(..., "--store", help="results store (SQLite); created if missing, resumed if not"),
-    methods: str = typer.Option(",".join(VARIANTS), "--methods", help="variants: origin, alc, ags, advgrasp"),
-    engines: str | None = typer.Option(None, "--engines", help="comma-separated engines (default: pybullet, "
-                                                               "mujoco, sapien)"),
-    metrics: str = typer.Option(",".join(METRIC_KINDS), "--metrics",
-                                help="mingf, maxlm, maxed and hold (hold: one trial at 50 N with 1 kg, bad beyond "
-                                     "0.03 m or 10 degrees)"),
-    mode: str = typer.Option("fast", "--mode", help="fast or paper"),
-    fingertip: str = typer.Option("pad", "--fingertip", help="pad or point"),
+    suite: Path = options.input_file_option(..., "--suite", help="suite file (suite build output)"),
+    store: Path = typer.Option(..., "--store", parser=_run_store,
+                               help="results store (SQLite); created if missing, resumed if not"),
+    methods: str = options.names_option(",".join(VARIANTS), "--methods", choices=VARIANTS, noun="method",
+                                        help="variants: origin, alc, ags, advgrasp"),
+    engines: str | None = typer.Option(None, "--engines", parser=_engines,
+                                       help="comma-separated engines (default: pybullet, mujoco, sapien)"),
+    metrics: str = options.names_option(",".join(METRIC_KINDS), "--metrics", choices=METRIC_KINDS, noun="metric",
+                                        help="mingf, maxlm, maxed and hold (hold: one trial at 50 N with 1 kg, bad "
+                                             "beyond 0.03 m or 10 degrees)"),
+    mode: str = options.choice_option("fast", "--mode", choices=MODES, noun="mode", help="fast or paper"),
+    fingertip: str = options.choice_option("pad", "--fingertip", choices=FINGERTIPS, noun="fingertip",
+                                           help="pad or point"),
     objects: str | None = typer.Option(None, "--objects", help="comma-separated suite objects (default: all)"),
-    families: str = typer.Option(",".join(FAMILIES), "--families", help="dexnet, graspnet, gendex"),
-    ranks: str | None = typer.Option(None, "--ranks", help="comma-separated grasp ranks (default: all)"),
+    families: str = options.names_option(",".join(FAMILIES), "--families", choices=FAMILIES, noun="family",
+                                         help="dexnet, graspnet, gendex"),
+    ranks: str | None = typer.Option(None, "--ranks", parser=_ranks,
+                                     help="comma-separated grasp ranks (default: all)"),
     quick: bool = typer.Option(False, "--quick", help="first look: mustard_bottle, tomato_soup_can, banana, "
                                                       "potted_meat_can, rank 1 of each family, every method/engine"),
-    workers: int | None = typer.Option(None, "--workers", help="parallel workers (default: the cores, or Ray's CPUs)"),
-    executor: str = typer.Option("local", "--executor", help="local or ray"),
+    workers: int | None = options.int_option(None, "--workers", ge=1, le=MAX_WORKERS,
+                                             help="parallel workers (default: the cores, or Ray's CPUs)"),
+    executor: str = options.choice_option("local", "--executor", choices=EXECUTORS, noun="executor",
+                                          help="local or ray"),
     ray_address: str | None = typer.Option(None, "--ray-address", help="Ray cluster address (default: local Ray)"),
-    mu: float = typer.Option(0.6, "--mu", help="friction coefficient"),
-    gamma: float = typer.Option(0.3, "--gamma", help="torsional friction length, m"),
-    seed: int = typer.Option(0, "--seed", help="seed of the attacks (and recorded with every job)"),
-    timeout: float = typer.Option(3600.0, "--timeout", help="per-job time limit, s (0 = none)"),
+    mu: float | None = common.MuOpt,
+    gamma: float | None = common.GammaOpt,
+    seed: int = options.seed_option("seed of the attacks (and recorded with every job)"),
+    timeout: float = options.float_option(3600.0, "--timeout", help="per-job time limit, s (0 = none)",
+                                          ge=0.0, le=MAX_TIMEOUT_S),
     objects_dir: Path | None = common.ObjectsDirOpt,
     classifier: str | None = typer.Option(None, "--classifier", help="also score each grasp with a learned "
                                                                      "classifier (pointnetgpd, or module:function)"),
-    directions: int = typer.Option(50, "--directions", help="MaxED directions"),
-    attack_cycles: int | None = typer.Option(None, "--attack-cycles", help="attack annealing cycles (default 5)"),
-    attack_alpha: float | None = typer.Option(None, "--attack-alpha", help="attack cooling rate (default 0.98)"),
-    progress: str = typer.Option("auto", "--progress", help="auto, rich, plain or off"),
+    directions: int = options.int_option(50, "--directions", help="MaxED directions", ge=1, le=MAX_DIRECTIONS),
+    attack_cycles: int | None = options.int_option(None, "--attack-cycles", help="attack annealing cycles (default 5)",
+                                                   ge=1, le=10),
+    attack_alpha: float | None = options.float_option(None, "--attack-alpha", help="attack cooling rate "
+                                                      "(default 0.98)", gt=0.0, lt=1.0),
+    progress: str = options.choice_option("auto", "--progress", choices=PROGRESS_MODES, noun="progress mode",
+                                          help="auto, rich, plain or off"),
     json_out: bool = typer.Option(False, "--json", help="print the summary as JSON"),
 ) -> None:
     """Run (or resume) the benchmark: attack jobs, then every measurement, committed job by job."""
-    if mode not in MODES:
-        raise UserError(f"--mode must be one of {', '.join(MODES)}, got {mode!r}")
-    if fingertip not in FINGERTIPS:
-        raise UserError(f"--fingertip must be one of {', '.join(FINGERTIPS)}, got {fingertip!r}")
-    if executor not in ("local", "ray"):
-        raise UserError(f"--executor must be local or ray, got {executor!r}")
-    if progress not in ("auto", "rich", "plain", "off"):
-        raise UserError(f"--progress must be auto, rich, plain or off, got {progress!r}")
-    if directions < 1:
-        raise UserError("--directions must be at least 1")
-    if timeout < 0:
-        raise UserError("--timeout must be positive (0 = no limit)")
     if quick and (objects is not None or ranks is not None):
         raise UserError("--quick fixes the objects and ranks; drop --objects / --ranks or --quick")
-    engine_list = _split(engines or "pybullet,mujoco,sapien", available_engines(), "--engines")
+    engine_list = options.check_names(engines or ",".join(DEFAULT_ENGINES), "--engines", available_engines(),
+                                      "engine")
     for e in engine_list:
         if not is_installed(e):
             raise UserError(f"engine {e!r} is not installed: pip install {ENGINES[e].package}")
     the_suite = load_suite(suite)
     object_list = (list(QUICK_OBJECTS) if quick else
-                   _split(objects, None, "--objects") if objects is not None else [o.name for o in the_suite.objects])
+                   _split(objects, "--objects") if objects is not None else [o.name for o in the_suite.objects])
     rank_list = list(QUICK_RANKS) if quick else None
     if ranks is not None:
-        try:
-            rank_list = [int(x) for x in _split(ranks, None, "--ranks")]
-        except ValueError:
-            raise UserError(f"--ranks needs integers, got {ranks!r}") from None
+        rank_list = [int(x) for x in _split(ranks, "--ranks")]
     attack = {k: v for k, v in {"cycles": attack_cycles, "alpha": attack_alpha}.items() if v is not None}
     cm = common.contact_model(mu, gamma)
     try:
@@ -119,9 +156,9 @@ def run(
         AttackParams(**attack)
     except ValueError as err:
         raise UserError(f"attack settings: {str(err).splitlines()[-1]}") from None
-    sel = Selection(objects=object_list, families=_split(families, FAMILIES, "--families"), ranks=rank_list,
-                    methods=_split(methods, VARIANTS, "--methods"), engines=engine_list,
-                    metrics=_split(metrics, METRIC_KINDS, "--metrics"))
+    sel = Selection(objects=object_list, families=options.check_names(families, "--families", FAMILIES),
+                    ranks=rank_list, methods=options.check_names(methods, "--methods", VARIANTS), engines=engine_list,
+                    metrics=options.check_names(metrics, "--metrics", METRIC_KINDS))
     st = Settings(mu=cm.mu, gamma=cm.gamma, seed=seed, mode=mode, fingertip=fingertip, attack=attack,
                   n_directions=directions, classifier=classifier)
     cfg = RunConfig(suite_file=suite, store=store, objects_dir=_objects_root(objects_dir), executor=executor,
@@ -158,10 +195,10 @@ def status_data(store: Path, reasons: int = 20) -> dict[str, Any]:
 
 
 @app.command("status")
-def status(store: Path = typer.Option(..., "--store", help="results store"),
+def status(store: Path = typer.Option(..., "--store", help="results store (an existing SQLite file)"),
            json_out: bool = typer.Option(False, "--json", help="print JSON")) -> None:
     """Jobs by state (pending, running, done, failed, invalid) per kind, engine and method; failure reasons."""
-    data = status_data(store)
+    data = status_data(options.check_store_file(store, "--store", must_exist=True))
     if json_out:
         common.print_json(data)
         return
@@ -198,10 +235,14 @@ def export_rows(store: Path) -> list[dict[str, Any]]:
 
 
 @app.command("export")
-def export(store: Path = typer.Option(..., "--store", help="results store"),
-           csv_out: Path | None = typer.Option(None, "--csv", help="write a CSV file"),
-           parquet_out: Path | None = typer.Option(None, "--parquet", help="write a Parquet file (needs pyarrow)")) -> None:
+def export(store: Path = typer.Option(..., "--store", help="results store (an existing SQLite file)"),
+           csv_out: Path | None = options.out_file_option(None, "--csv", help="write a CSV file"),
+           parquet_out: Path | None = options.out_file_option(None, "--parquet",
+                                                              help="write a Parquet file (needs pyarrow)")) -> None:
     """One row per measurement with every input and the result, as CSV or Parquet."""
+    # The store is checked in the body, first, so that a bad --csv / --parquet (checked at parse time) is the
+    # error named when both are wrong; nothing is read before every check passed.
+    store = options.check_store_file(store, "--store", must_exist=True)
     if (csv_out is None) == (parquet_out is None):
         raise UserError("give exactly one of --csv OUT or --parquet OUT")
     if parquet_out is not None:
@@ -213,17 +254,17 @@ def export(store: Path = typer.Option(..., "--store", help="results store"),
     rows = export_rows(store)
     target = csv_out or parquet_out
     assert target is not None
+    flag = "--csv" if csv_out is not None else "--parquet"
     try:
-        if csv_out is not None:
-            tmp = csv_out.with_name(csv_out.name + f".{os.getpid()}.tmp")
-            with open(tmp, "w", newline="") as f:
-                w = csv.DictWriter(f, fieldnames=list(EXPORT_COLUMNS))
-                w.writeheader()
-                w.writerows(rows)
-            tmp.replace(csv_out)
-        else:
-            table = pa.Table.from_pylist(rows) if rows else pa.table({c: [] for c in EXPORT_COLUMNS})
-            pq.write_table(table, parquet_out)
+        with atomic_file(target, flag) as tmp:
+            if csv_out is not None:
+                with open(tmp, "w", newline="") as f:
+                    w = csv.DictWriter(f, fieldnames=list(EXPORT_COLUMNS))
+                    w.writeheader()
+                    w.writerows(rows)
+            else:
+                table = pa.Table.from_pylist(rows) if rows else pa.table({c: [] for c in EXPORT_COLUMNS})
+                pq.write_table(table, tmp)
     except OSError as err:
         raise UserError(f"cannot write {target}: {err.strerror}") from None
     common.console.print(f"wrote {len(rows)} measurements to {target}")

@@ -15,7 +15,9 @@ is built or engine started:
   `advgrasp_xsim.outputs.atomic_dir` so a failed run leaves nothing behind;
 - `out_file_option(default, "--out", help=...)`: an output file, the same for one file
   (`check_out_file`, write with `advgrasp_xsim.outputs.atomic_file`);
-- `choice_option(default, "--flag", choices=..., help=...)`: one of a fixed set of names.
+- `choice_option(default, "--flag", choices=..., help=...)`: one of a fixed set of names;
+- `names_option(default, "--flag", choices=..., help=...)`: a comma-separated list of such names (at least one);
+- `check_store_file(path, "--store", must_exist=...)`: a results store (SQLite) to read, or to create/resume.
 
 The ranges are appended to the help text, so `--help` and docs/CLI.md state them. New commands should take
 their numeric and output options from here; the robustness harness (tests/robustness) then covers them.
@@ -196,6 +198,22 @@ def check_input_file(text: str | Path, flag: str) -> Path:
     return p
 
 
+SQLITE_HEADER = b"SQLite format 3\x00"
+
+
+def check_store_file(text: str | Path, flag: str, must_exist: bool) -> Path:
+    """A results store (SQLite) named by `flag`: an existing readable SQLite file when `must_exist` (a
+    report or an export reads it), else a writable file path whose existing content, if any, is SQLite (a
+    run creates the store, or resumes the one there); UserError naming the flag otherwise."""
+    p = check_input_file(text, flag) if must_exist else check_out_file(str(text), flag)
+    if p.is_file() and (must_exist or p.stat().st_size > 0):
+        with open(p, "rb") as f:
+            head = f.read(len(SQLITE_HEADER))
+        if head != SQLITE_HEADER:
+            raise UserError(f"{flag} {p} is not a benchmark store (not an SQLite database)")
+    return p
+
+
 def input_file_option(default: Path | None, *flags: str, help: str) -> Any:
     """An input-file option, checked (exists, a file, readable) before the command runs."""
     flag = flags[0]
@@ -225,5 +243,31 @@ def choice_option(default: str | None, *flags: str, choices: tuple[str, ...] | l
         return check_choice(str(text), flag, names, noun)
 
     parse.__name__ = "|".join(names) if len("|".join(names)) <= 40 else "NAME"
+    parse.choices = names  # type: ignore[attr-defined]  # read by tests/robustness and docs
+    return typer.Option(default, *flags, parser=parse, help=help)
+
+
+def check_names(text: str, flag: str, choices: tuple[str, ...] | list[str], noun: str | None = None) -> list[str]:
+    """'a,b' -> the names (duplicates dropped, order kept), each one of `choices`; an empty list is refused."""
+    items = list(dict.fromkeys(x.strip() for x in str(text).split(",") if x.strip()))
+    if not items:
+        raise UserError(f"{flag} needs at least one of {', '.join(choices)} (got {str(text)!r})")
+    for x in items:
+        check_choice(x, flag, choices, noun)
+    return items
+
+
+def names_option(default: str | None, *flags: str, choices: tuple[str, ...] | list[str], help: str,
+                 noun: str | None = None) -> Any:
+    """A comma-separated list of names from a fixed set, checked before the command runs (kept as text;
+    split it with `check_names`)."""
+    flag = flags[0]
+    names = tuple(choices)
+
+    def parse(text: Any) -> str:
+        check_names(str(text), flag, names, noun)
+        return str(text)
+
+    parse.__name__ = "NAMES"
     parse.choices = names  # type: ignore[attr-defined]  # read by tests/robustness and docs
     return typer.Option(default, *flags, parser=parse, help=help)

@@ -7,26 +7,48 @@ DIR/figures/ (PNG, SVG) and DIR/tables/ (CSV), atomically.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import typer
 
+from advgrasp_xsim.commands import options
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.reports.benchmark.document import DEFAULT_TITLE
 
 
+def _paper_tables(text: str) -> Path:
+    """--paper-tables, checked at parse time: a readable file holding a JSON object (the published tables)."""
+    path = options.check_input_file(str(text), "--paper-tables")
+    try:
+        data = json.loads(path.read_text())
+    except (UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise UserError(f"--paper-tables {path}: not a JSON file ({type(err).__name__}: {err})") from None
+    except OSError as err:
+        raise UserError(f"--paper-tables {path}: cannot read it ({err.strerror})") from None
+    if not isinstance(data, dict):
+        raise UserError(f"--paper-tables {path}: the published tables must be a JSON object, got "
+                        f"{type(data).__name__}")
+    return path
+
+
+_paper_tables.__name__ = "FILE"
+
+
 def command(
     store: Path = typer.Option(..., "--store", help="the benchmark store (RUN.sqlite) written by `bench run`"),
-    out: Path = typer.Option(..., "--out", help="output directory (replaced atomically)"),
+    out: Path = options.out_dir_option(..., "--out", help="output directory (replaced atomically)"),
     title: str = typer.Option(DEFAULT_TITLE, "--title", help="the report's title"),
-    paper_tables: Path | None = typer.Option(None, "--paper-tables", help="the paper's published tables (JSON); "
-                                             "default $ADVGRASP_PAPER_TABLES or ../shared/paper/advgrasp_tables.json"),
+    paper_tables: Path | None = typer.Option(
+        None, "--paper-tables", parser=_paper_tables, help="the paper's published tables (JSON); default $ADVGRASP_PAPER_TABLES or "
+                                     "../shared/paper/advgrasp_tables.json"),
     shape_svg: bool = typer.Option(True, "--shape-svg/--no-shape-svg", help="also write each card's shape "
                                    "picture as SVG (the largest files; the PNG is always written)"),
 ) -> None:
     """Write the cross-engine robustness report (HTML, Markdown, figures, CSV tables) for a benchmark store."""
-    if not store.is_file():
-        raise UserError(f"--store {store} is not a file")
+    # The store is checked here, first (the other options were checked at parse time, so theirs is the error
+    # named when several are wrong), before matplotlib is imported or anything is read.
+    store = options.check_store_file(store, "--store", must_exist=True)
     from advgrasp_xsim.reports.benchmark.build import store_mesh_loader, write_report  # matplotlib: load late
     from advgrasp_xsim.runner.store import load_benchmark_data, mesh_dir
 
