@@ -284,3 +284,39 @@ def test_a_conic_solver_failure_is_one_line(tmp_path, monkeypatch):
     monkeypatch.setattr(lift.clarabel, "DefaultSolver", Stalled)
     args = ["metrics", "--object", "builtin:box", "--gravity=0,0,-1000"]
     assert "Clarabel" in assert_one_line_error(invoke(args, tmp_path), args)
+
+
+def test_bench_run_refuses_an_existing_file_that_is_not_a_store_and_leaves_it_as_it_was(tmp_path):
+    """`bench run --store` creates or resumes a store (so the generic cases treat it as an output file); an
+    existing file that is not SQLite is refused at parse time, before the suite is read, and never overwritten."""
+    garbage = tmp_path / "notes.txt"
+    garbage.write_bytes(b"my notes, not a store\n")
+    args = ["bench", "run", "--suite", str(REPO / "suites" / "advgrasp20.json"), "--store", str(garbage)]
+    line = assert_one_line_error(invoke(args, tmp_path), args, mentions="--store")
+    assert "not a benchmark store" in line
+    assert garbage.read_bytes() == b"my notes, not a store\n"
+
+
+@pytest.mark.parametrize("flag, value, says", [
+    ("--engines", "", "needs at least one"),
+    ("--engines", " , ", "needs at least one"),
+    ("--methods", "origin,nope", "unknown method 'nope'"),
+    ("--families", "", "needs at least one"),
+    ("--ranks", "1,0", "--ranks must be >= 1"),
+    ("--ranks", "1,x", "--ranks needs integers"),
+])
+def test_bench_run_lists_are_checked_at_parse_time(tmp_path, flag, value, says):
+    args = ["bench", "run", "--suite", str(REPO / "suites" / "advgrasp20.json"), "--store",
+            str(tmp_path / "run.sqlite"), flag, value]
+    line = assert_one_line_error(invoke(args, tmp_path), args, mentions=flag)
+    assert says in line
+
+
+def test_report_and_export_name_a_bad_store_before_reading_anything(tmp_path):
+    garbage = tmp_path / "run.sqlite"
+    garbage.write_bytes(b"\x00garbage")
+    for args in (["report", "--store", str(garbage), "--out", str(tmp_path / "out")],
+                 ["bench", "export", "--store", str(garbage), "--csv", str(tmp_path / "rows.csv")],
+                 ["bench", "status", "--store", str(garbage)]):
+        line = assert_one_line_error(invoke(args, tmp_path), args, mentions="--store")
+        assert "not a benchmark store" in line
