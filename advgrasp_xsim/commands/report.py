@@ -40,8 +40,9 @@ def command(
     out: Path = options.out_dir_option(..., "--out", help="output directory (replaced atomically)"),
     title: str = typer.Option(DEFAULT_TITLE, "--title", help="the report's title"),
     paper_tables: Path | None = typer.Option(
-        None, "--paper-tables", parser=_paper_tables, help="the paper's published tables (JSON); default $ADVGRASP_PAPER_TABLES or "
-                                     "../shared/paper/advgrasp_tables.json"),
+        None, "--paper-tables", parser=_paper_tables,
+        help="the paper's published tables (JSON); default $ADVGRASP_PAPER_TABLES or "
+             "../shared/paper/advgrasp_tables.json"),
     shape_svg: bool = typer.Option(True, "--shape-svg/--no-shape-svg", help="also write each card's shape "
                                    "picture as SVG (the largest files; the PNG is always written)"),
 ) -> None:
