@@ -271,13 +271,20 @@ class ShapeEvaluator:
                 return "solver"
         if need_gs or full:
             gs = grasp_stability(contacts, com, self.cm, self.approach)
+        obj, lap = self._objective(xt, lc, gs)
+        return Evaluation(objective=obj, lc=lc, gs=gs, lap=lap, com=com, volume=volume, contacts=contacts)
+
+    def _objective(self, xt: np.ndarray, lc: float | None, gs: float | None) -> tuple[float, float]:
+        """lambda2 * Lap plus the terms the method uses (LC for ALC, lambda1 * GS for AGS, both for AdvGrasp),
+        and the Laplacian energy itself; the same sum, in the same order, for point and pad contacts."""
+        need_lc, need_gs = self.terms_needed()
         lap = laplacian_energy(self.laplacian, xt)
         obj = self.lambda2 * lap
         if need_lc:
             obj += lc  # type: ignore[operator]
         if need_gs:
             obj += self.lambda1 * gs  # type: ignore[operator]
-        return Evaluation(objective=float(obj), lc=lc, gs=gs, lap=lap, com=com, volume=volume, contacts=contacts)
+        return float(obj), lap
 
     def pad_contact_sets(self, xt: np.ndarray, n: tuple[np.ndarray, ...], line_contacts: Contacts
                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -319,11 +326,6 @@ class ShapeEvaluator:
         if need_gs or full:
             gs = float(pick([grasp_stability(Contacts(points=pts[kk], normals=nrm[kk], faces=contacts.faces), com,
                                              self.cm, self.approach) for kk in range(len(pts))]))
-        lap = laplacian_energy(self.laplacian, xt)
-        obj = self.lambda2 * lap
-        if need_lc:
-            obj += lc  # type: ignore[operator]
-        if need_gs:
-            obj += self.lambda1 * gs  # type: ignore[operator]
+        obj, lap = self._objective(xt, lc, gs)
         nominal = Contacts(points=pts[0].copy(), normals=nrm[0].copy(), faces=contacts.faces)
-        return Evaluation(objective=float(obj), lc=lc, gs=gs, lap=lap, com=com, volume=volume, contacts=nominal)
+        return Evaluation(objective=obj, lc=lc, gs=gs, lap=lap, com=com, volume=volume, contacts=nominal)
