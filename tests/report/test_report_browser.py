@@ -20,7 +20,7 @@ def test_rendered_page_images_and_tables(tmp_path: Path) -> None:
     files = write_report(data, tmp_path / "rep", meshes.get, origin_shas={"box_a": origin_sha()})
     got = rendered_check(files.html)
     assert got["title"] == "Cross-engine robustness report"
-    assert got["images"] == 8 and got["broken_images"] == 0 and got["min_image_width"] > 100
+    assert got["images"] == 9 and got["broken_images"] == 0 and got["min_image_width"] > 100
     assert got["tables"] >= 20 and got["empty_tables"] == 0
     # the check itself sees a broken image and an empty table
     page = files.html.read_text().replace("</body>", '<img src="data:image/png;base64,AAAA"><table><thead><tr>'
@@ -28,4 +28,4 @@ def test_rendered_page_images_and_tables(tmp_path: Path) -> None:
     bad = tmp_path / "bad.html"
     bad.write_text(page)
     got = rendered_check(bad)
-    assert got["images"] == 9 and got["broken_images"] == 1 and got["empty_tables"] == 1
+    assert got["images"] == 10 and got["broken_images"] == 1 and got["empty_tables"] == 1

@@ -201,6 +201,8 @@ def test_deformation_and_dnn(report: tuple[Path, Document]) -> None:
     assert [c.text for c in p.rows[1]] == ["pointnetgpd", "adversarial", "1/3 (33 %)", "1/3 (33 %)"]
     c = _table(doc, "dnn_confusion")
     assert [x.text for x in c.rows[1]] == ["pointnetgpd", "adversarial", "pybullet", "0", "1", "1", "1"]
+    out, _ = report
+    assert (out / "figures" / "dnn_vs_physics.png").is_file()  # the method's proportions figure
 
 
 def test_outputs_self_contained_and_complete(report: tuple[Path, Document]) -> None:
@@ -212,7 +214,7 @@ def test_outputs_self_contained_and_complete(report: tuple[Path, Document]) -> N
         assert title in unescape(html) and title in md
     assert "<script" not in html and "<link" not in html and "http://" not in html and "https://" not in html
     srcs = re.findall(r'src="([^"]*)"', html)
-    assert len(srcs) == 8 and all(s.startswith("data:image/png;base64,") for s in srcs)
+    assert len(srcs) == 9 and all(s.startswith("data:image/png;base64,") for s in srcs)
     assert "unfinished jobs: 4 pending" in md and "method ags has no finished attack" in md
     assert "- attack ags failed: worker crashed (signal 11) (x3)" in md
     assert "- mingf invalid (sapien): object left the gripper's workspace (x1)" in md

@@ -123,7 +123,7 @@ def build_document(data: BenchmarkData, load: MeshLoader, figdir: Path, title: s
                               else data.origin_meshes, shape_svg),
                 transfer_section(idx, outs, figdir),
                 deformation_section(idx, figdir)]
-    dnn = dnn_section(idx)
+    dnn = dnn_section(idx, figdir)
     if dnn is not None:
         sections.append(dnn)
     status = _status_block(idx)

@@ -9,6 +9,9 @@ matrix (classifier good / bad against held / not held). Shown only when the stor
 
 from __future__ import annotations
 
+from pathlib import Path
+
+from advgrasp_xsim.reports.benchmark import figures
 from advgrasp_xsim.reports.benchmark.document import Paragraph, Section, Table
 from advgrasp_xsim.reports.benchmark.provenance import provenance_note
 from advgrasp_xsim.reports.benchmark.store_index import BenchmarkIndex
@@ -37,7 +40,7 @@ def _physics_only(idx: BenchmarkIndex, holds: dict, engines: list[str], note: st
                  ["grasps"] + [f"{e}_{x}" for e in engines for x in ("held", "valid")], csv_rows)
 
 
-def dnn_section(idx: BenchmarkIndex) -> Section | None:
+def dnn_section(idx: BenchmarkIndex, figdir: Path) -> Section | None:
     classified = [c for c in idx.classifications.values() if c.status == "done" and c.good is not None]
     holds = {(k[0], k[1], k[2]): m for k, m in idx.measurements.items() if k[3] == "hold"}
     engines = sorted({k[2] for k in holds}, key=lambda e: idx.engines.index(e) if e in idx.engines else 99)
@@ -54,10 +57,12 @@ def dnn_section(idx: BenchmarkIndex) -> Section | None:
         sec.blocks.append(Paragraph(f"{len(idx.data.classifications)} classifier records, none finished."))
         return sec
     prop_rows, prop_csv, conf_rows, conf_csv = [], [], [], []
+    good: dict[tuple[str, str, str], tuple[int, int]] = {}  # (classifier, group, judge) -> (good, judged)
     for clf in sorted({c.classifier for c in classified}):
         for group, variants in (("original", ("origin",)), ("adversarial", tuple(idx.methods))):
             cs = [c for c in classified if c.classifier == clf and c.variant in variants]
             k = sum(bool(c.good) for c in cs)
+            good[(clf, group, "classifier")] = (k, len(cs))
             row: list[object] = [clf, group, _pct(k, len(cs))]
             csv: list[object] = [clf, group, k, len(cs)]
             for e in engines:
@@ -66,6 +71,7 @@ def dnn_section(idx: BenchmarkIndex) -> Section | None:
                 kh = sum(bool(h.held) for h in valid)
                 row.append(_pct(kh, len(valid)))
                 csv += [kh, len(valid)]
+                good[(clf, group, e)] = (kh, len(valid))
                 tab = {(g, p): 0 for g in (True, False) for p in (True, False)}
                 for c, h in zip(cs, hs):
                     if h is not None and h.status == "done" and h.held is not None:
@@ -82,6 +88,9 @@ def dnn_section(idx: BenchmarkIndex) -> Section | None:
                             prop_rows, note,
                             ["classifier", "grasps", "classifier_good", "classified"]
                             + [f"{e}_{x}" for e in engines for x in ("held", "valid")], prop_csv))
+    fig = figures.dnn_chart(figdir, good, sorted({c.classifier for c in classified}), engines)
+    if fig is not None:
+        sec.blocks.append(fig)
     if engines:
         sec.blocks.append(Table("dnn_confusion", "Confusion matrices: classifier against physics",
                                 ["classifier", "grasps", "engine", "good & held", "good & not held",

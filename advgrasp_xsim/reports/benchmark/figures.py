@@ -185,3 +185,36 @@ def transfer_chart(figures: Path, fractions: dict[tuple[str, str, str], tuple[in
     fig.tight_layout()
     return _save(fig, figures, "transfer", "Fraction of attacks that succeeded, per method, engine and metric "
                                             "(grey: the analytic prediction)")
+
+
+def dnn_chart(figures: Path, good: dict[tuple[str, str, str], tuple[int, int]], classifiers: list[str],
+              engines: list[str]) -> Figure | None:
+    """The method's DNN-vs-physics figure: the proportion of original and of adversarial grasps judged good by
+    each classifier and held by physics in each engine. `good` maps (classifier, group, judge) to (k, n), judge
+    "classifier" or an engine name."""
+    if not good:
+        return None
+    groups = ["original", "adversarial"]
+    judges = ["classifier"] + engines
+    fig, axes = plt.subplots(1, len(classifiers), figsize=(3.4 * len(classifiers) + 0.5, 3.0), squeeze=False)
+    width = 0.8 / len(judges)
+    x = np.arange(len(groups))
+    for ax, clf in zip(axes[0], classifiers):
+        for i, judge in enumerate(judges):
+            vals = []
+            for g in groups:
+                k, n = good.get((clf, g, judge), (0, 0))
+                vals.append(k / n if n else np.nan)
+            label = clf if judge == "classifier" else f"held in {judge}"
+            ax.bar(x + (i - (len(judges) - 1) / 2) * width, vals, width, label=label,
+                   color=ENGINE_COLOURS.get(judge, "#9467bd"))
+        ax.set_xticks(x, groups, fontsize=8)
+        ax.set_ylim(0, 1)
+        ax.set_title(clf, fontsize=9)
+        ax.tick_params(axis="y", labelsize=7)
+    axes[0][0].set_ylabel("fraction judged good", fontsize=8)
+    axes[0][-1].legend(fontsize=7)
+    fig.tight_layout()
+    return _save(fig, figures, "dnn_vs_physics", "Original and adversarial grasps judged good by the classifier "
+                                                 "and held by physics in each engine (50 N, 1 kg; bad beyond "
+                                                 "0.03 m or 10 degrees)")
