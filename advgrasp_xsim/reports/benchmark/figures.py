@@ -213,7 +213,7 @@ def dnn_chart(figures: Path, good: dict[tuple[str, str, str], tuple[int, int]], 
         ax.set_title(clf, fontsize=9)
         ax.tick_params(axis="y", labelsize=7)
     axes[0][0].set_ylabel("fraction judged good", fontsize=8)
-    axes[0][-1].legend(fontsize=7)
+    axes[0][-1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))  # beside the bars
     fig.tight_layout()
     return _save(fig, figures, "dnn_vs_physics", "Original and adversarial grasps judged good by the classifier "
                                                  "and held by physics in each engine (50 N, 1 kg; bad beyond "
