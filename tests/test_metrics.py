@@ -213,3 +213,18 @@ def test_max_disturbance_consistent_with_min_grip_force():
     f, _ = min_grip_force(c.points, c.normals, np.zeros(3), 1.0, GRAV, 0.6, 0.3)
     (down,) = max_disturbance(c.points, c.normals, np.zeros(3), 1.0, GRAV, 0.6, 0.3, f, np.array([[0, 0, -1.0]]))
     assert abs(down) < 1e-4
+
+
+def test_a_normal_tilted_by_exactly_the_friction_angle_cannot_balance():
+    """On the edge of feasibility (tan(tilt) = mu, gamma 0) the forces needed diverge and Clarabel stalls rather
+    than certifying anything (found by hypothesis in test_lc_and_gs_do_not_decrease_with_mu): the edge must read
+    as its limit from below (no balance), and just above it a finite force exists."""
+    pts = np.array([[0.03, 0, 0], [-0.03, 0.0, 0.0]])
+    nrm = np.array([[-1, 0.0, 0.0], [1, 0.25, 0.0]], float)
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    edge = metrics_for_contacts(Contacts(points=pts, normals=nrm, faces=np.arange(2)), np.zeros(3), 1.0,
+                                ContactModel(mu=0.25, gamma=0.0))
+    assert edge.lc == 0 and edge.min_grip_force_n is None
+    below, _ = lift_capability(pts, nrm, np.zeros(3), 1.0, GRAV, 0.25 * (1 - 1e-3), 0.0)
+    above, _ = lift_capability(pts, nrm, np.zeros(3), 1.0, GRAV, 0.25 * (1 + 1e-3), 0.0)
+    assert below == 0 and 0 < above < 0.05

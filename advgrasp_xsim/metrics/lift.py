@@ -37,6 +37,9 @@ class BalanceSolverError(UserError, RuntimeError):
 
 _SOLVED = {clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved}
 _INFEASIBLE = {clarabel.SolverStatus.PrimalInfeasible, clarabel.SolverStatus.AlmostPrimalInfeasible}
+#: Relative decrease of mu that tells a stall on the edge of feasibility from a badly scaled problem
+#: (`_Template._beyond_reach`).
+BOUNDARY_REL_MU = 1e-6
 
 
 @dataclass(frozen=True)
@@ -155,6 +158,8 @@ class _Template:
         if sol.status not in _SOLVED and sol.status not in _INFEASIBLE:
             # Rare borderline cases stall at the tight default tolerances: retry once, looser and longer.
             sol = clarabel.DefaultSolver(self.P, self.q, A, b, self.cones, self._fallback_settings).solve()
+        if sol.status not in _SOLVED and sol.status not in _INFEASIBLE and self._beyond_reach(G, mu, b, direction):
+            return None
         if sol.status in _INFEASIBLE:
             return None
         if sol.status not in _SOLVED:
@@ -165,6 +170,17 @@ class _Template:
         local = z[: 4 * self.n].reshape(self.n, 4).copy()
         local[:, 3] *= gamma  # back to N m
         return ForceSolution(normal_forces=local[:, 0].copy(), local=local, value=float(z[-1]))
+
+
+    def _beyond_reach(self, G: np.ndarray, mu: float, b: np.ndarray, direction: np.ndarray | None) -> bool:
+        """Is a stalled problem on the edge of feasibility? Exactly where the friction cones just stop reaching
+        (a normal tilted by the friction angle itself) the forces needed grow without bound, the optimum is not
+        attained and the interior-point method fails instead of certifying anything. If the same problem with mu
+        smaller by a relative `BOUNDARY_REL_MU` is certified infeasible, the grasp is on that edge and is treated as
+        unable to balance (LC 0, no finite grip force), which is the limit of the values from below."""
+        A = self.matrix(G, mu * (1.0 - BOUNDARY_REL_MU), 1.0, direction)
+        sol = clarabel.DefaultSolver(self.P, self.q, A, b, self.cones, self.settings).solve()
+        return sol.status in _INFEASIBLE
 
 
 @lru_cache(maxsize=16)
