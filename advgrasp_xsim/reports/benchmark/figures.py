@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import io
 from pathlib import Path
+from collections.abc import Callable
 from typing import Any
 
 import matplotlib
@@ -160,29 +161,42 @@ def deformation_chart(figures: Path, rows: list[dict[str, Any]], methods: list[s
                                               "attacked grasps, in mm")
 
 
+def _fraction_bars(panels: list[str], groups: list[str], series: list[tuple[str, str, str | None]],
+                   counts: Callable[[str, str, str], tuple[int, int]], panel_width: float, ylabel: str,
+                   legend_beside: bool = False) -> Any:
+    """One panel per `panels` entry, grouped bars over `groups`, one bar per (key, label, colour) series, each
+    bar the fraction k / n of `counts(panel, group, key)` (a gap where n is 0)."""
+    fig, axes = plt.subplots(1, len(panels), figsize=(panel_width * len(panels) + 0.5, 3.0), squeeze=False)
+    width = 0.8 / len(series)
+    x = np.arange(len(groups))
+    for ax, panel in zip(axes[0], panels):
+        for i, (key, label, colour) in enumerate(series):
+            vals = []
+            for g in groups:
+                k, n = counts(panel, g, key)
+                vals.append(k / n if n else np.nan)
+            ax.bar(x + (i - (len(series) - 1) / 2) * width, vals, width, label=label, color=colour)
+        ax.set_xticks(x, groups, fontsize=8)
+        ax.set_ylim(0, 1)
+        ax.set_title(panel, fontsize=9)
+        ax.tick_params(axis="y", labelsize=7)
+    axes[0][0].set_ylabel(ylabel, fontsize=8)
+    if legend_beside:
+        axes[0][-1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    else:
+        axes[0][-1].legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
 def transfer_chart(figures: Path, fractions: dict[tuple[str, str, str], tuple[int, int]], methods: list[str],
                    metrics: list[str], engines: list[str]) -> Figure | None:
     """Fraction of attacks that succeeded, per method, engine (and analytic) and metric."""
     if not fractions:
         return None
-    fig, axes = plt.subplots(1, len(metrics), figsize=(3.0 * len(metrics) + 0.5, 3.0), squeeze=False)
-    cols = engines + ["analytic"]
-    width = 0.8 / len(cols)
-    x = np.arange(len(methods))
-    for ax, metric in zip(axes[0], metrics):
-        for i, e in enumerate(cols):
-            vals = []
-            for m in methods:
-                k, n = fractions.get((m, metric, e), (0, 0))
-                vals.append(k / n if n else np.nan)
-            ax.bar(x + (i - (len(cols) - 1) / 2) * width, vals, width, label=e, color=ENGINE_COLOURS.get(e))
-        ax.set_xticks(x, methods, fontsize=8)
-        ax.set_ylim(0, 1)
-        ax.set_title(metric, fontsize=9)
-        ax.tick_params(axis="y", labelsize=7)
-    axes[0][0].set_ylabel("fraction succeeded", fontsize=8)
-    axes[0][-1].legend(fontsize=7)
-    fig.tight_layout()
+    series = [(e, e, ENGINE_COLOURS.get(e)) for e in engines + ["analytic"]]
+    fig = _fraction_bars(metrics, methods, series, lambda metric, m, e: fractions.get((m, metric, e), (0, 0)),
+                         3.0, "fraction succeeded")
     return _save(fig, figures, "transfer", "Fraction of attacks that succeeded, per method, engine and metric "
                                             "(grey: the analytic prediction)")
 
@@ -194,27 +208,10 @@ def dnn_chart(figures: Path, good: dict[tuple[str, str, str], tuple[int, int]], 
     "classifier" or an engine name."""
     if not good:
         return None
-    groups = ["original", "adversarial"]
-    judges = ["classifier"] + engines
-    fig, axes = plt.subplots(1, len(classifiers), figsize=(3.4 * len(classifiers) + 0.5, 3.0), squeeze=False)
-    width = 0.8 / len(judges)
-    x = np.arange(len(groups))
-    for ax, clf in zip(axes[0], classifiers):
-        for i, judge in enumerate(judges):
-            vals = []
-            for g in groups:
-                k, n = good.get((clf, g, judge), (0, 0))
-                vals.append(k / n if n else np.nan)
-            label = clf if judge == "classifier" else f"held in {judge}"
-            ax.bar(x + (i - (len(judges) - 1) / 2) * width, vals, width, label=label,
-                   color=ENGINE_COLOURS.get(judge, "#9467bd"))
-        ax.set_xticks(x, groups, fontsize=8)
-        ax.set_ylim(0, 1)
-        ax.set_title(clf, fontsize=9)
-        ax.tick_params(axis="y", labelsize=7)
-    axes[0][0].set_ylabel("fraction judged good", fontsize=8)
-    axes[0][-1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))  # beside the bars
-    fig.tight_layout()
+    series = [("classifier", "classifier", "#9467bd")] + [(e, f"held in {e}", ENGINE_COLOURS.get(e)) for e in engines]
+    fig = _fraction_bars(classifiers, ["original", "adversarial"], series,
+                         lambda clf, g, judge: good.get((clf, g, judge), (0, 0)), 3.4, "fraction judged good",
+                         legend_beside=True)
     return _save(fig, figures, "dnn_vs_physics", "Original and adversarial grasps judged good by the classifier "
                                                  "and held by physics in each engine (50 N, 1 kg; bad beyond "
                                                  "0.03 m or 10 degrees)")
