@@ -221,6 +221,8 @@ class Backend(ABC):
     #: registry name and the pip package that provides the engine
     name: ClassVar[str] = ""
     package: ClassVar[str] = ""
+    #: which hand the backend builds: the engine-neutral parametric fingertips, or an articulated model
+    gripper_model: ClassVar[str] = "parametric"
 
     def __init__(self, settings: EngineSettings | None = None, config: TrialConfig | None = None):
         self.settings: EngineSettings = settings if settings is not None else self.default_settings()
@@ -331,8 +333,12 @@ class Backend(ABC):
         self.pieces = convex_pieces(obj)
         self.gripper = build_gripper(obj, grasp, fingertip, self.pieces.all_vertices(), self.pieces.all_triangles(),
                                      self.gravity_vector)
+        self._place_hand(obj, grasp)
         self._engine_build(obj, self.gripper, self.pieces, contact_model)
         self.reset()
+
+    def _place_hand(self, obj: RigidObject, grasp: Grasp) -> None:
+        """Hook for articulated hands (backends/robotiq): pose the hand for the grasp before the engine builds it."""
 
     def reset(self) -> None:
         """Fresh start: object at rest in its frame, fingers open, gravity off, no grip force, nominal mass."""

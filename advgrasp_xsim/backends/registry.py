@@ -51,6 +51,27 @@ def backend_class(name: str):
     return getattr(importlib.import_module(entry.module), entry.cls)
 
 
-def get_backend(name: str, **kwargs):
-    """A new, not yet set up, backend instance of engine `name` (kwargs go to its constructor)."""
-    return backend_class(name)(**kwargs)
+#: the articulated Robotiq hand of each engine (backends/robotiq/<engine>_hand.py)
+ROBOTIQ: dict[str, tuple[str, str]] = {
+    "pybullet": ("advgrasp_xsim.backends.robotiq.pybullet_hand", "PyBulletRobotiqBackend"),
+    "mujoco": ("advgrasp_xsim.backends.robotiq.mujoco_hand", "MuJoCoRobotiqBackend"),
+    "sapien": ("advgrasp_xsim.backends.robotiq.sapien_hand", "SapienRobotiqBackend"),
+}
+
+
+def backend_class_for(name: str, gripper_model: str = "parametric"):
+    """The Backend subclass of engine `name` with the given hand (parametric or robotiq)."""
+    cls = backend_class(name)
+    if gripper_model == "parametric":
+        return cls
+    if gripper_model != "robotiq":
+        raise UserError(f"unknown gripper model {gripper_model!r}; use parametric or robotiq")
+    module, attr = ROBOTIQ[name]
+    if importlib.util.find_spec(module) is None:
+        raise UserError(f"the robotiq gripper model is not available in {name} yet")
+    return getattr(importlib.import_module(module), attr)
+
+
+def get_backend(name: str, gripper_model: str = "parametric", **kwargs):
+    """A new, not yet set up, backend instance of engine `name` with the given hand (kwargs go to its constructor)."""
+    return backend_class_for(name, gripper_model)(**kwargs)

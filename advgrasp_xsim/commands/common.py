@@ -36,6 +36,11 @@ def _objects_dir(text: str | Path) -> Path:
 
 
 _objects_dir.__name__ = "DIR"
+GripperModelOpt = options.choice_option("parametric", "--gripper-model", choices=("parametric", "robotiq"),
+                                       noun="gripper model",
+                                       help="parametric (default: fingertips on prismatic joints, no palm) or robotiq "
+                                            "(the articulated Robotiq 2F-85 / 3-Finger from shared/grippers, pads "
+                                            "at calibrated pad force)")
 ObjectsDirOpt = typer.Option(None, "--objects-dir", parser=_objects_dir,
                              help="scanned-objects directory with a MANIFEST.json (default $ADVGRASP_OBJECTS)")
 #: Object masses the tools accept (kg), as ObjectSpec.

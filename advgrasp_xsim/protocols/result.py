@@ -58,6 +58,8 @@ class ProtocolResult(BaseModel):
     object: str = ""
     gripper: str = ""
     fingertip: str = ""
+    gripper_model: str = Field("parametric", description="parametric fingertips or the articulated robotiq hand")
+    hand: dict[str, Any] = Field(default_factory=dict, description="articulated hand: model, width, calibration")
     contact_model: dict[str, Any] = Field(default_factory=dict)
     trial_config: dict[str, Any] = Field(default_factory=dict)
     settings: dict[str, Any] = Field(default_factory=dict)
@@ -107,6 +109,8 @@ def base_fields(backend: Backend) -> dict[str, Any]:
         "object": backend.obj.name,
         "gripper": backend.gripper.gripper,
         "fingertip": backend.gripper.fingertip,
+        "gripper_model": backend.gripper_model,
+        "hand": backend.hand_description() if hasattr(backend, "hand_description") else {},
         "contact_model": backend.contact_model.model_dump(),
         "trial_config": backend.config.model_dump(),
         "settings": {"engine": backend.name, **backend.settings.model_dump()},

@@ -51,6 +51,7 @@ VALID_ARGUMENTS: dict[str, str] = {
 
 #: Options whose value is one of a fixed set of names: an unknown name must be refused.
 CHOICE_FLAGS = {"--method", "--engine", "--engines", "--metric", "--metrics", "--mode", "--fingertip", "--gripper",
+                "--gripper-model",
                 "--properties"}
 
 #: Plain (not `advgrasp_xsim.commands.options`) path options that name a folder the command writes; the

@@ -1,0 +1,88 @@
+"""What every engine's articulated Robotiq backend shares: placement at setup, force meaning pad force.
+
+`RobotiqHand` is a mixin placed before the engine's backend (`class PyBulletRobotiqBackend(RobotiqHand,
+PyBulletBackend)`): the trial, protocols and health checks stay the engine-neutral ones of `Backend`. The grip
+force asked for is the normal force at each pad (N), as with the parametric fingertips; an engine's actuator
+takes a command in its own units, and the shipped calibration (`calibration.py`) turns one into the other at
+the grasp's width. `set_command` bypasses the calibration: it is how the calibration is measured.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+
+from advgrasp_xsim.backends.robotiq.calibration import TransmissionCurve, load_transmission
+from advgrasp_xsim.backends.robotiq.models import robotiq_model
+from advgrasp_xsim.backends.robotiq.placement import HandPlacement, place_hand
+from advgrasp_xsim.errors import UserError
+from advgrasp_xsim.models import ContactModel, Grasp
+from advgrasp_xsim.objects import RigidObject
+
+
+class RobotiqHand:
+    """Mixin: an engine backend whose hand is the articulated Robotiq model for the grasp's gripper."""
+
+    gripper_model: ClassVar[str] = "robotiq"
+    #: the engine's actuator command unit (what `set_command` takes), and the levels the calibration measures
+    command_unit: ClassVar[str] = ""
+    calibration_commands: ClassVar[tuple[float, ...]] = ()
+
+    placement: HandPlacement | None = None
+    _raw_command: float | None = None
+    _transmission: TransmissionCurve | None = None
+
+    # ---- engine side (the engine's robotiq module implements these) --------------------------------------
+    def _engine_set_command(self, command: float, closing_speed_m_s: float) -> None:
+        raise NotImplementedError
+
+    def _engine_pad_forces(self) -> np.ndarray:
+        raise NotImplementedError
+
+    # ---- shared ------------------------------------------------------------------------------------------
+    def setup(self, obj: RigidObject, grasp: Grasp, contact_model: ContactModel, fingertip: str = "pad") -> None:
+        if fingertip != "pad":
+            raise UserError("the robotiq gripper model touches with its own pads: use --fingertip pad "
+                            "(point fingertips exist only on the parametric hand)")
+        self._transmission = None
+        super().setup(obj, grasp, contact_model, fingertip)  # type: ignore[misc]
+
+    def _place_hand(self, obj: RigidObject, grasp: Grasp) -> None:
+        """Called by Backend.setup between the parametric geometry and the engine build."""
+        self.placement = place_hand(obj, grasp, self.gripper, robotiq_model(grasp.gripper))  # type: ignore[attr-defined]
+
+    def transmission(self) -> TransmissionCurve:
+        """The shipped command -> pad force curve for this engine and model (UserError when none is shipped)."""
+        if self._transmission is None:
+            assert self.placement is not None
+            self._transmission = load_transmission(self.name, self.placement.model.key)  # type: ignore[attr-defined]
+        return self._transmission
+
+    def command_for_force(self, force_n: float) -> float:
+        """The actuator command that gives `force_n` (N) at each pad at this grasp's width (0 for no force)."""
+        assert self.placement is not None
+        return 0.0 if force_n <= 0 else self.transmission().command_for(force_n, self.placement.width_m)
+
+    def _engine_set_grip(self, force_n: float, closing_speed_m_s: float) -> None:
+        command = self._raw_command if self._raw_command is not None else self.command_for_force(force_n)
+        self._engine_set_command(command, closing_speed_m_s)
+
+    def set_command(self, command: float | None) -> None:
+        """Drive the actuator with a raw command (engine units, `command_unit`); None returns to force control."""
+        self._raw_command = None if command is None else float(command)
+        self._engine_set_grip(self.grip_force_n, self.config.closing_speed_m_s)  # type: ignore[attr-defined]
+
+    def pad_forces(self) -> np.ndarray:
+        """Normal force (N) of the object on each finger's pad."""
+        return np.asarray(self._engine_pad_forces(), dtype=float)
+
+    def hand_description(self) -> dict[str, Any]:
+        """What results record about the hand (model, widths, the calibration used)."""
+        assert self.placement is not None
+        d: dict[str, Any] = {"gripper_model": "robotiq", "model": self.placement.model.key,
+                             "width_m": self.placement.width_m, "clearance_m": self.placement.clearance_m,
+                             "command_unit": self.command_unit}
+        if self._transmission is not None:
+            d["calibration"] = self._transmission.label()
+        return d

@@ -1,0 +1,161 @@
+"""The Robotiq hand's pose for a grasp: pads' centres on the closing lines, approach along the grasp's, at the
+opening the width needs; collision of any hand link with the object at that start is an error.
+
+Two-finger (2F-85): the base link's +y is finger 0's closing direction (the left pad's inward normal), its +z
+the approach (the fingers point along +z). The driver angle at contact makes the pads' front faces exactly
+`width_m` apart; the base is placed so that at that angle the faces' centres sit on the first contacts the
+parametric geometry found (`GripperGeometry`, measured on the collision pieces). The hand starts
+`clearance_m` wider on each side, at the same base pose: the pads ride up by a few millimetres while they
+close (the linkage), as on the real gripper.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from advgrasp_xsim.backends.base import Pose
+from advgrasp_xsim.backends.grippers import GripperGeometry
+from advgrasp_xsim.backends.robotiq.kinematics import UrdfKinematics
+from advgrasp_xsim.backends.robotiq.models import RobotiqModel
+from advgrasp_xsim.errors import UserError
+from advgrasp_xsim.models import Grasp
+from advgrasp_xsim.objects import RigidObject
+from scipy.spatial.transform import Rotation
+
+#: Placement solves the driver angle to this tolerance in pad separation (m).
+SEPARATION_TOL_M = 1e-6
+
+
+@dataclass(frozen=True)
+class HandPlacement:
+    """Where the articulated hand starts for one grasp (object frame = world frame at the start; SI units)."""
+
+    model: RobotiqModel
+    base_pose: Pose
+    approach: np.ndarray
+    joints_start: dict[str, float]
+    joints_contact: dict[str, float]
+    pad_centres_m: np.ndarray
+    closing: np.ndarray
+    width_m: float
+    clearance_m: float
+    notes: tuple[str, ...] = field(default=())
+
+    def base_matrix(self) -> np.ndarray:
+        """4x4 object <- base link transform."""
+        T = np.eye(4)
+        T[:3, :3] = self.base_pose.rotation().as_matrix()
+        T[:3, 3] = self.base_pose.position
+        return T
+
+
+def _separation(kin: UrdfKinematics, driver: str, q: float) -> float:
+    f = kin.pad_faces(kin.configure({driver: q}))
+    return float((f.centres_m[1] - f.centres_m[0]) @ f.normals[0])
+
+
+def driver_for_separation(kin: UrdfKinematics, separation_m: float) -> float:
+    """The 2F-85 driver angle (rad) at which the pads' front faces are `separation_m` apart (bisection: the
+    separation falls monotonically over the joint range); UserError outside the stroke."""
+    driver = kin.model.actuated[0]
+    lo, hi = kin.joint_limits[driver]
+    s_lo, s_hi = _separation(kin, driver, lo), _separation(kin, driver, hi)
+    if not (s_hi - SEPARATION_TOL_M <= separation_m <= s_lo + SEPARATION_TOL_M):
+        raise UserError(f"the Robotiq 2F-85 pads open {s_hi * 1000:.1f}-{s_lo * 1000:.1f} mm; the grasp needs "
+                        f"{separation_m * 1000:.1f} mm")
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if _separation(kin, driver, mid) > separation_m:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo < 1e-9:
+            break
+    return 0.5 * (lo + hi)
+
+
+def first_contacts(gripper: GripperGeometry) -> np.ndarray:
+    """Where each parametric fingertip first touches the collision geometry (n, 3)."""
+    return np.array([f.tip_start_m + gripper.clearance_m * f.closing for f in gripper.fingers])
+
+
+def place_two_finger(obj: RigidObject, grasp: Grasp, gripper: GripperGeometry, model: RobotiqModel,
+                     check_collision: bool = True) -> HandPlacement:
+    kin = UrdfKinematics(model)
+    driver = model.actuated[0]
+    first = first_contacts(gripper)
+    closing = np.array([f.closing for f in gripper.fingers])
+    width = float((first[0] - first[1]) @ closing[1])
+    q_contact = driver_for_separation(kin, width)
+    lo = kin.joint_limits[driver][0]
+    open_sep = _separation(kin, driver, lo)
+    clearance = min(gripper.clearance_m, (open_sep - width) / 2)
+    q_start = driver_for_separation(kin, width + 2 * clearance)
+
+    approach = grasp.approach_array()
+    y = closing[0]
+    z = approach - y * float(approach @ y)
+    if np.linalg.norm(z) < 1e-6:
+        raise UserError("the approach direction is along the closing line; a parallel jaw cannot approach that way")
+    z /= np.linalg.norm(z)
+    R = np.column_stack([np.cross(y, z), y, z])
+    faces_contact = kin.pad_faces(kin.configure({driver: q_contact}))
+    t = first.mean(axis=0) - R @ faces_contact.centres_m.mean(axis=0)
+    base = Pose(t, Rotation.from_matrix(R).as_quat())
+    faces_start = kin.pad_faces(kin.configure({driver: q_start}))
+    placement = HandPlacement(
+        model=model, base_pose=base, approach=z, joints_start=kin.configure({driver: q_start}),
+        joints_contact=kin.configure({driver: q_contact}), pad_centres_m=base.apply(faces_start.centres_m),
+        closing=closing, width_m=width, clearance_m=float(clearance))
+    if check_collision:
+        hits = colliding_links(obj, placement, kin)
+        if hits:
+            raise UserError(f"{obj.name}: the Robotiq 2F-85 at its start opening ({(width + 2 * clearance) * 1000:.1f} mm) "
+                            f"collides with the object: {', '.join(hits)}")
+    return placement
+
+
+def colliding_links(obj: RigidObject, placement: HandPlacement, kin: UrdfKinematics | None = None) -> list[str]:
+    """Links of the hand at its start opening that touch or lie inside the object mesh (coal BVH queries)."""
+    import coal
+
+    kin = kin if kin is not None else UrdfKinematics(placement.model)
+    obj_bvh = _bvh(coal, obj.mesh.vertices, obj.mesh.faces)
+    identity = coal.Transform3s()
+    T = placement.base_matrix()
+    hits: list[str] = []
+    meshes = kin.collision_meshes(placement.joints_start)
+    for link, mesh in meshes:
+        if link in hits:
+            continue
+        v = mesh.vertices @ T[:3, :3].T + T[:3, 3]
+        res = coal.CollisionResult()
+        if coal.collide(_bvh(coal, v, mesh.faces), identity, obj_bvh, identity, coal.CollisionRequest(), res):
+            hits.append(link)
+        elif bool(obj.mesh.contains(v.mean(axis=0)[None, :])[0]):
+            hits.append(link)
+    return hits
+
+
+def _bvh(coal, vertices: np.ndarray, faces: np.ndarray):  # noqa: ANN001, ANN202
+    m = coal.BVHModelOBBRSS()
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    f = np.ascontiguousarray(faces, dtype=np.int32)
+    m.beginModel(len(f), len(v))
+    m.addVertices(v)
+    m.addTriangles(f)
+    m.endModel()
+    return m
+
+
+def place_hand(obj: RigidObject, grasp: Grasp, gripper: GripperGeometry, model: RobotiqModel,
+               check_collision: bool = True) -> HandPlacement:
+    """The start pose and opening of `model` for `grasp` (UserError: out of reach, or colliding)."""
+    if model.gripper != grasp.gripper:
+        raise UserError(f"the {model.key} model executes {model.gripper} grasps, not {grasp.gripper}")
+    if grasp.gripper == "two_finger":
+        return place_two_finger(obj, grasp, gripper, model, check_collision)
+    raise UserError("the articulated Robotiq 3-Finger cannot be placed yet: use --gripper-model parametric for "
+                    "three-finger grasps")
