@@ -1,0 +1,366 @@
+"""The articulated Robotiq 2F-85 in PyBullet: the URDF's linkage on the parametric hand's three slides.
+
+Scene: the object exactly as `PyBulletBackend` builds it; the hand is one fixed-base multibody loaded from a
+URDF written at setup into the backend's temporary directory: three stiff position-driven slides (x, y, z,
+the parametric hand's) and, on the last slide, the Robotiq URDF's links and joints (read from
+../shared/grippers, meshes referenced in place) mounted at the placement's base pose.
+
+Mimic joints. The URDF's five <mimic> joints are closed by PyBullet's own mechanism, one `JOINT_GEAR`
+constraint from the driver `finger_joint` to each of them. PyBullet's gear row is qdot_A + ratio qdot_B = 0
+(position error q_A + ratio q_B - target, corrected with `erp`), so q_B = m q_A + o needs ratio -1/m and
+target -o/m. Two fixes to the upstream model make this work (both in the generated URDF only):
+- the mimic joints' limits are the driver's range mapped through the mimic (upstream gives the inner-finger
+  joints 0..0.8757 rad while they move to -0.8..0; PyBullet enforces URDF limits, which froze them at 0);
+- masses and inertias: upstream comments out the finger links' <inertial> blocks (PyBullet then takes
+  1 kg per link); the commented values (CAD masses, 8.5-27 g) are read from the URDF's comments and used,
+  the pads get the MJCF's pad mass (3.5 g) as a solid box. The linkage is so light against a 1 kg object
+  that the gears drift (measured: 0.03-0.36 rad of mimic error at 20-40 N with 50 solver iterations), so
+  each revolute link also carries the MJCF model's joint armature (driver 0.005, linkage 0.001 kg m^2) as an
+  isotropic rotor inertia: every joint axis of the hand is parallel (link x) and the slides only translate,
+  so this acts exactly as an armature. With it the mimic error stays below 1e-3 rad up to 100 N at the pads.
+
+Actuation: `finger_joint` is a velocity motor whose torque is capped at the command (N m): while closing
+the pads approach no faster than `closing_speed_m_s` (the joint speed is the limit over the largest pad speed
+per radian over the stroke), and once the pads press on the object the motor saturates at the commanded
+torque. The torque reaches the pads through the gears; the calibration (`gripper calibrate`) measures pad
+force per command. Every hand link collides with the object (never with the hand's own links) with friction
+mu and torsion gamma by PyBullet's mixing rules (as the parametric fingertips, docs/ENGINES.md).
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from functools import lru_cache
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+from pydantic import Field
+from scipy.spatial.transform import Rotation
+
+from advgrasp_xsim.backends.base import FingerContact, Pose
+from advgrasp_xsim.backends.decomposition import ConvexPieces
+from advgrasp_xsim.backends.grippers import GripperGeometry
+from advgrasp_xsim.backends.pybullet import N_SLIDES, PyBulletBackend, PyBulletSettings, pb
+from advgrasp_xsim.backends.quiet import silenced_c_output
+from advgrasp_xsim.backends.robotiq.hand import RobotiqHand
+from advgrasp_xsim.backends.robotiq.kinematics import UrdfKinematics
+from advgrasp_xsim.backends.robotiq.models import RobotiqModel
+from advgrasp_xsim.errors import UserError
+from advgrasp_xsim.models import ContactModel
+from advgrasp_xsim.objects import RigidObject
+
+#: the 2F-85's driver-side links (the MJCF's "driver" class) carry the driver armature; the other revolute
+#: links the linkage armature
+DRIVER_LINKS = ("left_outer_knuckle", "right_outer_knuckle")
+#: the pads' face centres computed by PyBullet and by the placement's URDF kinematics must agree this well (m)
+FK_AGREEMENT_M = 1e-6
+
+
+class PyBulletRobotiqSettings(PyBulletSettings):
+    """PyBullet settings of the articulated Robotiq hand (the engine's own fields as in `PyBulletSettings`)."""
+
+    gear_max_torque_n_m: float = Field(1000.0, gt=0, description="largest torque a mimic gear constraint applies")
+    gear_erp: float = Field(1.0, gt=0, le=1, description="position error reduction of the mimic gears per step")
+    driver_armature_kg_m2: float = Field(0.005, ge=0, description="rotor inertia added to the driver links "
+                                                                  "(the MJCF's driver armature)")
+    linkage_armature_kg_m2: float = Field(0.001, ge=0, description="rotor inertia added to the other revolute "
+                                                                   "links (the MJCF's linkage armature)")
+    pad_mass_kg: float = Field(0.0035, gt=0, description="mass of each pad (the MJCF's pad), a solid box")
+
+
+# ------------------------------------------------------------------------------------------ the hand's URDF
+def _commented_inertials(urdf: Path) -> dict[str, ET.Element]:
+    """The <inertial> blocks upstream commented out, per link (the CAD values)."""
+    parser = ET.XMLParser(target=ET.TreeBuilder(insert_comments=True))
+    root = ET.parse(urdf, parser=parser).getroot()
+    out: dict[str, ET.Element] = {}
+    for link in root.iter("link"):
+        for child in link:
+            if child.tag is ET.Comment and child.text and "<inertial" in child.text:
+                out[link.get("name", "")] = ET.fromstring(child.text.strip())
+    return out
+
+
+def _inertia_element(parent: ET.Element, mass: float, xyz: str, tensor: tuple[float, ...]) -> None:
+    inertial = ET.SubElement(parent, "inertial")
+    ET.SubElement(inertial, "origin", xyz=xyz, rpy="0 0 0")
+    ET.SubElement(inertial, "mass", value=repr(mass))
+    ixx, ixy, ixz, iyy, iyz, izz = tensor
+    ET.SubElement(inertial, "inertia", ixx=repr(ixx), ixy=repr(ixy), ixz=repr(ixz), iyy=repr(iyy), iyz=repr(iyz),
+                  izz=repr(izz))
+
+
+def hand_urdf(model: RobotiqModel, base_pose: Pose, slide_mass_kg: float, settings: PyBulletRobotiqSettings) -> str:
+    """The URDF text of the slides plus the Robotiq model mounted at `base_pose` (mesh paths absolute)."""
+    src = ET.parse(model.urdf).getroot()
+    folder = model.urdf.parent
+    inertials = _commented_inertials(model.urdf)
+    robot = ET.Element("robot", name=f"{model.key}_on_slides")
+    ET.SubElement(robot, "link", name="world")
+    parent = "world"
+    for axis_name, axis in zip("xyz", ("1 0 0", "0 1 0", "0 0 1")):
+        link = ET.SubElement(robot, "link", name=f"slide_{axis_name}")
+        _inertia_element(link, slide_mass_kg, "0 0 0", (1e-3, 0.0, 0.0, 1e-3, 0.0, 1e-3))
+        joint = ET.SubElement(robot, "joint", name=f"slide_{axis_name}_joint", type="prismatic")
+        ET.SubElement(joint, "parent", link=parent)
+        ET.SubElement(joint, "child", link=f"slide_{axis_name}")
+        ET.SubElement(joint, "axis", xyz=axis)
+        ET.SubElement(joint, "limit", lower="-100", upper="100", effort="1e9", velocity="1e3")
+        parent = f"slide_{axis_name}"
+    mount = ET.SubElement(robot, "joint", name="mount", type="fixed")
+    rpy = Rotation.from_quat(base_pose.quaternion).as_euler("xyz")  # URDF rpy: R = Rz(y) Ry(p) Rx(r)
+    ET.SubElement(mount, "origin", xyz=" ".join(repr(float(v)) for v in base_pose.position),
+                  rpy=" ".join(repr(float(v)) for v in rpy))
+    ET.SubElement(mount, "parent", link=parent)
+    ET.SubElement(mount, "child", link=model.base_link)
+
+    joints = src.findall("joint")  # direct children only (a <transmission> names joints too)
+    limits = {j.get("name"): j.find("limit") for j in joints}
+    revolute_children = {j.find("child").get("link") for j in joints  # type: ignore[union-attr]
+                         if j.get("type") in ("revolute", "continuous")}
+    pad_w, pad_t, pad_l = model.pad_box_m
+    for el in src:
+        if el.tag == "link":
+            name = el.get("name", "")
+            for m in el.iter("mesh"):
+                m.set("filename", str((folder / m.get("filename", "")).resolve()))
+            if el.find("inertial") is None:
+                if name in inertials:
+                    block = inertials[name]
+                    origin = block.find("origin")
+                    xyz = origin.get("xyz", "0 0 0") if origin is not None else "0 0 0"
+                    mass = float(block.find("mass").get("value"))  # type: ignore[union-attr]
+                    i = block.find("inertia")
+                    assert i is not None
+                    tensor = [float(i.get(k, "0")) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")]
+                elif name in model.pad_links:
+                    m_pad = settings.pad_mass_kg
+                    # the pad box (width along link x, thickness along y, length along z)
+                    xyz, mass = "0 0 0", m_pad
+                    tensor = [m_pad * (pad_t**2 + pad_l**2) / 12, 0.0, 0.0, m_pad * (pad_w**2 + pad_l**2) / 12, 0.0,
+                              m_pad * (pad_w**2 + pad_t**2) / 12]
+                else:
+                    raise UserError(f"{model.urdf}: link {name} has no inertial and none is known for it")
+                if name in revolute_children:
+                    a = settings.driver_armature_kg_m2 if name in DRIVER_LINKS else settings.linkage_armature_kg_m2
+                    tensor[0] += a
+                    tensor[3] += a
+                    tensor[5] += a
+                _inertia_element(el, mass, xyz, tuple(tensor))
+            robot.append(el)
+        elif el.tag == "joint":
+            name = el.get("name", "")
+            if name in model.mimic:
+                driver, mult, off = model.mimic[name]
+                lo, hi = (float(limits[driver].get(k)) for k in ("lower", "upper"))  # type: ignore[union-attr]
+                a, b = sorted((mult * lo + off, mult * hi + off))
+                lim = el.find("limit")
+                assert lim is not None
+                lim.set("lower", repr(a))
+                lim.set("upper", repr(b))
+            robot.append(el)
+    return ET.tostring(robot, encoding="unicode")
+
+
+@lru_cache(maxsize=4)
+def max_pad_speed_per_rad(urdf: Path, model_key: str) -> float:
+    """The largest closing speed of one pad's face per unit driver speed over the stroke (m/rad), from the URDF
+    kinematics: the driver's speed limit is the pads' speed limit over this."""
+    from advgrasp_xsim.backends.robotiq.models import robotiq_model
+
+    model = robotiq_model("two_finger" if model_key == "robotiq_2f85" else "three_finger", urdf.parents[1])
+    kin = UrdfKinematics(model)
+    driver = model.actuated[0]
+    lo, hi = kin.joint_limits[driver]
+    qs = np.linspace(lo, hi, 161)
+    sep = []
+    for q in qs:
+        f = kin.pad_faces(kin.configure({driver: float(q)}))
+        sep.append(float((f.centres_m[1] - f.centres_m[0]) @ f.normals[0]))
+    rate = -np.diff(np.array(sep)) / np.diff(qs) / 2.0
+    return float(rate.max())
+
+
+# ------------------------------------------------------------------------------------------------ backend
+class PyBulletRobotiqBackend(RobotiqHand, PyBulletBackend):
+    """Grasp trials in PyBullet with the articulated Robotiq 2F-85 (the command is the driver torque)."""
+
+    command_unit: ClassVar[str] = "N m at finger_joint (torque cap of its velocity motor)"
+    #: driver torques the calibration measures: about 2-100 N at each pad over the stroke
+    calibration_commands: ClassVar[tuple[float, ...]] = (0.25, 0.5, 1.0, 2.0, 4.0, 7.0, 10.0)
+    settings: PyBulletRobotiqSettings
+
+    def __init__(self, settings: PyBulletRobotiqSettings | None = None, **kwargs: Any):
+        super().__init__(settings=settings, **kwargs)
+        self._command = (0.0, 0.0)  # (torque cap N m, driver target speed rad/s)
+
+    @classmethod
+    def default_settings(cls) -> PyBulletRobotiqSettings:
+        return PyBulletRobotiqSettings()
+
+    # ---- building -----------------------------------------------------------------------------------------
+    def _engine_build(self, obj: RigidObject, gripper: GripperGeometry, pieces: ConvexPieces,
+                      cm: ContactModel) -> None:
+        p = self.placement
+        if p is None:
+            raise RuntimeError("the robotiq hand is built after its placement (RobotiqHand._place_hand)")
+        if p.model.key != "robotiq_2f85":
+            raise UserError(f"the articulated {p.model.key} is not available in pybullet yet: use --gripper-model "
+                            "parametric for three-finger grasps")
+        self._model = p.model
+        # a new file name per setup: PyBullet keeps what it read from a URDF path for the session
+        self._builds = getattr(self, "_builds", 0) + 1
+        self._urdf_path = Path(self._tmp.name) / f"robotiq_hand_{self._builds:04d}.urdf"
+        self._urdf_path.write_text(hand_urdf(p.model, p.base_pose, gripper.hand_mass_kg / N_SLIDES, self.settings))
+        self._rate = max_pad_speed_per_rad(p.model.urdf, p.model.key)
+        super()._engine_build(obj, gripper, pieces, cm)
+
+    def _build_hand(self) -> None:
+        c, s, p, cm = self._cid, self.settings, self.placement, self._cm
+        assert p is not None
+        with silenced_c_output():  # the URDF importer prints a warning per link without a visual material
+            self._hand = pb.loadURDF(str(self._urdf_path), basePosition=[0, 0, 0], useFixedBase=True,
+                                     flags=pb.URDF_USE_INERTIA_FROM_FILE, physicsClientId=c)
+        n = pb.getNumJoints(self._hand, physicsClientId=c)
+        self._joint = {pb.getJointInfo(self._hand, j, physicsClientId=c)[1].decode(): j for j in range(n)}
+        self._link = {pb.getJointInfo(self._hand, j, physicsClientId=c)[12].decode(): j for j in range(n)}
+        self._link[p.model.base_link] = self._joint["mount"]
+        kw: dict[str, float] = {}
+        if s.contact_stiffness_n_m is not None and s.contact_damping_n_s_m is not None:
+            kw = {"contactStiffness": s.contact_stiffness_n_m, "contactDamping": s.contact_damping_n_s_m}
+        for j in range(n):
+            pb.setJointMotorControl2(self._hand, j, pb.VELOCITY_CONTROL, targetVelocity=0, force=0, physicsClientId=c)
+            pb.changeDynamics(self._hand, j, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
+                              activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING, physicsClientId=c)
+            if j >= N_SLIDES:
+                pb.changeDynamics(self._hand, j, lateralFriction=cm.mu, spinningFriction=cm.gamma, rollingFriction=0.0,
+                                  restitution=0.0, physicsClientId=c, **kw)
+        for name, q in p.joints_start.items():
+            pb.resetJointState(self._hand, self._joint[name], q, 0.0, physicsClientId=c)
+        self._driver = self._joint[p.model.actuated[0]]
+        self._gears = []
+        for name, (driver, mult, off) in p.model.mimic.items():
+            gear = pb.createConstraint(self._hand, self._joint[driver], self._hand, self._joint[name],
+                                       jointType=pb.JOINT_GEAR, jointAxis=[1, 0, 0], parentFramePosition=[0, 0, 0],
+                                       childFramePosition=[0, 0, 0], physicsClientId=c)
+            pb.changeConstraint(gear, gearRatio=-1.0 / mult, maxForce=s.gear_max_torque_n_m, erp=s.gear_erp,
+                                relativePositionTarget=-off / mult, physicsClientId=c)
+            self._gears.append(gear)
+        self._pads = [self._link[l] for l in p.model.pad_links]
+        self._finger_of = {self._link[l]: i for i, links in enumerate(p.model.finger_links) for l in links}
+        self._palm = [self._link[l] for l in p.model.palm_links]
+        # pad front-face centres in the pad links' frames, from the placement (URDF kinematics) at the start
+        self._face_local = []
+        for link, centre in zip(self._pads, p.pad_centres_m):
+            st = pb.getLinkState(self._hand, link, computeForwardKinematics=1, physicsClientId=c)
+            local = Pose(np.asarray(st[4], dtype=float), np.asarray(st[5], dtype=float)).inverse().apply(centre)
+            if abs(float(np.linalg.norm(local)) - p.model.pad_box_m[1] / 2) > FK_AGREEMENT_M:
+                raise RuntimeError(f"PyBullet's and the URDF kinematics' pad faces disagree by "
+                                   f"{abs(np.linalg.norm(local) - p.model.pad_box_m[1] / 2) * 1000:.3f} mm")
+            self._face_local.append(local)
+        self._fingers = self._pads  # what the parent's helpers read as finger links
+        self._offsets = np.zeros(0)
+        self._coupled = False
+        self._drive_hand(np.zeros(3), np.zeros(3))
+        self._apply_command()
+
+    def _apply_command(self) -> None:
+        torque, speed = self._command
+        pb.setJointMotorControl2(self._hand, self._driver, pb.VELOCITY_CONTROL, targetVelocity=speed, force=torque,
+                                 physicsClientId=self._cid)
+
+    # ---- primitives ---------------------------------------------------------------------------------------
+    def _engine_set_command(self, command: float, closing_speed_m_s: float) -> None:
+        if not np.isfinite(command) or command < 0:
+            raise UserError(f"the driver torque must be a finite non-negative number of N m, got {command}")
+        self._command = (float(command), float(closing_speed_m_s) / self._rate)
+        self._apply_command()
+
+    def _engine_set_coupling(self, coupled: bool) -> None:
+        """The 2F-85 has one actuator: its linkage couples the fingers, nothing to switch."""
+        self._coupled = coupled
+
+    def _apply_coupling(self) -> None:  # the parametric gears do not exist here
+        pass
+
+    def _engine_reset(self) -> None:
+        if self.settings.rebuild_per_trial:
+            self._command = (0.0, 0.0)
+            self._build_world()
+        else:
+            pb.restoreState(self._initial_state, physicsClientId=self._cid)
+            self._last_target, self._last_velocity = np.zeros(3), np.zeros(3)
+            self._drive_hand(self._last_target, self._last_velocity)
+            self._command = (0.0, 0.0)
+            self._apply_command()
+
+    def _engine_save(self) -> Any:
+        sid = pb.saveState(physicsClientId=self._cid)
+        self._states.append(sid)
+        return (self._generation, sid, self._last_target.copy(), self._last_velocity.copy(), self._command)
+
+    def _engine_restore(self, state: Any) -> None:
+        generation, sid, target, velocity, command = state
+        if generation != self._generation:
+            raise ValueError("this snapshot belongs to a world that has since been rebuilt (reset)")
+        pb.restoreState(sid, physicsClientId=self._cid)
+        # Motor targets are not part of PyBullet's saved state: put back exactly what was commanded.
+        self._last_target, self._last_velocity = target.copy(), velocity.copy()
+        self._drive_hand(self._last_target, self._last_velocity)
+        self._command = command
+        self._apply_command()
+
+    def _contacts_by_link(self) -> dict[int, tuple[float, float]]:
+        """(summed normal force N, deepest penetration m) of the object on each hand link it touches."""
+        out: dict[int, tuple[float, float]] = {}
+        for pt in pb.getContactPoints(bodyA=self._hand, bodyB=self._body, physicsClientId=self._cid):
+            f, d = out.get(pt[3], (0.0, 0.0))
+            out[pt[3]] = (f + float(pt[9]), max(d, -float(pt[8])))
+        return out
+
+    def _engine_pad_forces(self) -> np.ndarray:
+        by_link = self._contacts_by_link()
+        return np.array([by_link.get(l, (0.0, 0.0))[0] for l in self._pads], dtype=float)
+
+    def _engine_finger_contacts(self) -> list[FingerContact]:
+        by_link = self._contacts_by_link()
+        depth = [0.0] * len(self._pads)
+        for link, (_, d) in by_link.items():
+            i = self._finger_of.get(link)
+            if i is not None:
+                depth[i] = max(depth[i], d)
+        return [FingerContact(normal_force_n=by_link.get(l, (0.0, 0.0))[0], penetration_m=depth[i])
+                for i, l in enumerate(self._pads)]
+
+    def _engine_palm_contact(self) -> FingerContact:
+        """The palm's (base link's) summed normal force on the object and deepest penetration."""
+        by_link = self._contacts_by_link()
+        hits = [by_link[l] for l in self._palm if l in by_link]
+        return FingerContact(normal_force_n=sum(h[0] for h in hits), penetration_m=max([0.0] + [h[1] for h in hits]))
+
+    def _engine_fingertips(self) -> np.ndarray:
+        states = pb.getLinkStates(self._hand, self._pads, computeForwardKinematics=1, physicsClientId=self._cid)
+        return np.array([Pose(np.asarray(st[4], dtype=float), np.asarray(st[5], dtype=float)).apply(local)
+                         for st, local in zip(states, self._face_local)], dtype=float)
+
+    def joint_positions(self) -> dict[str, float]:
+        """Every moving joint of the Robotiq model now (rad), by URDF name."""
+        assert self.placement is not None
+        return {name: float(pb.getJointState(self._hand, self._joint[name], physicsClientId=self._cid)[0])
+                for name in self.placement.joints_start}
+
+    def mimic_errors(self) -> dict[str, float]:
+        """How far each mimic joint is from multiplier x driver + offset now (rad)."""
+        assert self.placement is not None
+        q = self.joint_positions()
+        return {name: q[name] - (mult * q[driver] + off) for name, (driver, mult, off) in self.placement.model.mimic.items()}
+
+    # ---- health: the palm too ---------------------------------------------------------------------------
+    def _monitor(self) -> None:
+        super()._monitor()
+        if not self._reasons:
+            palm = self._engine_palm_contact()
+            if palm.penetration_m > self.config.max_penetration_m:
+                self._reasons = [f"t={self.sim_time_s:.3f} s: the palm penetrates the object by "
+                                 f"{palm.penetration_m * 1000:.1f} mm"]
