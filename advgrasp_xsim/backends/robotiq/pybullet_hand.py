@@ -53,6 +53,10 @@ from advgrasp_xsim.objects import RigidObject
 #: the 2F-85's driver-side links (the MJCF's "driver" class) carry the driver armature; the other revolute
 #: links the linkage armature
 DRIVER_LINKS = ("left_outer_knuckle", "right_outer_knuckle")
+#: PyBullet's URDF importer gives every convex mesh a collision margin of 1 mm (`gUrdfDefaultCollisionMargin`,
+#: fixed; `changeDynamics(collisionMargin=...)` does not change it for links, measured), which inflates a hull
+#: by that much on every side; boxes keep their margin inside
+URDF_HULL_MARGIN_M = 0.001
 #: the pads' face centres computed by PyBullet and by the placement's URDF kinematics must agree this well (m)
 FK_AGREEMENT_M = 1e-6
 
@@ -67,6 +71,8 @@ class PyBulletRobotiqSettings(PyBulletSettings):
     linkage_armature_kg_m2: float = Field(0.001, ge=0, description="rotor inertia added to the other revolute "
                                                                    "links (the MJCF's linkage armature)")
     pad_mass_kg: float = Field(0.0035, gt=0, description="mass of each pad (the MJCF's pad), a solid box")
+    inset_link_hulls: bool = Field(True, description="shrink the links' collision hulls by PyBullet's 1 mm URDF "
+                                                     "margin so that hull + margin is the model's surface")
 
 
 # ------------------------------------------------------------------------------------------ the hand's URDF
@@ -82,6 +88,32 @@ def _commented_inertials(urdf: Path) -> dict[str, ET.Element]:
     return out
 
 
+@lru_cache(maxsize=32)
+def inset_hull(path: str, scale: tuple[float, float, float], margin_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """The convex hull of a mesh file (scaled to metres) with every face moved `margin_m` inward (halfspace
+    intersection): PyBullet's hull of these vertices plus its margin is the original hull (edges rounded)."""
+    import trimesh
+    from scipy.spatial import ConvexHull, HalfspaceIntersection
+
+    mesh = trimesh.load(path, force="mesh")
+    mesh.apply_scale(np.asarray(scale, dtype=float))
+    hull = mesh.convex_hull
+    normals = np.asarray(hull.face_normals, dtype=float)
+    offsets = np.einsum("ij,ij->i", normals, hull.vertices[hull.faces[:, 0]])
+    halfspaces = np.column_stack([normals, -(offsets - margin_m)])  # n.x - (d - m) <= 0
+    points = HalfspaceIntersection(halfspaces, np.asarray(hull.vertices, dtype=float).mean(axis=0)).intersections
+    inner = ConvexHull(points)
+    remap = np.full(len(points), -1, dtype=np.int64)
+    remap[inner.vertices] = np.arange(len(inner.vertices))
+    return points[inner.vertices], remap[inner.simplices]
+
+
+def _write_obj(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
+    lines = [f"v {x:.9f} {y:.9f} {z:.9f}" for x, y, z in vertices]
+    lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in faces]
+    path.write_text("\n".join(lines) + "\n")
+
+
 def _inertia_element(parent: ET.Element, mass: float, xyz: str, tensor: tuple[float, ...]) -> None:
     inertial = ET.SubElement(parent, "inertial")
     ET.SubElement(inertial, "origin", xyz=xyz, rpy="0 0 0")
@@ -91,8 +123,10 @@ def _inertia_element(parent: ET.Element, mass: float, xyz: str, tensor: tuple[fl
                   izz=repr(izz))
 
 
-def hand_urdf(model: RobotiqModel, base_pose: Pose, slide_mass_kg: float, settings: PyBulletRobotiqSettings) -> str:
-    """The URDF text of the slides plus the Robotiq model mounted at `base_pose` (mesh paths absolute)."""
+def hand_urdf(model: RobotiqModel, base_pose: Pose, slide_mass_kg: float, settings: PyBulletRobotiqSettings,
+              work_dir: Path) -> str:
+    """The URDF text of the slides plus the Robotiq model mounted at `base_pose`: visual mesh paths absolute
+    (read in place), collision meshes the inset hulls written to `work_dir` (or the originals, absolute)."""
     src = ET.parse(model.urdf).getroot()
     folder = model.urdf.parent
     inertials = _commented_inertials(model.urdf)
@@ -125,6 +159,15 @@ def hand_urdf(model: RobotiqModel, base_pose: Pose, slide_mass_kg: float, settin
             name = el.get("name", "")
             for m in el.iter("mesh"):
                 m.set("filename", str((folder / m.get("filename", "")).resolve()))
+            for k, col in enumerate(el.findall("collision")):
+                mesh = col.find("geometry/mesh")
+                if mesh is not None and settings.inset_link_hulls:
+                    scale = tuple(float(x) for x in mesh.get("scale", "1 1 1").split())
+                    v, f = inset_hull(mesh.get("filename", ""), scale, URDF_HULL_MARGIN_M)  # type: ignore[arg-type]
+                    out = work_dir / f"{name}_collision_{k}.obj"
+                    _write_obj(out, v, f)
+                    mesh.set("filename", str(out))
+                    mesh.set("scale", "1 1 1")
             if el.find("inertial") is None:
                 if name in inertials:
                     block = inertials[name]
@@ -212,7 +255,8 @@ class PyBulletRobotiqBackend(RobotiqHand, PyBulletBackend):
         # a new file name per setup: PyBullet keeps what it read from a URDF path for the session
         self._builds = getattr(self, "_builds", 0) + 1
         self._urdf_path = Path(self._tmp.name) / f"robotiq_hand_{self._builds:04d}.urdf"
-        self._urdf_path.write_text(hand_urdf(p.model, p.base_pose, gripper.hand_mass_kg / N_SLIDES, self.settings))
+        self._urdf_path.write_text(hand_urdf(p.model, p.base_pose, gripper.hand_mass_kg / N_SLIDES, self.settings,
+                                             Path(self._tmp.name)))
         self._rate = max_pad_speed_per_rad(p.model.urdf, p.model.key)
         super()._engine_build(obj, gripper, pieces, cm)
 
