@@ -402,9 +402,10 @@ class PyBulletRobotiqBackend(RobotiqHand, PyBulletBackend):
 
     # ---- health: the palm too ---------------------------------------------------------------------------
     def _monitor(self) -> None:
+        """The engine-neutral checks, plus the palm: pushed deeper than `max_penetration_m` into the object is
+        as invalid as a finger that is (the parametric hand has no palm)."""
         super()._monitor()
-        if not self._reasons:
-            palm = self._engine_palm_contact()
-            if palm.penetration_m > self.config.max_penetration_m:
-                self._reasons = [f"t={self.sim_time_s:.3f} s: the palm penetrates the object by "
-                                 f"{palm.penetration_m * 1000:.1f} mm"]
+        palm = self._engine_palm_contact()
+        if palm.penetration_m > self.config.max_penetration_m:
+            self._reasons.append(f"t={self.sim_time_s:.3f} s: the palm penetrates the object by "
+                                 f"{palm.penetration_m * 1000:.1f} mm")

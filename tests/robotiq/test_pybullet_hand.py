@@ -1,0 +1,227 @@
+"""The articulated Robotiq 2F-85 in PyBullet: model, linkage closure, calibration, and the conformance claims.
+
+Reference case: the conformance box (1 kg, 0.06 x 0.10 x 0.06 m), mu 0.6, gamma 0.3 m, pads across its 6 cm
+side from above. The default grasp puts the pads' centres at the box's mid-height, 30 mm from its top face:
+there the 2F-85's inner knuckles, which swing in below the pads as the hand closes, touch the box's top edges
+and the pads stop short (tested below). The conformance claims therefore use the same box and closing line
+10 mm toward the palm (`GRASP`): only the pads touch, and the CoM is still straight below the pads' midpoint
+along gravity, so the analytic MinGF of the pads alone is unchanged (m g / (2 mu) = 8.18 N, 8.66 N with the
+lift's acceleration). Tolerances are the measured ones (docs/robotiq/pybullet.md).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+pb = pytest.importorskip("pybullet", reason="pybullet not installed (pip install pybullet)")
+
+from advgrasp_xsim.backends.base import Disturbance  # noqa: E402
+from advgrasp_xsim.backends.registry import get_backend  # noqa: E402
+from advgrasp_xsim.errors import UserError  # noqa: E402
+from advgrasp_xsim.grasps import default_grasp  # noqa: E402
+from advgrasp_xsim.models import ContactModel, Grasp, ObjectSpec  # noqa: E402
+from advgrasp_xsim.objects import load_object  # noqa: E402
+from advgrasp_xsim.protocols import min_grasp_force, run_disturbance, run_trial, settled_hold  # noqa: E402
+
+pytestmark = pytest.mark.engine
+
+CM = ContactModel()
+#: the conformance box's closing line, 10 mm toward the palm from its mid-height (see the module docstring)
+GRASP = Grasp(gripper="two_finger", contacts=[(0.03, 0.0, 0.01), (-0.03, 0.0, 0.01)],
+              closing=[(-1.0, 0.0, 0.0), (1.0, 0.0, 0.0)], approach=(0.0, 0.0, -1.0))
+
+
+@pytest.fixture(scope="module")
+def grippers() -> None:
+    from advgrasp_xsim.backends.robotiq.models import grippers_dir
+
+    try:
+        grippers_dir()
+    except UserError as err:
+        pytest.skip(str(err))
+
+
+def _box():
+    return load_object(ObjectSpec(source="builtin:box"))
+
+
+def _hand(obj=None, grasp: Grasp = GRASP, settings=None, cm: ContactModel = CM):
+    obj = obj if obj is not None else _box()
+    b = get_backend("pybullet", gripper_model="robotiq", settings=settings)
+    b.setup(obj, grasp, cm, "pad")
+    return b
+
+
+def _pad_rates(b) -> tuple[float, float]:
+    """Pad 0's face velocity per driver radian at the contact opening, from the URDF kinematics: closing
+    component and component away from the palm (the pads ride out as they close)."""
+    from advgrasp_xsim.backends.robotiq.kinematics import UrdfKinematics
+
+    p = b.placement
+    kin = UrdfKinematics(p.model)
+    q, h = p.joints_contact["finger_joint"], 1e-5
+    a = kin.pad_faces(kin.configure({"finger_joint": q - h}))
+    c = kin.pad_faces(kin.configure({"finger_joint": q + h}))
+    v = (c.centres_m[0] - a.centres_m[0]) / (2 * h)
+    return float(v @ a.normals[0]), float(v[2])
+
+
+def test_registry_model_masses_and_gears(grippers):
+    from advgrasp_xsim.backends.robotiq.pybullet_hand import PyBulletRobotiqBackend
+
+    with _hand() as b:
+        assert isinstance(b, PyBulletRobotiqBackend) and b.gripper_model == "robotiq"
+        c, h = b._cid, b._hand
+        # the CAD masses upstream commented out, not PyBullet's 1 kg default; pads 3.5 g
+        mass = {n: pb.getDynamicsInfo(h, l, physicsClientId=c)[0] for n, l in b._link.items()}
+        assert mass["left_outer_knuckle"] == pytest.approx(0.00853198, rel=1e-5)
+        assert mass["left_inner_knuckle"] == pytest.approx(0.02711773, rel=1e-5)
+        assert mass["right_inner_finger_pad"] == pytest.approx(0.0035)
+        assert max(mass[n] for links in b.placement.model.finger_links for n in links) < 0.03
+        # the driver link carries the MJCF's armature on every axis (triangle inequality kept)
+        inertia = pb.getDynamicsInfo(h, b._link["left_outer_knuckle"], physicsClientId=c)[2]
+        assert min(inertia) > 0.005 and max(inertia) < 0.00501
+        # one gear per URDF mimic joint, none disabled
+        assert len(b._gears) == len(b.placement.model.mimic) == 5
+        # PyBullet's and the placement's (URDF) kinematics agree on the pads' faces at the start opening
+        assert np.allclose(b._engine_fingertips(), b.placement.pad_centres_m, atol=1e-6)
+        assert np.allclose(b.hand_pose().position, 0.0) and abs(b.hand_pose().quaternion[3]) == pytest.approx(1.0)
+    with pytest.raises(UserError, match="pad"):
+        get_backend("pybullet", gripper_model="robotiq").setup(_box(), GRASP, CM, "point")
+
+
+def test_mimic_gears_hold_the_linkage_under_the_largest_command(grippers):
+    """10 N m (about 95 N per pad here) at the end of closing: every mimic joint within 2e-3 rad of
+    multiplier x driver (measured 1.15e-3 at worst; 0.1 degree of pad tilt), the pads within 1 % of each
+    other, no finger link but the pads loaded."""
+    with _hand() as b:
+        b.set_command(10.0)
+        b.advance(b.config.close_s)
+        errors = b.mimic_errors()
+        forces = b.pad_forces()
+        loads = {n: v[0] for n, v in ((n, b._contacts_by_link().get(l)) for n, l in b._link.items()) if v}
+    assert max(abs(e) for e in errors.values()) < 2e-3, errors
+    assert forces.min() > 90.0 and abs(forces[0] - forces[1]) < 0.01 * forces.mean(), forces
+    assert all(v == 0.0 for n, v in loads.items() if not n.endswith("_pad")), loads
+
+
+def test_calibration_reads_back_20_and_40_newtons(grippers):
+    """The shipped calibration: a requested 20 N and 40 N are read back at both pads within 1 % (measured:
+    0.41 % at worst over 15-75 mm widths) at a width between the calibration's blocks."""
+    from advgrasp_xsim.backends.robotiq.calibration import block_for
+
+    obj, grasp = block_for(0.047, "two_finger")
+    with _hand(obj, grasp) as b:
+        assert b.command_for_force(20.0) == pytest.approx(20.0 / 9.3, rel=0.05)  # gain ~9.3 N per N m at 47 mm
+        for force in (20.0, 40.0):
+            b.reset()
+            b.close_fingers(force)
+            assert b.pad_forces() == pytest.approx([force, force], rel=0.01)
+
+
+def test_inner_knuckles_touch_the_box_at_mid_height(grippers):
+    """The default grasp's pads at mid-height: the inner knuckles meet the top edges and the pads stop
+    about 3 mm short (measured 3.3 mm), at any torque. A real limit of the 2F-85's geometry (the placement's
+    coal check at the contact opening finds the same), reported as pad force 0, never hidden."""
+    obj = _box()
+    with _hand(obj, default_grasp(obj)) as b:
+        b.close_fingers(40.0)
+        by_link = b._contacts_by_link()
+        knuckles = sum(by_link.get(b._link[n], (0.0, 0.0))[0] for n in ("left_inner_knuckle", "right_inner_knuckle"))
+        gap = abs(float(b._engine_fingertips()[0, 0])) - 0.03
+        pads = b.pad_forces()
+    assert knuckles > 20.0 and np.all(pads == 0.0)
+    assert 0.002 < gap < 0.005
+
+
+def test_mingf_is_the_pads_friction_limit_through_the_linkage(grippers):
+    """MinGF with the articulated hand, torque-controlled, is below the analytic 8.18-8.66 N, for a reason
+    that is the linkage's: the pads ride away from the palm as they close (ratio r = dz/dx of the pad's path,
+    0.4775 at this width), so the object's weight pulling the pads away adds r x (m g / 2) to each pad's
+    normal force (measured dFn/dFt = 0.488 with gravity off and a pull on the box). The hold then needs a
+    commanded force of m (g + a) / 2 x (1/mu - r) = 6.12 N, and the hand links' own weight adds ~0.6 N
+    more squeeze (measured: MinGF 5.4 N; band 0.85-1.0 of the prediction). Where the box just holds, the pad
+    normal force is the pads-only analytic value (measured 8.42-8.94 N during the hold at 5.6 N)."""
+    with _hand() as b:
+        dx, dz = _pad_rates(b)
+        r = dz / dx
+        assert r == pytest.approx(0.4775, abs=0.002)
+        predicted = 1.0 * 9.81 * (8.66 / 8.175) / 2 * (1 / CM.mu - r)
+        res = min_grasp_force(b, "fast")
+        assert res.status == "ok" and res.held_at_start
+        assert 0.85 * predicted <= res.value <= predicted, (res.value, predicted)
+        # the pads' normal force while the box just holds, end of the hold
+        hold = run_trial(b, res.value, 1.0)
+        assert hold.held
+        assert 8.18 * 0.97 <= float(b.pad_forces().mean()) <= 8.66 * 1.05
+
+
+def test_monotone_held_at_f_implies_held_at_2f(grippers):
+    """Over a doubling ladder from below MinGF: once held, held at every larger force (and slipped below)."""
+    outcomes = []
+    with _hand() as b:
+        for force in (2.5, 5.0, 10.0, 20.0, 40.0, 80.0):
+            r = run_trial(b, force, 1.0)
+            assert r.valid, r.invalid_reasons
+            outcomes.append(r.held)
+    assert outcomes[0] is False and outcomes[-1] is True
+    first = outcomes.index(True)
+    assert all(outcomes[first:]), outcomes
+
+
+def test_snapshot_restore_reproduces_a_trial_exactly(grippers):
+    d = Disturbance(force_n=(0.0, 60.0, -120.0))
+    with _hand() as b:
+        _, snap = settled_hold(b, 50.0, 1.0)
+        a = run_disturbance(b, snap, d)
+        pose_a = b.object_pose_in_hand()
+        joints_a = b.joint_positions()
+        b.reset()
+        run_trial(b, 12.0, 2.0)  # unrelated work in between
+        with pytest.raises(ValueError):
+            b.restore(snap)
+    with _hand() as b:
+        _, snap = settled_hold(b, 50.0, 1.0)
+        a2 = run_disturbance(b, snap, d)
+        pose_a2 = b.object_pose_in_hand()
+        b.restore(snap)
+        b.apply_pulse(np.array(d.force_n))
+        b.settle()
+        pose_b = b.object_pose_in_hand()
+        joints_b = b.joint_positions()
+        fresh = run_trial(b, 50.0, 1.0, d)
+        pose_fresh = b.object_pose_in_hand()
+    assert a.valid and a2.valid
+    assert np.array_equal(pose_a.position, pose_a2.position) and np.array_equal(pose_a2.position, pose_b.position)
+    assert np.array_equal(pose_a2.quaternion, pose_b.quaternion) and joints_a == joints_b
+    assert np.array_equal(pose_fresh.position, pose_a2.position)
+    assert fresh.displacement_m == a2.displacement_m and fresh.rotation_deg == a2.rotation_deg
+
+
+def test_non_finite_and_pushed_through_are_invalid_not_slips(grippers):
+    from advgrasp_xsim.backends.robotiq.pybullet_hand import PyBulletRobotiqSettings
+
+    with _hand() as b:
+        _, snap = settled_hold(b, 50.0, 1.0)
+        r = run_disturbance(b, snap, Disturbance(force_n=(math.nan, 0.0, 0.0)))
+    assert not r.valid and r.slipped is None and any("non-finite" in x for x in r.invalid_reasons)
+    # contacts 100x softer than the default: 50 N per pad sinks the pads into the box
+    soft = PyBulletRobotiqSettings(contact_stiffness_n_m=1e3, contact_damping_n_s_m=30.0)
+    with _hand(settings=soft) as b:
+        r = run_trial(b, 50.0, 1.0)
+    assert not r.valid and r.slipped is None and r.outcome == "invalid"
+    assert any("penetrates" in x or "beyond the object's centre plane" in x for x in r.invalid_reasons), r
+
+
+def test_palm_penetration_is_invalid(grippers):
+    """The open hand (no squeeze: the linkage is free) and a 1000 N push toward the palm for 20 ms: the box
+    shoves the fingers open and sinks 13 mm into the palm (measured), which the palm check reports."""
+    with _hand() as b:
+        assert b._engine_palm_contact().penetration_m == 0.0
+        b.advance(0.02, force_n=np.array([0.0, 0.0, 1000.0]))  # toward the palm (+z: the hand is above)
+        reasons = b.health()
+        assert b._engine_palm_contact().penetration_m > b.config.max_penetration_m
+    assert any("palm penetrates" in x for x in reasons), reasons
