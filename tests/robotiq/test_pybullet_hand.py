@@ -122,6 +122,26 @@ def test_calibration_reads_back_20_and_40_newtons(grippers):
             assert b.pad_forces() == pytest.approx([force, force], rel=0.01)
 
 
+def test_shipped_calibration_is_the_linkage_ratio(grippers):
+    """The shipped curve's gain per width equals the ideal linkage's 1 / (2 dx/dq) (virtual work, pad face
+    speed per driver radian from the URDF kinematics) within 1 % (measured 0.39 % at worst), with offsets
+    under 0.1 N: the gears transmit the driver torque as the kinematics says."""
+    from advgrasp_xsim.backends.robotiq.calibration import load_transmission
+    from advgrasp_xsim.backends.robotiq.kinematics import UrdfKinematics
+    from advgrasp_xsim.backends.robotiq.models import robotiq_model
+    from advgrasp_xsim.backends.robotiq.placement import driver_for_separation
+
+    curve = load_transmission("pybullet", "robotiq_2f85")
+    kin = UrdfKinematics(robotiq_model("two_finger"))
+    assert len(curve.widths_m) >= 5 and min(curve.commands) <= 0.25 and max(curve.commands) >= 10.0
+    for w, gain, offset in zip(curve.widths_m, curve.gain_n_per_unit, curve.offset_n):
+        q, h = driver_for_separation(kin, w), 1e-5
+        a, c = (kin.pad_faces(kin.configure({"finger_joint": q + s})) for s in (-h, h))
+        rate = float((c.centres_m[0] - a.centres_m[0]) @ a.normals[0]) / (2 * h)
+        assert gain == pytest.approx(1.0 / (2.0 * rate), rel=0.01), w
+        assert abs(offset) < 0.1
+
+
 def test_inner_knuckles_touch_the_box_at_mid_height(grippers):
     """The default grasp's pads at mid-height: the inner knuckles meet the top edges and the pads stop
     about 3 mm short (measured 3.3 mm), at any torque. A real limit of the 2F-85's geometry (the placement's
