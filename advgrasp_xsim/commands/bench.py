@@ -105,6 +105,7 @@ def run(
     mode: str = options.choice_option("fast", "--mode", choices=MODES, noun="mode", help="fast or paper"),
     fingertip: str = options.choice_option("pad", "--fingertip", choices=FINGERTIPS, noun="fingertip",
                                            help="pad or point"),
+    gripper_model: str = common.GripperModelOpt,
     objects: str | None = typer.Option(None, "--objects", help="comma-separated suite objects (default: all)"),
     families: str = options.names_option(",".join(FAMILIES), "--families", choices=FAMILIES, noun="family",
                                          help="dexnet, graspnet, gendex"),
@@ -159,7 +160,8 @@ def run(
     sel = Selection(objects=object_list, families=options.check_names(families, "--families", FAMILIES),
                     ranks=rank_list, methods=options.check_names(methods, "--methods", VARIANTS), engines=engine_list,
                     metrics=options.check_names(metrics, "--metrics", METRIC_KINDS))
-    st = Settings(mu=cm.mu, gamma=cm.gamma, seed=seed, mode=mode, fingertip=fingertip, attack=attack,
+    st = Settings(mu=cm.mu, gamma=cm.gamma, seed=seed, mode=mode, fingertip=fingertip, gripper_model=gripper_model,
+                  attack=attack,
                   n_directions=directions, classifier=classifier)
     cfg = RunConfig(suite_file=suite, store=store, objects_dir=_objects_root(objects_dir), executor=executor,
                     workers=workers, timeout_s=timeout or None, ray_address=ray_address, progress=progress)
@@ -215,7 +217,7 @@ def status(store: Path = typer.Option(..., "--store", help="results store (an ex
 
 
 EXPORT_COLUMNS = ("key", "object", "family", "rank", "gripper", "variant", "attack_key", "mesh_sha256", "engine",
-                  "engine_version", "metric", "mode", "fingertip", "mu", "gamma", "contact_model", "settings_hash",
+                  "engine_version", "metric", "mode", "fingertip", "gripper_model", "mu", "gamma", "contact_model", "settings_hash",
                   "seed", "status", "reason", "value", "bound", "bound_value", "protocol_status", "unit",
                   "resolution", "analytic", "held", "trials", "wall_seconds", "package_version", "result")
 

@@ -108,6 +108,7 @@ def build(
                                        help="engines whose verdicts are recorded next to PyBullet's (or none)"),
     max_trials: int | None = options.int_option(None, "--max-trials", help="PyBullet lift trials per family at "
                                                 "most (default 30)", ge=1, le=MAX_TRIALS_PER_FAMILY),
+    gripper_model: str = common.GripperModelOpt,
 ) -> None:
     """Build the grasp suite: three families per object, collision and lift filtered, one versioned file."""
     from advgrasp_xsim.suite.build import build_suite, command_line, resolve_objects, write_suite
@@ -115,7 +116,7 @@ def build(
 
     root = default_objects_dir(objects_dir)
     refs = resolve_objects(_split(objects), root)
-    lift = LiftSettings(record_engines=_record_engines(record_engines),
+    lift = LiftSettings(record_engines=_record_engines(record_engines), gripper_model=gripper_model,
                         **({"max_trials_per_family": max_trials} if max_trials is not None else {}))
     settings = SuiteSettings(lift=lift)
     console = common.console

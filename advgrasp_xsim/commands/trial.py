@@ -59,6 +59,7 @@ def command(
     fingertip: str = options.choice_option("pad", "--fingertip", choices=FINGERTIPS, help="pad (default: the flat "
                                            "Robotiq 2F-85-size pad of the real gripper) or point (a 5 mm sphere, one "
                                            "contact per finger, the analytic model's)"),
+    gripper_model: str = common.GripperModelOpt,
     mass: float | None = options.float_option(None, "--mass", help="held mass in kg for mingf and maxed (default 1)",
                                               gt=common.MASS_GT_KG, le=common.MASS_MAX_KG),
     grip_force: float | None = options.float_option(None, "--grip-force", help="grip force per finger in N for "
@@ -99,7 +100,7 @@ def command(
     )
     analytic = analytic_prediction(obj, gr, cm, metric, opts)  # type: ignore[arg-type]
 
-    backend = get_backend(engine)
+    backend = get_backend(engine, gripper_model=gripper_model)
     console = common.console
     with backend, make_progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
                                 TextColumn("{task.completed} trials"), TimeElapsedColumn(), console=console,
@@ -115,7 +116,8 @@ def command(
     if json:
         common.print_json({**res.model_dump(mode="python"), **({"notes": [note]} if note else {})})
         return
-    t = Table(title=f"{res.object}, {res.gripper}, {res.fingertip} fingertips, {res.engine_version}, {mode} mode, "
+    hand = f"{res.hand.get('model', 'robotiq')} hand" if res.gripper_model == "robotiq" else f"{res.fingertip} fingertips"
+    t = Table(title=f"{res.object}, {res.gripper}, {hand}, {res.engine_version}, {mode} mode, "
                     f"mu {cm.mu}, gamma {cm.gamma} m")
     t.add_column("")
     t.add_column("value", justify="right")

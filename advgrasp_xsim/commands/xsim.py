@@ -66,6 +66,7 @@ def command(
     fingertip: str = options.choice_option("pad", "--fingertip", choices=FINGERTIPS, help="pad (default: the flat "
                                            "Robotiq-size pad of the real gripper) or point (5 mm sphere, the "
                                            "analytic contact)"),
+    gripper_model: str = common.GripperModelOpt,
     directions: int = options.int_option(MetricOptions.n_directions, "--directions", help="maxed: disturbance "
                                          "directions", ge=1, le=MAX_DIRECTIONS),
     workers: int | None = options.int_option(None, "--workers", help="parallel processes (default: cores, at most "
@@ -105,11 +106,12 @@ def command(
             e, m = jobs[i]
             bar.update(tasks[i], total=1, completed=1, description=f"{e} {m}: done")
 
-        specs = [Job(e, m, mode, obj, gr, cm, fingertip, opts, analytic[m]) for e, m in jobs]
+        specs = [Job(e, m, mode, obj, gr, cm, fingertip, opts, analytic[m], gripper_model) for e, m in jobs]
         for (e, m), r in zip(jobs, run_jobs(specs, n_workers, _BarSink(bar, tasks, jobs), done)):
             results[(e, m)] = r
 
     data = _report(obj, gr, cm, fingertip, mode, engine_list, metric_list, analytic, results, errors)
+    data["gripper_model"] = gripper_model
     if json:
         common.print_json(data)
         return
@@ -147,7 +149,8 @@ def _report(obj, gr, cm, fingertip, mode, engine_list, metric_list, analytic, re
 
 def _print_table(data: dict[str, Any]) -> None:
     cm = data["contact_model"]
-    t = Table(title=f"{data['object']}, {data['gripper']}, {data['fingertip']} fingertips, {data['mode']} mode, "
+    hand = "Robotiq hand" if data.get("gripper_model") == "robotiq" else f"{data['fingertip']} fingertips"
+    t = Table(title=f"{data['object']}, {data['gripper']}, {hand}, {data['mode']} mode, "
                     f"mu {cm['mu']}, gamma {cm['gamma']} m")
     t.add_column("metric")
     engines = list(data["engines"])

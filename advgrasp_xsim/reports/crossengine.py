@@ -38,11 +38,12 @@ class Job:
     fingertip: str
     opts: MetricOptions
     analytic: float | None
+    gripper_model: str = "parametric"
 
 
 def run_job(engine: str, metric: str, mode: str, obj: RigidObject, grasp: Grasp, cm: ContactModel,
             fingertip: str, opts: MetricOptions, analytic: float | None, job: int,
-            updates: Any | None = None) -> dict[str, Any]:
+            updates: Any | None = None, gripper_model: str = "parametric") -> dict[str, Any]:
     """One metric in one engine, in whatever process it is called: the result as JSON data, or an error.
 
     `analytic` steers the fast search's first probe for MinGF and MaxLM (never MaxED's); `updates` receives
@@ -52,7 +53,7 @@ def run_job(engine: str, metric: str, mode: str, obj: RigidObject, grasp: Grasp,
             updates.put((job, n, label))
 
     try:
-        backend = get_backend(engine)
+        backend = get_backend(engine, gripper_model=gripper_model)
         with backend:
             backend.setup(obj, grasp, cm, fingertip)  # type: ignore[arg-type]
             res = measure(backend, metric, mode, opts, analytic, progress)  # type: ignore[arg-type]
@@ -91,7 +92,7 @@ def run_jobs(jobs: list[Job], workers: int, on_progress: JobProgress | None = No
     if workers <= 1 or len(jobs) <= 1:
         for i, j in enumerate(jobs):
             results[i] = run_job(j.engine, j.metric, j.mode, j.obj, j.grasp, j.cm, j.fingertip, j.opts,
-                                 j.analytic, i, sink)
+                                 j.analytic, i, sink, j.gripper_model)
             if on_done is not None:
                 on_done(i, results[i])  # type: ignore[arg-type]
         return results  # type: ignore[return-value]
@@ -100,7 +101,7 @@ def run_jobs(jobs: list[Job], workers: int, on_progress: JobProgress | None = No
         updates = manager.Queue()
         futures: dict[Future, int] = {
             pool.submit(run_job, j.engine, j.metric, j.mode, j.obj, j.grasp, j.cm, j.fingertip, j.opts, j.analytic,
-                        i, updates): i
+                        i, updates, j.gripper_model): i
             for i, j in enumerate(jobs)
         }
         pending = set(futures)

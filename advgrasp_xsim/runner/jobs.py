@@ -70,6 +70,7 @@ class Settings:
     seed: int = 0
     mode: str = "fast"
     fingertip: str = "pad"
+    gripper_model: str = "parametric"  # in a measurement's key only when not parametric (old keys keep their meaning)
     attack: dict[str, Any] = field(default_factory=dict)  # AttackParams overrides (cycles, alpha, ...)
     n_directions: int = MetricOptions.n_directions
     gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
@@ -118,7 +119,8 @@ class JobSpec:
             return None
         s = self.spec
         return canonical_json([s["object"]["name"], s["grasp"], s["variant"], s["attack_key"], s["engine"],
-                               s["fingertip"], s["contact_model"], s["trial_config"]])
+                               s["fingertip"], s["contact_model"], s["trial_config"],
+                               s.get("gripper_model", "parametric")])
 
 
 def settings_hash(spec: dict[str, Any]) -> str:
@@ -192,6 +194,8 @@ def plan(suite: Suite, sel: Selection, st: Settings) -> list[JobSpec]:
                                     "options": opts if metric != "hold" else
                                     {"grip_force_n": HOLD_GRIP_N, "mass_kg": HOLD_MASS_KG,
                                      "distance_m": HOLD_DISTANCE_M, "rotation_deg": HOLD_ROTATION_DEG}}
+                            if st.gripper_model != "parametric":
+                                spec["gripper_model"] = st.gripper_model
                             jobs.append(make_job("measure", spec, attack_key))
                     if st.classifier is not None and (st.classifier not in TWO_FINGER_CLASSIFIERS
                                                       or g.grasp.gripper == "two_finger"):

@@ -77,6 +77,7 @@ class MeasurementRecord(BaseModel):
     metric: MeasureKind
     mode: str
     fingertip: str
+    gripper_model: str = Field("parametric", description="parametric fingertips or the articulated robotiq hand")
     contact_model: dict[str, Any] = Field(default_factory=dict)
     settings_hash: str
     seed: int

@@ -164,7 +164,7 @@ def _measure(spec: dict[str, Any], shas: dict[str, str], meshes: MeshPath, scene
     engine, metric = spec["engine"], spec["metric"]
 
     def build() -> Any:
-        b = get_backend(engine)
+        b = get_backend(engine, gripper_model=spec.get("gripper_model", "parametric"))
         b.setup(obj, grasp, cm, spec["fingertip"])
         return b
 

@@ -111,12 +111,13 @@ def _verdict(backend, obj: RigidObject, grasp: Grasp, s: SuiteSettings) -> HoldV
 class _Engines:
     """Open engine backends for one object build (created lazily, closed at the end)."""
 
-    def __init__(self):
+    def __init__(self, gripper_model: str = "parametric"):
         self._open: dict[str, object] = {}
+        self._gripper_model = gripper_model
 
     def get(self, name: str):
         if name not in self._open:
-            self._open[name] = get_backend(name)
+            self._open[name] = get_backend(name, gripper_model=self._gripper_model)
         return self._open[name]
 
     def close(self) -> None:
@@ -141,7 +142,7 @@ def build_object(ref: ObjectRef, objects_dir: Path | None, seed: int, settings: 
     s = settings
     obj = load_object(ObjectSpec(source=ref.source, mass=s.lift.mass_kg), objects_dir)
     checker = CollisionChecker(obj, s.collision)
-    engines = _Engines()
+    engines = _Engines(s.lift.gripper_model)
     grasps: list[SuiteGrasp] = []
     shortfalls: list[Shortfall] = []
     counts: dict[str, dict[str, int]] = {}
