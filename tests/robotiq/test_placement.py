@@ -107,3 +107,16 @@ def test_unknown_gripper_model_is_a_user_error():
 
     with pytest.raises(UserError, match="unknown gripper model"):
         get_backend("pybullet", gripper_model="allegro")
+
+
+def test_the_three_finger_model_refuses_grasps_its_fingers_cannot_take(grippers_dir):
+    from advgrasp_xsim.backends.robotiq.placement import three_finger_closing_directions
+
+    dirs = three_finger_closing_directions(robotiq_model("three_finger"))
+    # measured from the URDF: fingers 1 and 2 close side by side, the middle finger against them
+    for d in dirs:
+        assert float(d[0] @ d[1]) > np.cos(np.radians(5)) and float(d[0] @ d[2]) < -np.cos(np.radians(5))
+    obj = load_object(ObjectSpec(source="builtin:box"))
+    g = default_grasp(obj, "three_finger")  # 120 degrees apart
+    with pytest.raises(UserError, match=r"within 2\.\d degrees of parallel.*120\.0 degrees apart"):
+        place_hand(obj, g, build_gripper(obj, g, "pad"), robotiq_model("three_finger"))

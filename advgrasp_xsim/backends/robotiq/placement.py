@@ -157,5 +157,44 @@ def place_hand(obj: RigidObject, grasp: Grasp, gripper: GripperGeometry, model: 
         raise UserError(f"the {model.key} model executes {model.gripper} grasps, not {grasp.gripper}")
     if grasp.gripper == "two_finger":
         return place_two_finger(obj, grasp, gripper, model, check_collision)
-    raise UserError("the articulated Robotiq 3-Finger cannot be placed yet: use --gripper-model parametric for "
-                    "three-finger grasps")
+    return place_three_finger(grasp, model)
+
+
+def three_finger_closing_directions(model: RobotiqModel) -> np.ndarray:
+    """Unit closing directions (3, 3) of the 3-Finger's fingertips in the palm frame, over the scissor joints'
+    whole range (rows: finger_1, finger_2, finger_middle at the range's two ends, stacked (2, 3, 3))."""
+    kin = UrdfKinematics(model)
+    fingers = ("finger_1", "finger_2", "finger_middle")
+    out = []
+    for end in (0, 1):
+        base = {"palm_finger_1_joint": kin.joint_limits["palm_finger_1_joint"][end],
+                "palm_finger_2_joint": kin.joint_limits["palm_finger_2_joint"][1 - end]}
+        for f in fingers:
+            base |= {f"{f}_joint_2": 0.0, f"{f}_joint_3": kin.joint_limits[f"{f}_joint_3"][1]}
+        links = [f"{f}_link_3" for f in fingers]
+        a = kin.transforms({**base, **{f"{f}_joint_1": 0.6 for f in fingers}}, links)
+        b = kin.transforms({**base, **{f"{f}_joint_1": 0.65 for f in fingers}}, links)
+        d = np.array([b[l][:3, 3] - a[l][:3, 3] for l in links])
+        d[:, 1] = 0.0  # the closing direction in the plane normal to the approach (palm y)
+        out.append(d / np.linalg.norm(d, axis=1, keepdims=True))
+    return np.array(out)
+
+
+def place_three_finger(grasp: Grasp, model: RobotiqModel) -> HandPlacement:
+    """The Robotiq 3-Finger (URDF, its scissor joints over their range) closes fingers 1 and 2 side by side,
+    nearly parallel, against the middle finger: it can execute a three-finger grasp only if two closing
+    directions are that close to parallel. Measured from the model, not assumed; the grasp's closest pair is
+    compared with it and the grasp is refused with both angles when it does not fit."""
+    dirs = three_finger_closing_directions(model)
+    spread = max(float(np.degrees(np.arccos(np.clip(d[0] @ d[1], -1, 1)))) for d in dirs)
+    c = grasp.closing_array()
+    c = c - np.outer(c @ grasp.approach_array(), grasp.approach_array())
+    c /= np.linalg.norm(c, axis=1, keepdims=True)
+    pairs = [float(np.degrees(np.arccos(np.clip(c[i] @ c[j], -1, 1)))) for i, j in ((0, 1), (0, 2), (1, 2))]
+    closest = min(pairs)
+    if closest > spread + 1.0:
+        raise UserError(f"the Robotiq 3-Finger closes fingers 1 and 2 within {spread:.1f} degrees of parallel, "
+                        f"against its middle finger; this grasp's closest two closing directions are {closest:.1f} "
+                        "degrees apart, so no placement of the real hand executes it")
+    raise UserError("the articulated Robotiq 3-Finger is not built in the engines yet (its closing directions fit "
+                    "this grasp); use --gripper-model parametric for three-finger grasps")
