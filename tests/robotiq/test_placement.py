@@ -120,3 +120,32 @@ def test_the_three_finger_model_refuses_grasps_its_fingers_cannot_take(grippers_
     g = default_grasp(obj, "three_finger")  # 120 degrees apart
     with pytest.raises(UserError, match=r"within 2\.\d degrees of parallel.*120\.0 degrees apart"):
         place_hand(obj, g, build_gripper(obj, g, "pad"), robotiq_model("three_finger"))
+
+
+@pytest.mark.parametrize("perm", [(0, 1, 2), (2, 0, 1), (1, 2, 0)])
+def test_three_finger_pads_meet_the_contacts_in_any_finger_order(grippers_dir, perm):
+    from advgrasp_xsim.backends.robotiq.placement import IK_TOL_M, side_by_side_three_finger_grasp
+
+    obj = load_object(ObjectSpec(source="builtin:box"))
+    g0 = side_by_side_three_finger_grasp(obj)
+    g = Grasp(gripper="three_finger", contacts=[g0.contacts[i] for i in perm],
+              closing=[g0.closing[i] for i in perm], approach=g0.approach)
+    geom = build_gripper(obj, g, "pad")
+    p = place_hand(obj, g, geom, robotiq_model("three_finger"))
+    kin = UrdfKinematics(p.model)
+    faces = kin.pad_faces(p.joints_contact)
+    centres, normals = p.base_pose.apply(faces.centres_m), p.base_pose.rotate(faces.normals)
+    first = first_contacts(geom)
+    # model finger k (finger_1, finger_2, middle) sits on grasp finger grasp_finger[k]
+    assert sorted(p.grasp_finger) == [0, 1, 2]
+    assert p.grasp_finger[2] == perm.index(2)  # the lone finger is the middle one
+    for k, gi in enumerate(p.grasp_finger):
+        assert np.linalg.norm(centres[k] - first[gi]) <= IK_TOL_M
+        assert float(normals[k] @ np.array(g.closing[gi])) > np.cos(np.radians(5))
+    for name, q in {**p.joints_contact, **p.joints_start}.items():
+        lo, hi = kin.joint_limits[name]
+        assert lo - 1e-9 <= q <= hi + 1e-9, name
+    # the start opens each finger back along its closing line
+    start = p.base_pose.apply(kin.pad_faces(p.joints_start).centres_m)
+    for k, gi in enumerate(p.grasp_finger):
+        assert float((first[gi] - start[k]) @ np.array(g.closing[gi])) == pytest.approx(p.clearance_m, abs=2e-4)

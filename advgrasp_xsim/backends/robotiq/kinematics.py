@@ -50,6 +50,7 @@ class UrdfKinematics:
     def __init__(self, model: RobotiqModel):
         self.model = model
         self._urdf = _load(model.urdf)
+        self._faces: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self.joint_limits = {n: (float(j.limit.lower), float(j.limit.upper))
                              for n, j in self._urdf.joint_map.items() if j.limit is not None}
 
@@ -68,34 +69,50 @@ class UrdfKinematics:
         return {l: np.asarray(self._urdf.get_transform(l, self.model.base_link), dtype=float) for l in links}
 
     def pad_faces(self, joints: dict[str, float]) -> PadFaces:
-        """The pads' front faces: the box face of the pad link that looks toward the hand's axis (base z)."""
+        """The pads' front faces at `joints`: each pad link's contact face (`pad_face_local`) carried by the link."""
         T = self.transforms(joints, self.model.pad_links)
-        half_t = self.model.pad_box_m[1] / 2
         centres, normals = [], []
         for link in self.model.pad_links:
-            R, p = T[link][:3, :3], T[link][:3, 3]
-            origin = self._collision_origin(link)
-            centre = p + R @ origin[:3, 3]
-            thick = R @ origin[:3, :3][:, self._thickness_axis(link)]
-            inward = -centre.copy()
-            inward[2] = 0.0
-            n = thick if float(thick @ inward) > 0 else -thick
-            centres.append(centre + half_t * n)
-            normals.append(n)
+            c, n = self.pad_face_local(link)
+            centres.append(T[link][:3, :3] @ c + T[link][:3, 3])
+            normals.append(T[link][:3, :3] @ n)
         return PadFaces(np.array(centres), np.array(normals))
 
-    def _collision_origin(self, link: str) -> np.ndarray:
-        col = self._urdf.link_map[link].collisions
-        if not col:
-            raise UserError(f"{self.model.urdf}: link {link} has no collision geometry")
-        return np.asarray(col[0].origin if col[0].origin is not None else np.eye(4), dtype=float)
+    def pad_face_local(self, link: str) -> tuple[np.ndarray, np.ndarray]:
+        """Centre and inward unit normal (toward the object) of a pad's contact face, in the pad link's frame.
 
-    def _thickness_axis(self, link: str) -> int:
-        """The pad box's axis whose size is the pad thickness (the smallest side)."""
-        box = self._urdf.link_map[link].collisions[0].geometry.box
-        if box is not None:
-            return int(np.argmin(box.size))
-        return 1
+        A box pad (2F-85): the face across its thinnest side that looks toward the hand's axis (base z) with the
+        hand open. A mesh pad (the 3-Finger's distal phalanx): the mesh's flat face at its largest y in the
+        mesh's own frame (the inner face near the fingertip, about 17 x 31 mm), its centre the middle of that face.
+        """
+        if link not in self._faces:
+            col = self._urdf.link_map[link].collisions
+            if not col:
+                raise UserError(f"{self.model.urdf}: link {link} has no collision geometry")
+            origin = np.asarray(col[0].origin if col[0].origin is not None else np.eye(4), dtype=float)
+            g = col[0].geometry
+            if g.box is not None:
+                size = np.asarray(g.box.size, dtype=float)
+                axis = int(np.argmin(size))
+                n_local = origin[:3, :3][:, axis]
+                T = self.transforms({}, [link])[link]
+                centre_base = T[:3, :3] @ origin[:3, 3] + T[:3, 3]
+                inward = -centre_base.copy()
+                inward[2] = 0.0
+                if float((T[:3, :3] @ n_local) @ inward) < 0:
+                    n_local = -n_local
+                centre = origin[:3, 3] + n_local * size[axis] / 2
+            else:
+                scale = tuple(float(x) for x in (g.mesh.scale if g.mesh.scale is not None else (1, 1, 1)))
+                mesh = _collision_mesh(str(self.model.urdf.parent / g.mesh.filename), scale)
+                v = mesh.vertices
+                face = v[v[:, 1] > v[:, 1].max() - 1e-4]
+                centre_mesh = np.array([(face[:, 0].min() + face[:, 0].max()) / 2, v[:, 1].max(),
+                                        (face[:, 2].min() + face[:, 2].max()) / 2])
+                centre = origin[:3, :3] @ centre_mesh + origin[:3, 3]
+                n_local = origin[:3, :3] @ np.array([0.0, 1.0, 0.0])
+            self._faces[link] = (centre, n_local / np.linalg.norm(n_local))
+        return self._faces[link]
 
     def collision_meshes(self, joints: dict[str, float]) -> list[tuple[str, trimesh.Trimesh]]:
         """Every link's collision geometry at `joints`, in the base link's frame."""

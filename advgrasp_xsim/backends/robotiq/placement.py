@@ -41,6 +41,9 @@ class HandPlacement:
     closing: np.ndarray
     width_m: float
     clearance_m: float
+    #: model finger k (RobotiqModel.pad_links order) executes grasp finger grasp_finger[k]; engines report
+    #: fingertips and contacts in the grasp's order (the health checks and results use it)
+    grasp_finger: tuple[int, ...] = (0, 1)
     notes: tuple[str, ...] = field(default=())
 
     def base_matrix(self) -> np.ndarray:
@@ -157,7 +160,7 @@ def place_hand(obj: RigidObject, grasp: Grasp, gripper: GripperGeometry, model: 
         raise UserError(f"the {model.key} model executes {model.gripper} grasps, not {grasp.gripper}")
     if grasp.gripper == "two_finger":
         return place_two_finger(obj, grasp, gripper, model, check_collision)
-    return place_three_finger(grasp, model)
+    return place_three_finger(obj, grasp, gripper, model, check_collision)
 
 
 def three_finger_closing_directions(model: RobotiqModel) -> np.ndarray:
@@ -180,21 +183,139 @@ def three_finger_closing_directions(model: RobotiqModel) -> np.ndarray:
     return np.array(out)
 
 
-def place_three_finger(grasp: Grasp, model: RobotiqModel) -> HandPlacement:
-    """The Robotiq 3-Finger (URDF, its scissor joints over their range) closes fingers 1 and 2 side by side,
-    nearly parallel, against the middle finger: it can execute a three-finger grasp only if two closing
-    directions are that close to parallel. Measured from the model, not assumed; the grasp's closest pair is
-    compared with it and the grasp is refused with both angles when it does not fit."""
+#: the 3-Finger's IK must put each pad face centre within this distance (m) and angle (degrees) of its contact
+IK_TOL_M = 0.001
+IK_TOL_DEG = 5.0
+FINGERS_3F = ("finger_1", "finger_2", "finger_middle")
+
+
+def _assign_three_fingers(c: np.ndarray, points: np.ndarray, approach: np.ndarray) -> tuple[int, int, int]:
+    """Grasp fingers for (finger_1, finger_2, finger_middle): the two closing directions closest to parallel go
+    to fingers 1 and 2 (finger_1 the one on the palm's +z side), the third to the middle finger."""
+    pairs = [(float(c[i] @ c[j]), i, j) for i, j in ((0, 1), (0, 2), (1, 2))]
+    _, i, j = max(pairs)
+    k = ({0, 1, 2} - {i, j}).pop()
+    x = c[i] + c[j] - c[k]
+    x = x - approach * float(x @ approach)
+    z = np.cross(x, approach)
+    return (i, j, k) if float(points[i] @ z) >= float(points[j] @ z) else (j, i, k)
+
+
+def place_three_finger(obj: RigidObject, grasp: Grasp, gripper: GripperGeometry, model: RobotiqModel,
+                       check_collision: bool = True) -> HandPlacement:
+    """The Robotiq 3-Finger (URDF) for a three-finger grasp.
+
+    Its fingers 1 and 2 close side by side, nearly parallel, against the middle finger (measured from the
+    model over the scissor joints' range): a grasp whose closest two closing directions are farther from
+    parallel than that is refused with both angles. Otherwise the palm (y along the approach, x along fingers
+    1 and 2's closing) and all joints (three per finger, two scissor joints) are solved by least squares so
+    that each distal phalanx's inner face centre lies on its first contact, facing along its closing line;
+    the solution must meet IK_TOL_M / IK_TOL_DEG. The start opens each finger's joint_1 until its face is
+    `clearance_m` back along the closing line (joints 2 and 3 keep their contact values: the engines hold them
+    with stiff drives and squeeze with joint_1, a fully actuated stand-in for the real underactuated finger).
+    """
+    from scipy.optimize import least_squares
+
     dirs = three_finger_closing_directions(model)
     spread = max(float(np.degrees(np.arccos(np.clip(d[0] @ d[1], -1, 1)))) for d in dirs)
-    c = grasp.closing_array()
-    c = c - np.outer(c @ grasp.approach_array(), grasp.approach_array())
-    c /= np.linalg.norm(c, axis=1, keepdims=True)
-    pairs = [float(np.degrees(np.arccos(np.clip(c[i] @ c[j], -1, 1)))) for i, j in ((0, 1), (0, 2), (1, 2))]
+    a = grasp.approach_array()
+    c = np.array([f.closing for f in gripper.fingers])
+    cp = c - np.outer(c @ a, a)
+    cp /= np.linalg.norm(cp, axis=1, keepdims=True)
+    pairs = [float(np.degrees(np.arccos(np.clip(cp[i] @ cp[j], -1, 1)))) for i, j in ((0, 1), (0, 2), (1, 2))]
     closest = min(pairs)
     if closest > spread + 1.0:
         raise UserError(f"the Robotiq 3-Finger closes fingers 1 and 2 within {spread:.1f} degrees of parallel, "
                         f"against its middle finger; this grasp's closest two closing directions are {closest:.1f} "
                         "degrees apart, so no placement of the real hand executes it")
-    raise UserError("the articulated Robotiq 3-Finger is not built in the engines yet (its closing directions fit "
-                    "this grasp); use --gripper-model parametric for three-finger grasps")
+    first = first_contacts(gripper)
+    order = _assign_three_fingers(cp, first, a)
+    x = cp[order[0]] + cp[order[1]] - cp[order[2]]
+    x = x - a * float(x @ a)
+    x /= np.linalg.norm(x)
+    R = np.column_stack([x, a, np.cross(x, a)])  # palm axes in the object frame
+    kin = UrdfKinematics(model)
+    names = [f"{f}_joint_{k}" for f in FINGERS_3F for k in (1, 2, 3)] + ["palm_finger_1_joint", "palm_finger_2_joint"]
+    lo = np.array([kin.joint_limits[n][0] for n in names] + [-1.0] * 3)
+    hi = np.array([kin.joint_limits[n][1] for n in names] + [1.0] * 3)
+    targets = [R.T @ first[g] for g in order]  # in the palm frame, up to the palm's position (solved)
+    normals = [R.T @ c[g] for g in order]
+    nominal = np.array([0.6, 0.3, -0.6] * 3 + [0.0, 0.0])
+
+    def joints(u: np.ndarray) -> dict[str, float]:
+        return {n: float(v) for n, v in zip(names, u[:11])}
+
+    def residual(u: np.ndarray) -> np.ndarray:
+        f = kin.pad_faces(joints(u))
+        out = [f.centres_m[k] + u[11:] - targets[k] for k in range(3)]
+        out += [0.02 * (f.normals[k] - normals[k]) for k in range(3)]
+        out.append(1e-3 * (u[:11] - nominal))
+        return np.concatenate(out)
+
+    f0 = kin.pad_faces(joints(nominal))
+    u0 = np.concatenate([nominal, np.mean(targets, axis=0) - f0.centres_m.mean(axis=0)])
+    sol = least_squares(residual, np.clip(u0, lo, hi), bounds=(lo, hi), xtol=1e-12, ftol=1e-12, max_nfev=400)
+    faces = kin.pad_faces(joints(sol.x))
+    err_m = max(float(np.linalg.norm(faces.centres_m[k] + sol.x[11:] - targets[k])) for k in range(3))
+    err_deg = max(float(np.degrees(np.arccos(np.clip(faces.normals[k] @ normals[k], -1, 1)))) for k in range(3))
+    if err_m > IK_TOL_M or err_deg > IK_TOL_DEG:
+        raise UserError(f"the Robotiq 3-Finger cannot put its pads on this grasp's contacts: best placement "
+                        f"{err_m * 1000:.1f} mm / {err_deg:.1f} degrees off (tolerance {IK_TOL_M * 1000:.0f} mm / "
+                        f"{IK_TOL_DEG:.0f} degrees)")
+    contact = joints(sol.x)
+    start = dict(contact)
+    clearances = []
+    for k, fname in enumerate(FINGERS_3F):
+        j1 = f"{fname}_joint_1"
+
+        def back(q: float, k: int = k, j1: str = j1) -> float:
+            f = kin.pad_faces({**contact, j1: q})
+            return float((targets[k] - sol.x[11:] - f.centres_m[k]) @ normals[k])
+
+        q_lo, q_hi = kin.joint_limits[j1][0], contact[j1]
+        want = gripper.clearance_m
+        if back(q_lo) <= want:
+            start[j1] = q_lo
+            clearances.append(back(q_lo))
+            continue
+        for _ in range(50):
+            mid = 0.5 * (q_lo + q_hi)
+            if back(mid) > want:
+                q_lo = mid
+            else:
+                q_hi = mid
+        start[j1] = 0.5 * (q_lo + q_hi)
+        clearances.append(want)
+    base = Pose(R @ sol.x[11:], Rotation.from_matrix(R).as_quat())
+    placement = HandPlacement(
+        model=model, base_pose=base, approach=a, joints_start=start, joints_contact=contact,
+        pad_centres_m=base.apply(kin.pad_faces(start).centres_m), closing=c[list(order)],
+        width_m=float(np.mean([np.linalg.norm(first[g] - first.mean(axis=0)) for g in order]) * 2),
+        clearance_m=float(min(clearances)), grasp_finger=order,
+        notes=(f"pads within {err_m * 1000:.2f} mm / {err_deg:.2f} degrees of the contacts",))
+    if check_collision:
+        hits = colliding_links(obj, placement, kin)
+        if hits:
+            raise UserError(f"{obj.name}: the Robotiq 3-Finger at its start opening collides with the object: "
+                            f"{', '.join(hits)}")
+    return placement
+
+
+def side_by_side_three_finger_grasp(obj: RigidObject, spacing_m: float = 0.036) -> Grasp:
+    """A top-down three-finger grasp the Robotiq 3-Finger can execute: two fingers side by side (`spacing_m`
+    apart) on one face across the object's thinner horizontal axis through the CoM, the third opposite them."""
+    lo, hi = obj.mesh.bounds
+    ext = hi - lo
+    axis = 0 if ext[0] <= ext[1] else 1
+    other = 1 - axis
+    e = np.zeros(3)
+    e[axis] = 1.0
+    s = np.zeros(3)
+    s[other] = spacing_m / 2
+    c = obj.com.copy()
+    near = c.copy()
+    near[axis] = lo[axis]
+    far = c.copy()
+    far[axis] = hi[axis]
+    return Grasp(gripper="three_finger", contacts=[tuple(near + s), tuple(near - s), tuple(far)],
+                 closing=[tuple(e), tuple(e), tuple(-e)], approach=(0.0, 0.0, -1.0))
