@@ -97,13 +97,24 @@ def fit(commands: np.ndarray, forces: np.ndarray) -> tuple[float, float, float |
 
 
 def block_for(width_m: float, gripper: str):  # noqa: ANN201 - (RigidObject, Grasp)
-    """A 1 kg box `width_m` across the closing axis (x), 0.06 m along the others, and its default grasp."""
+    """A 1 kg box `width_m` across the closing axis (x), 0.06 m long (y) and, for the two-finger hand, 0.03 m
+    along the approach (z, shorter than the 37.5 mm pads), with its grasp across x from above.
+
+    Two-finger: the grasp is given explicitly (the default grasp closes across the thinnest side, which is y
+    for blocks wider than 0.06 m), and the block is short along the approach because the 2F-85's inner
+    knuckles swing in below the pads: a block reaching 30 mm toward the palm from the pads' centres touches
+    them at widths of 25 mm and more (coal, URDF collision meshes at the contact opening), so the pads would
+    not carry the squeeze."""
     from advgrasp_xsim.grasps import default_grasp
-    from advgrasp_xsim.models import ObjectSpec
+    from advgrasp_xsim.models import Grasp, ObjectSpec
     from advgrasp_xsim.objects import load_object
 
-    size = (width_m, 0.06, 0.06) if gripper == "two_finger" else (width_m, width_m, 0.06)
+    size = (width_m, 0.06, 0.03) if gripper == "two_finger" else (width_m, width_m, 0.06)
     obj = load_object(ObjectSpec(source=f"builtin:box?size={size[0]:.6f},{size[1]:.6f},{size[2]:.6f}", mass=1.0))
+    if gripper == "two_finger":
+        c, half = obj.com, width_m / 2
+        return obj, Grasp(gripper="two_finger", contacts=[(c[0] + half, c[1], c[2]), (c[0] - half, c[1], c[2])],
+                          closing=[(-1.0, 0.0, 0.0), (1.0, 0.0, 0.0)], approach=(0.0, 0.0, -1.0))
     return obj, default_grasp(obj, gripper)
 
 
