@@ -12,7 +12,7 @@ from pathlib import Path
 
 import typer
 
-from advgrasp_xsim.commands import options
+from advgrasp_xsim.commands import common, options
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.reports.benchmark.document import DEFAULT_TITLE
 
@@ -45,6 +45,7 @@ def command(
              "../shared/paper/advgrasp_tables.json"),
     shape_svg: bool = typer.Option(True, "--shape-svg/--no-shape-svg", help="also write each card's shape "
                                    "picture as SVG (the largest files; the PNG is always written)"),
+    gripper_model: str = common.GripperModelOpt,
 ) -> None:
     """Write the cross-engine robustness report (HTML, Markdown, figures, CSV tables) for a benchmark store."""
     # The store is checked here, first (the other options were checked at parse time, so theirs is the error
@@ -56,5 +57,5 @@ def command(
     data = load_benchmark_data(store)
     meshes = Path(data.mesh_dir) if data.mesh_dir else mesh_dir(store)
     files = write_report(data, out, store_mesh_loader(meshes), title=title, paper_tables=paper_tables,
-                         shape_svg=shape_svg)
+                         shape_svg=shape_svg, gripper_model=gripper_model)
     typer.echo(f"wrote {files.html} and {files.markdown} ({files.figures} figures, {files.tables} tables)")

@@ -299,3 +299,25 @@ def test_any_partial_store_gives_a_report_without_empty_tables(tmp_path: Path, k
     empty = [t.name for t in doc.tables() if not t.hidden and not t.rows]
     assert empty == []
     assert len(doc.sections) >= 4
+
+
+def test_measurements_with_another_hand_are_left_out_and_said(tmp_path: Path) -> None:
+    """A store holding parametric and robotiq rows: the default report is exactly the parametric one (the same
+    Table 1 as the fixture alone) and says how many robotiq rows it left out; --gripper-model robotiq shows them."""
+    data, meshes = fixture_data()
+    robotiq = [m.model_copy(update={"gripper_model": "robotiq", "key": m.key + "-r",
+                                    "value": None if m.value is None else m.value + 100.0})
+               for m in data.measurements]
+    both = data.model_copy(update={"measurements": data.measurements + robotiq})
+    plain = build_document(data, meshes.get, tmp_path / "a", "r", origin_shas={"box_a": origin_sha()})
+    mixed = build_document(both, meshes.get, tmp_path / "b", "r", origin_shas={"box_a": origin_sha()})
+    name = _table(plain, "table1_pybullet").name
+    assert _table(mixed, name).rows == _table(plain, name).rows
+    from advgrasp_xsim.reports.benchmark.markdown import render_markdown
+
+    text = render_markdown(mixed)
+    assert f"{len(robotiq)} measurements with the robotiq hand are in the store and not in this report" in text
+    only = build_document(both, meshes.get, tmp_path / "c", "r", origin_shas={"box_a": origin_sha()},
+                          gripper_model="robotiq")
+    shifted = _row(_table(only, name), _table(plain, name).rows[0][0].text)
+    assert shifted != _row(_table(plain, name), _table(plain, name).rows[0][0].text)

@@ -113,10 +113,11 @@ def _status_block(idx: BenchmarkIndex) -> list[Block]:
 
 def build_document(data: BenchmarkData, load: MeshLoader, figdir: Path, title: str = DEFAULT_TITLE,
                    paper: dict[str, Any] | None = None, paper_path: Path | None = None,
-                   origin_shas: dict[str, str] | None = None, shape_svg: bool = True) -> Document:
+                   origin_shas: dict[str, str] | None = None, shape_svg: bool = True,
+                   gripper_model: str = "parametric") -> Document:
     """The report's content; figures are written into `figdir`. `origin_shas` (object -> original mesh sha256)
     defaults to the store's `origin_meshes`."""
-    idx = BenchmarkIndex.build(data)
+    idx = BenchmarkIndex.build(data, gripper_model)
     outs = outcomes(idx)
     sections = [paper_section(idx, paper, paper_path),
                 cards_section(idx, outs, figdir, load, origin_shas if origin_shas is not None
@@ -157,7 +158,7 @@ class ReportFiles:
 
 def write_report(data: BenchmarkData, out: Path, load: MeshLoader, title: str = DEFAULT_TITLE,
                  paper_tables: Path | None = None, origin_shas: dict[str, str] | None = None,
-                 shape_svg: bool = True) -> ReportFiles:
+                 shape_svg: bool = True, gripper_model: str = "parametric") -> ReportFiles:
     """Build the report into a temporary folder beside `out`, then rename it to `out`."""
     out = Path(out)
     if out.exists() and not out.is_dir():
@@ -176,7 +177,7 @@ def write_report(data: BenchmarkData, out: Path, load: MeshLoader, title: str = 
         figdir, tabdir = tmp / "figures", tmp / "tables"
         figdir.mkdir()
         tabdir.mkdir()
-        doc = build_document(data, load, figdir, title, paper, paper_path, origin_shas, shape_svg)
+        doc = build_document(data, load, figdir, title, paper, paper_path, origin_shas, shape_svg, gripper_model)
         tables = [t for t in doc.tables() if t.csv]
         for t in tables:
             _write_csv(t, tabdir)

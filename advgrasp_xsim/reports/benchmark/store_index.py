@@ -41,10 +41,19 @@ class BenchmarkIndex:
     classifications: dict[tuple[GraspKey, str, str], ClassifierRecord] = field(default_factory=dict)
     grippers: dict[GraspKey, str] = field(default_factory=dict)
     duplicates: int = 0
+    #: the hand the report is about, and how many measurements with another hand the store holds (left out)
+    gripper_model: str = "parametric"
+    other_hands: dict[str, int] = field(default_factory=dict)
 
     @classmethod
-    def build(cls, data: BenchmarkData) -> BenchmarkIndex:
-        idx = cls(data)
+    def build(cls, data: BenchmarkData, gripper_model: str = "parametric") -> BenchmarkIndex:
+        """File the store's records; measurements made with another hand (`gripper_model`) are left out and
+        counted, so one report never mixes the parametric fingertips with the articulated hand."""
+        others = Counter(m.gripper_model for m in data.measurements if m.gripper_model != gripper_model)
+        if others:
+            data = data.model_copy(update={"measurements": [m for m in data.measurements
+                                                            if m.gripper_model == gripper_model]})
+        idx = cls(data, gripper_model=gripper_model, other_hands=dict(others))
         for a in data.attacks:
             idx._file(idx.attacks, (grasp_key(a), a.method), a, a.status == "done")
             idx.grippers.setdefault(grasp_key(a), a.grasp.gripper)
@@ -132,6 +141,9 @@ class BenchmarkIndex:
                 out.append(f"metric {m} has no finished measurement")
         if self.duplicates:
             out.append(f"{self.duplicates} duplicate records for one slot (first finished one used)")
+        for hand, n in sorted(self.other_hands.items()):
+            out.append(f"{n} measurements with the {hand} hand are in the store and not in this report "
+                       f"(report --gripper-model {hand} shows them)")
         return out
 
     def failure_reasons(self, limit: int = 12) -> list[str]:
