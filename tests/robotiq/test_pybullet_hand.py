@@ -34,16 +34,6 @@ GRASP = Grasp(gripper="two_finger", contacts=[(0.03, 0.0, 0.01), (-0.03, 0.0, 0.
               closing=[(-1.0, 0.0, 0.0), (1.0, 0.0, 0.0)], approach=(0.0, 0.0, -1.0))
 
 
-@pytest.fixture(scope="module")
-def grippers() -> None:
-    from advgrasp_xsim.backends.robotiq.models import grippers_dir
-
-    try:
-        grippers_dir()
-    except UserError as err:
-        pytest.skip(str(err))
-
-
 def _box():
     return load_object(ObjectSpec(source="builtin:box"))
 
@@ -69,7 +59,7 @@ def _pad_rates(b) -> tuple[float, float]:
     return float(v @ a.normals[0]), float(v[2])
 
 
-def test_registry_model_masses_and_gears(grippers):
+def test_registry_model_masses_and_gears(grippers_dir):
     from advgrasp_xsim.backends.robotiq.pybullet_hand import PyBulletRobotiqBackend
 
     with _hand() as b:
@@ -93,7 +83,7 @@ def test_registry_model_masses_and_gears(grippers):
         get_backend("pybullet", gripper_model="robotiq").setup(_box(), GRASP, CM, "point")
 
 
-def test_mimic_gears_hold_the_linkage_under_the_largest_command(grippers):
+def test_mimic_gears_hold_the_linkage_under_the_largest_command(grippers_dir):
     """10 N m (about 95 N per pad here) at the end of closing: every mimic joint within 2e-3 rad of
     multiplier x driver (measured 1.15e-3 at worst; 0.1 degree of pad tilt), the pads within 1 % of each
     other, no finger link but the pads loaded."""
@@ -108,7 +98,7 @@ def test_mimic_gears_hold_the_linkage_under_the_largest_command(grippers):
     assert all(v == 0.0 for n, v in loads.items() if not n.endswith("_pad")), loads
 
 
-def test_calibration_reads_back_20_and_40_newtons(grippers):
+def test_calibration_reads_back_20_and_40_newtons(grippers_dir):
     """The shipped calibration: a requested 20 N and 40 N are read back at both pads within 1 % (measured:
     0.41 % at worst over 15-75 mm widths) at a width between the calibration's blocks."""
     from advgrasp_xsim.backends.robotiq.calibration import block_for
@@ -122,7 +112,7 @@ def test_calibration_reads_back_20_and_40_newtons(grippers):
             assert b.pad_forces() == pytest.approx([force, force], rel=0.01)
 
 
-def test_shipped_calibration_is_the_linkage_ratio(grippers):
+def test_shipped_calibration_is_the_linkage_ratio(grippers_dir):
     """The shipped curve's gain per width equals the ideal linkage's 1 / (2 dx/dq) (virtual work, pad face
     speed per driver radian from the URDF kinematics) within 1 % (measured 0.39 % at worst), with offsets
     under 0.1 N: the gears transmit the driver torque as the kinematics says."""
@@ -142,7 +132,7 @@ def test_shipped_calibration_is_the_linkage_ratio(grippers):
         assert abs(offset) < 0.1
 
 
-def test_inner_knuckles_touch_the_box_at_mid_height(grippers):
+def test_inner_knuckles_touch_the_box_at_mid_height(grippers_dir):
     """The default grasp's pads at mid-height: the inner knuckles meet the top edges and the pads stop
     about 3 mm short (measured 3.3 mm), at any torque. A real limit of the 2F-85's geometry (the placement's
     coal check at the contact opening finds the same), reported as pad force 0, never hidden."""
@@ -157,7 +147,7 @@ def test_inner_knuckles_touch_the_box_at_mid_height(grippers):
     assert 0.002 < gap < 0.005
 
 
-def test_mingf_is_the_pads_friction_limit_through_the_linkage(grippers):
+def test_mingf_is_the_pads_friction_limit_through_the_linkage(grippers_dir):
     """MinGF with the articulated hand, torque-controlled, is below the analytic 8.18-8.66 N, for a reason
     that is the linkage's: the pads ride away from the palm as they close (ratio r = dz/dx of the pad's path,
     0.4775 at this width), so the object's weight pulling the pads away adds r x (m g / 2) to each pad's
@@ -179,7 +169,7 @@ def test_mingf_is_the_pads_friction_limit_through_the_linkage(grippers):
         assert 8.18 * 0.97 <= float(b.pad_forces().mean()) <= 8.66 * 1.05
 
 
-def test_monotone_held_at_f_implies_held_at_2f(grippers):
+def test_monotone_held_at_f_implies_held_at_2f(grippers_dir):
     """Over a doubling ladder from below MinGF: once held, held at every larger force (and slipped below)."""
     outcomes = []
     with _hand() as b:
@@ -192,7 +182,7 @@ def test_monotone_held_at_f_implies_held_at_2f(grippers):
     assert all(outcomes[first:]), outcomes
 
 
-def test_snapshot_restore_reproduces_a_trial_exactly(grippers):
+def test_snapshot_restore_reproduces_a_trial_exactly(grippers_dir):
     d = Disturbance(force_n=(0.0, 60.0, -120.0))
     with _hand() as b:
         _, snap = settled_hold(b, 50.0, 1.0)
@@ -221,7 +211,7 @@ def test_snapshot_restore_reproduces_a_trial_exactly(grippers):
     assert fresh.displacement_m == a2.displacement_m and fresh.rotation_deg == a2.rotation_deg
 
 
-def test_non_finite_and_pushed_through_are_invalid_not_slips(grippers):
+def test_non_finite_and_pushed_through_are_invalid_not_slips(grippers_dir):
     from advgrasp_xsim.backends.robotiq.pybullet_hand import PyBulletRobotiqSettings
 
     with _hand() as b:
@@ -236,7 +226,7 @@ def test_non_finite_and_pushed_through_are_invalid_not_slips(grippers):
     assert any("penetrates" in x or "beyond the object's centre plane" in x for x in r.invalid_reasons), r
 
 
-def test_palm_penetration_is_invalid(grippers):
+def test_palm_penetration_is_invalid(grippers_dir):
     """The open hand (no squeeze: the linkage is free) and a 1000 N push toward the palm for 20 ms: the box
     shoves the fingers open and sinks 13 mm into the palm (measured), which the palm check reports."""
     with _hand() as b:

@@ -291,12 +291,14 @@ class PyBulletRobotiqBackend(RobotiqHand, PyBulletBackend):
             pb.changeConstraint(gear, gearRatio=-1.0 / mult, maxForce=s.gear_max_torque_n_m, erp=s.gear_erp,
                                 relativePositionTarget=-off / mult, physicsClientId=c)
             self._gears.append(gear)
-        self._pads = [self._link[l] for l in p.model.pad_links]
-        self._finger_of = {self._link[l]: i for i, links in enumerate(p.model.finger_links) for l in links}
+        # fingers in the grasp's order: model finger k executes grasp finger p.grasp_finger[k]
+        order = np.argsort(np.asarray(p.grasp_finger))
+        self._pads = [self._link[p.model.pad_links[k]] for k in order]
+        self._finger_of = {self._link[l]: i for i, k in enumerate(order) for l in p.model.finger_links[k]}
         self._palm = [self._link[l] for l in p.model.palm_links]
         # pad front-face centres in the pad links' frames, from the placement (URDF kinematics) at the start
         self._face_local = []
-        for link, centre in zip(self._pads, p.pad_centres_m):
+        for link, centre in zip(self._pads, np.asarray(p.pad_centres_m)[order]):
             st = pb.getLinkState(self._hand, link, computeForwardKinematics=1, physicsClientId=c)
             local = Pose(np.asarray(st[4], dtype=float), np.asarray(st[5], dtype=float)).inverse().apply(centre)
             if abs(float(np.linalg.norm(local)) - p.model.pad_box_m[1] / 2) > FK_AGREEMENT_M:
