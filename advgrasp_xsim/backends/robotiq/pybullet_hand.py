@@ -46,6 +46,7 @@ from advgrasp_xsim.backends.quiet import silenced_c_output
 from advgrasp_xsim.backends.robotiq.hand import RobotiqHand
 from advgrasp_xsim.backends.robotiq.kinematics import UrdfKinematics
 from advgrasp_xsim.backends.robotiq.models import RobotiqModel
+from advgrasp_xsim.backends.robotiq.placement import HandPlacement
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.models import ContactModel
 from advgrasp_xsim.objects import RigidObject
@@ -53,6 +54,10 @@ from advgrasp_xsim.objects import RigidObject
 #: the 2F-85's driver-side links (the MJCF's "driver" class) carry the driver armature; the other revolute
 #: links the linkage armature
 DRIVER_LINKS = ("left_outer_knuckle", "right_outer_knuckle")
+#: the 3-Finger palm's mass: upstream's <inertial> for it lies outside any <link>, so parsers drop it
+PALM_MASS_3F_KG = 1.3
+#: links with no mass of their own (the 3-Finger's tool0 frame) get this, a point-like mass
+FRAME_MASS_KG = 1e-3
 #: PyBullet's URDF importer gives every convex mesh a collision margin of 1 mm (`gUrdfDefaultCollisionMargin`,
 #: fixed; `changeDynamics(collisionMargin=...)` does not change it for links, measured), which inflates a hull
 #: by that much on every side; boxes keep their margin inside
@@ -64,6 +69,10 @@ FK_AGREEMENT_M = 1e-6
 class PyBulletRobotiqSettings(PyBulletSettings):
     """PyBullet settings of the articulated Robotiq hand (the engine's own fields as in `PyBulletSettings`)."""
 
+    preshape_torque_n_m: float = Field(100.0, gt=0, description="3-Finger: largest torque of the position drives "
+                                                                "holding joints 2, 3 and the scissor joints "
+                                                                "(the URDF's joint effort)")
+    preshape_position_gain: float = Field(0.5, gt=0, le=1, description="3-Finger: position gain of those drives")
     gear_max_torque_n_m: float = Field(1000.0, gt=0, description="largest torque a mimic gear constraint applies")
     gear_erp: float = Field(1.0, gt=0, le=1, description="position error reduction of the mimic gears per step")
     driver_armature_kg_m2: float = Field(0.005, ge=0, description="rotor inertia added to the driver links "
@@ -106,6 +115,37 @@ def inset_hull(path: str, scale: tuple[float, float, float], margin_m: float) ->
     remap = np.full(len(points), -1, dtype=np.int64)
     remap[inner.vertices] = np.arange(len(inner.vertices))
     return points[inner.vertices], remap[inner.simplices]
+
+
+@lru_cache(maxsize=32)
+def hull_inertia(path: str, scale: tuple[float, float, float], mass_kg: float) -> tuple[np.ndarray, np.ndarray]:
+    """Centroid (3,) and inertia tensor (3, 3) about it of a mesh file's solid convex hull of mass `mass_kg`, in
+    the mesh's frame and metres (uniform density)."""
+    import trimesh
+
+    mesh = trimesh.load(path, force="mesh")
+    mesh.apply_scale(np.asarray(scale, dtype=float))
+    hull = mesh.convex_hull
+    hull.density = mass_kg / float(hull.volume)
+    return np.asarray(hull.center_mass, dtype=float), np.asarray(hull.moment_inertia, dtype=float)
+
+
+def _link_hull_inertia(link: ET.Element, mass_kg: float) -> tuple[str, tuple[float, ...]]:
+    """The inertial origin (xyz in the link frame) and tensor of a link's first collision mesh as a solid hull."""
+    col = link.find("collision")
+    mesh = col.find("geometry/mesh") if col is not None else None
+    if col is None or mesh is None:
+        i = FRAME_MASS_KG * 1e-4
+        return "0 0 0", (i, 0.0, 0.0, i, 0.0, i)
+    scale = tuple(float(x) for x in mesh.get("scale", "1 1 1").split())
+    c, inertia = hull_inertia(mesh.get("filename", ""), scale, mass_kg)  # type: ignore[arg-type]
+    origin = col.find("origin")
+    xyz = np.array([float(v) for v in (origin.get("xyz", "0 0 0") if origin is not None else "0 0 0").split()])
+    rpy = [float(v) for v in (origin.get("rpy", "0 0 0") if origin is not None else "0 0 0").split()]
+    R = Rotation.from_euler("xyz", rpy).as_matrix()
+    centre = R @ c + xyz
+    I = R @ inertia @ R.T
+    return " ".join(repr(float(v)) for v in centre), (I[0, 0], I[0, 1], I[0, 2], I[1, 1], I[1, 2], I[2, 2])
 
 
 def _write_obj(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
@@ -159,6 +199,16 @@ def hand_urdf(model: RobotiqModel, base_pose: Pose, slide_mass_kg: float, settin
             name = el.get("name", "")
             for m in el.iter("mesh"):
                 m.set("filename", str((folder / m.get("filename", "")).resolve()))
+            if model.key == "robotiq_3f":
+                # the URDF's tensors are placeholders (0.01 kg m^2 on a 50 g phalanx, breaking the triangle
+                # inequality): its masses are kept, the inertia is the solid collision hull's
+                old_inertial = el.find("inertial")
+                mass = (float(old_inertial.find("mass").get("value")) if old_inertial is not None  # type: ignore[union-attr]
+                        else PALM_MASS_3F_KG if name == model.base_link else FRAME_MASS_KG)
+                if old_inertial is not None:
+                    el.remove(old_inertial)
+                xyz, tensor3 = _link_hull_inertia(el, mass)
+                _inertia_element(el, mass, xyz, tensor3)
             for k, col in enumerate(el.findall("collision")):
                 mesh = col.find("geometry/mesh")
                 if mesh is not None and settings.inset_link_hulls:
@@ -207,12 +257,12 @@ def hand_urdf(model: RobotiqModel, base_pose: Pose, slide_mass_kg: float, settin
 
 
 @lru_cache(maxsize=4)
-def max_pad_speed_per_rad(urdf: Path, model_key: str) -> float:
-    """The largest closing speed of one pad's face per unit driver speed over the stroke (m/rad), from the URDF
-    kinematics: the driver's speed limit is the pads' speed limit over this."""
+def max_pad_speed_per_rad(urdf: Path) -> float:
+    """The 2F-85's largest closing speed of one pad's face per unit driver speed over the stroke (m/rad), from
+    the URDF kinematics: the driver's speed limit is the pads' speed limit over this."""
     from advgrasp_xsim.backends.robotiq.models import robotiq_model
 
-    model = robotiq_model("two_finger" if model_key == "robotiq_2f85" else "three_finger", urdf.parents[1])
+    model = robotiq_model("two_finger", urdf.parents[1])
     kin = UrdfKinematics(model)
     driver = model.actuated[0]
     lo, hi = kin.joint_limits[driver]
@@ -225,18 +275,39 @@ def max_pad_speed_per_rad(urdf: Path, model_key: str) -> float:
     return float(rate.max())
 
 
+def driver_pad_rates(placement: HandPlacement) -> np.ndarray:
+    """Per actuated joint (model order), the largest closing speed of its pad's face per radian (m/rad).
+
+    2F-85: over the whole stroke (one driver moves both pads). 3-Finger: each finger's joint_1 between the
+    start and 0.3 rad past the contact, the other joints at their contact values (the pre-shape holds them)."""
+    model = placement.model
+    if model.key == "robotiq_2f85":
+        return np.array([max_pad_speed_per_rad(model.urdf)])
+    kin = UrdfKinematics(model)
+    rates = []
+    for k, joint in enumerate(model.actuated):
+        lo = placement.joints_start[joint]
+        hi = min(placement.joints_contact[joint] + 0.3, kin.joint_limits[joint][1])
+        qs = np.linspace(lo, hi, 13)
+        faces = [kin.pad_faces({**placement.joints_contact, joint: float(q)}) for q in qs]
+        along = [float(f.centres_m[k] @ faces[0].normals[k]) for f in faces]
+        rates.append(float(np.max(np.abs(np.diff(along) / np.diff(qs)))))
+    return np.array(rates)
+
+
 # ------------------------------------------------------------------------------------------------ backend
 class PyBulletRobotiqBackend(RobotiqHand, PyBulletBackend):
-    """Grasp trials in PyBullet with the articulated Robotiq 2F-85 (the command is the driver torque)."""
+    """Grasp trials in PyBullet with the articulated Robotiq 2F-85 or 3-Finger (the command is the driver torque,
+    the same on each of the 3-Finger's joint_1)."""
 
-    command_unit: ClassVar[str] = "N m at finger_joint (torque cap of its velocity motor)"
+    command_unit: ClassVar[str] = "N m at each driver joint (finger_joint; the 3-Finger's joint_1): torque cap of its velocity motor"
     #: driver torques the calibration measures: about 2-100 N at each pad over the stroke
     calibration_commands: ClassVar[tuple[float, ...]] = (0.25, 0.5, 1.0, 2.0, 4.0, 7.0, 10.0)
     settings: PyBulletRobotiqSettings
 
     def __init__(self, settings: PyBulletRobotiqSettings | None = None, **kwargs: Any):
         super().__init__(settings=settings, **kwargs)
-        self._command = (0.0, 0.0)  # (torque cap N m, driver target speed rad/s)
+        self._command: tuple[float, tuple[float, ...]] = (0.0, ())  # torque cap N m, driver target speeds rad/s
 
     @classmethod
     def default_settings(cls) -> PyBulletRobotiqSettings:
@@ -248,16 +319,13 @@ class PyBulletRobotiqBackend(RobotiqHand, PyBulletBackend):
         p = self.placement
         if p is None:
             raise RuntimeError("the robotiq hand is built after its placement (RobotiqHand._place_hand)")
-        if p.model.key != "robotiq_2f85":
-            raise UserError(f"the articulated {p.model.key} is not available in pybullet yet: use --gripper-model "
-                            "parametric for three-finger grasps")
         self._model = p.model
         # a new file name per setup: PyBullet keeps what it read from a URDF path for the session
         self._builds = getattr(self, "_builds", 0) + 1
         self._urdf_path = Path(self._tmp.name) / f"robotiq_hand_{self._builds:04d}.urdf"
         self._urdf_path.write_text(hand_urdf(p.model, p.base_pose, gripper.hand_mass_kg / N_SLIDES, self.settings,
                                              Path(self._tmp.name)))
-        self._rate = max_pad_speed_per_rad(p.model.urdf, p.model.key)
+        self._rates = driver_pad_rates(p)
         super()._engine_build(obj, gripper, pieces, cm)
 
     def _build_hand(self) -> None:
@@ -282,7 +350,15 @@ class PyBulletRobotiqBackend(RobotiqHand, PyBulletBackend):
                                   restitution=0.0, physicsClientId=c, **kw)
         for name, q in p.joints_start.items():
             pb.resetJointState(self._hand, self._joint[name], q, 0.0, physicsClientId=c)
-        self._driver = self._joint[p.model.actuated[0]]
+        self._drivers = [self._joint[n] for n in p.model.actuated]
+        # joints neither driven nor mimic (the 3-Finger's joints 2, 3 and scissors) hold the placement's pre-shape
+        held = [n for n in p.joints_start if n not in p.model.actuated and n not in p.model.mimic]
+        if held:
+            pb.setJointMotorControlArray(self._hand, [self._joint[n] for n in held], pb.POSITION_CONTROL,
+                                         targetPositions=[p.joints_start[n] for n in held],
+                                         targetVelocities=[0.0] * len(held), forces=[s.preshape_torque_n_m] * len(held),
+                                         positionGains=[s.preshape_position_gain] * len(held),
+                                         velocityGains=[1.0] * len(held), physicsClientId=c)
         self._gears = []
         for name, (driver, mult, off) in p.model.mimic.items():
             gear = pb.createConstraint(self._hand, self._joint[driver], self._hand, self._joint[name],
@@ -296,15 +372,12 @@ class PyBulletRobotiqBackend(RobotiqHand, PyBulletBackend):
         self._pads = [self._link[p.model.pad_links[k]] for k in order]
         self._finger_of = {self._link[l]: i for i, k in enumerate(order) for l in p.model.finger_links[k]}
         self._palm = [self._link[l] for l in p.model.palm_links]
-        # pad front-face centres in the pad links' frames, from the placement (URDF kinematics) at the start
-        self._face_local = []
-        for link, centre in zip(self._pads, np.asarray(p.pad_centres_m)[order]):
-            st = pb.getLinkState(self._hand, link, computeForwardKinematics=1, physicsClientId=c)
-            local = Pose(np.asarray(st[4], dtype=float), np.asarray(st[5], dtype=float)).inverse().apply(centre)
-            if abs(float(np.linalg.norm(local)) - p.model.pad_box_m[1] / 2) > FK_AGREEMENT_M:
-                raise RuntimeError(f"PyBullet's and the URDF kinematics' pad faces disagree by "
-                                   f"{abs(np.linalg.norm(local) - p.model.pad_box_m[1] / 2) * 1000:.3f} mm")
-            self._face_local.append(local)
+        # pad front-face centres in the pad links' frames (URDF kinematics), checked against the placement
+        kin = UrdfKinematics(p.model)
+        self._face_local = [kin.pad_face_local(p.model.pad_links[k])[0] for k in order]
+        gap = float(np.max(np.linalg.norm(self._engine_fingertips() - np.asarray(p.pad_centres_m)[order], axis=1)))
+        if gap > FK_AGREEMENT_M:
+            raise RuntimeError(f"PyBullet's and the URDF kinematics' pad faces disagree by {gap * 1000:.3f} mm")
         self._fingers = self._pads  # what the parent's helpers read as finger links
         self._offsets = np.zeros(0)
         self._coupled = False
@@ -312,19 +385,22 @@ class PyBulletRobotiqBackend(RobotiqHand, PyBulletBackend):
         self._apply_command()
 
     def _apply_command(self) -> None:
-        torque, speed = self._command
-        pb.setJointMotorControl2(self._hand, self._driver, pb.VELOCITY_CONTROL, targetVelocity=speed, force=torque,
-                                 physicsClientId=self._cid)
+        torque, speeds = self._command
+        n = len(self._drivers)
+        pb.setJointMotorControlArray(self._hand, self._drivers, pb.VELOCITY_CONTROL,
+                                     targetVelocities=list(speeds) if speeds else [0.0] * n, forces=[torque] * n,
+                                     physicsClientId=self._cid)
 
     # ---- primitives ---------------------------------------------------------------------------------------
     def _engine_set_command(self, command: float, closing_speed_m_s: float) -> None:
         if not np.isfinite(command) or command < 0:
             raise UserError(f"the driver torque must be a finite non-negative number of N m, got {command}")
-        self._command = (float(command), float(closing_speed_m_s) / self._rate)
+        self._command = (float(command), tuple(float(v) for v in float(closing_speed_m_s) / self._rates))
         self._apply_command()
 
     def _engine_set_coupling(self, coupled: bool) -> None:
-        """The 2F-85 has one actuator: its linkage couples the fingers, nothing to switch."""
+        """Nothing to switch: the 2F-85 has one actuator whose linkage couples the fingers; each 3-Finger finger
+        is its own torque-limited drive (as on the real hand), before and after closing."""
         self._coupled = coupled
 
     def _apply_coupling(self) -> None:  # the parametric gears do not exist here
@@ -332,13 +408,13 @@ class PyBulletRobotiqBackend(RobotiqHand, PyBulletBackend):
 
     def _engine_reset(self) -> None:
         if self.settings.rebuild_per_trial:
-            self._command = (0.0, 0.0)
+            self._command = (0.0, ())
             self._build_world()
         else:
             pb.restoreState(self._initial_state, physicsClientId=self._cid)
             self._last_target, self._last_velocity = np.zeros(3), np.zeros(3)
             self._drive_hand(self._last_target, self._last_velocity)
-            self._command = (0.0, 0.0)
+            self._command = (0.0, ())
             self._apply_command()
 
     def _engine_save(self) -> Any:
