@@ -157,8 +157,8 @@ def _write_obj(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
 def _inertia_element(parent: ET.Element, mass: float, xyz: str, tensor: tuple[float, ...]) -> None:
     inertial = ET.SubElement(parent, "inertial")
     ET.SubElement(inertial, "origin", xyz=xyz, rpy="0 0 0")
-    ET.SubElement(inertial, "mass", value=repr(mass))
-    ixx, ixy, ixz, iyy, iyz, izz = tensor
+    ET.SubElement(inertial, "mass", value=repr(float(mass)))
+    ixx, ixy, ixz, iyy, iyz, izz = (float(v) for v in tensor)
     ET.SubElement(inertial, "inertia", ixx=repr(ixx), ixy=repr(ixy), ixz=repr(ixz), iyy=repr(iyy), iyz=repr(iyz),
                   izz=repr(izz))
 
@@ -191,6 +191,7 @@ def hand_urdf(model: RobotiqModel, base_pose: Pose, slide_mass_kg: float, settin
 
     joints = src.findall("joint")  # direct children only (a <transmission> names joints too)
     limits = {j.get("name"): j.find("limit") for j in joints}
+    joint_of = {j.find("child").get("link"): j.get("name") for j in joints}  # type: ignore[union-attr]
     revolute_children = {j.find("child").get("link") for j in joints  # type: ignore[union-attr]
                          if j.get("type") in ("revolute", "continuous")}
     pad_w, pad_t, pad_l = model.pad_box_m
@@ -208,6 +209,10 @@ def hand_urdf(model: RobotiqModel, base_pose: Pose, slide_mass_kg: float, settin
                 if old_inertial is not None:
                     el.remove(old_inertial)
                 xyz, tensor3 = _link_hull_inertia(el, mass)
+                if name in revolute_children:
+                    a = (settings.driver_armature_kg_m2 if joint_of[name] in model.actuated
+                         else settings.linkage_armature_kg_m2)
+                    tensor3 = (tensor3[0] + a, tensor3[1], tensor3[2], tensor3[3] + a, tensor3[4], tensor3[5] + a)
                 _inertia_element(el, mass, xyz, tensor3)
             for k, col in enumerate(el.findall("collision")):
                 mesh = col.find("geometry/mesh")
@@ -295,6 +300,23 @@ def driver_pad_rates(placement: HandPlacement) -> np.ndarray:
     return np.array(rates)
 
 
+def balance_weights(placement: HandPlacement) -> np.ndarray:
+    """Per actuated joint (model order), the factor on the commanded torque that makes the pads' normal forces
+    balance in the plane normal to the approach: w closest to all-ones with sum_k w_k n_k = 0, scaled so the
+    smallest is 1. Two fingers side by side against the 3-Finger's middle one get (1, 1, 2): with equal torques
+    the pair pushes the object into the middle finger and backdrives it (measured). The 2F-85: (1,)."""
+    if len(placement.model.actuated) == 1:
+        return np.ones(1)
+    a = placement.approach / np.linalg.norm(placement.approach)
+    C = np.asarray(placement.closing, dtype=float)
+    C = (C - np.outer(C @ a, a)).T  # (3, n): in-plane closing directions as columns
+    ones = np.ones(C.shape[1])
+    w = ones - np.linalg.pinv(C) @ (C @ ones)
+    if np.any(w <= 1e-6):
+        raise UserError("the Robotiq 3-Finger's pads cannot balance on this grasp with pushing forces only")
+    return w / w.min()
+
+
 # ------------------------------------------------------------------------------------------------ backend
 class PyBulletRobotiqBackend(RobotiqHand, PyBulletBackend):
     """Grasp trials in PyBullet with the articulated Robotiq 2F-85 or 3-Finger (the command is the driver torque,
@@ -326,6 +348,7 @@ class PyBulletRobotiqBackend(RobotiqHand, PyBulletBackend):
         self._urdf_path.write_text(hand_urdf(p.model, p.base_pose, gripper.hand_mass_kg / N_SLIDES, self.settings,
                                              Path(self._tmp.name)))
         self._rates = driver_pad_rates(p)
+        self._weights = balance_weights(p)
         super()._engine_build(obj, gripper, pieces, cm)
 
     def _build_hand(self) -> None:
@@ -388,7 +411,8 @@ class PyBulletRobotiqBackend(RobotiqHand, PyBulletBackend):
         torque, speeds = self._command
         n = len(self._drivers)
         pb.setJointMotorControlArray(self._hand, self._drivers, pb.VELOCITY_CONTROL,
-                                     targetVelocities=list(speeds) if speeds else [0.0] * n, forces=[torque] * n,
+                                     targetVelocities=list(speeds) if speeds else [0.0] * n,
+                                     forces=[torque * float(w) for w in self._weights],
                                      physicsClientId=self._cid)
 
     # ---- primitives ---------------------------------------------------------------------------------------
