@@ -109,12 +109,19 @@ def block_for(width_m: float, gripper: str):  # noqa: ANN201 - (RigidObject, Gra
     from advgrasp_xsim.models import Grasp, ObjectSpec
     from advgrasp_xsim.objects import load_object
 
-    size = (width_m, 0.06, 0.03) if gripper == "two_finger" else (width_m, width_m, 0.06)
+    size = (width_m, 0.06, 0.03) if gripper == "two_finger" else (width_m, 0.08, 0.03)
     obj = load_object(ObjectSpec(source=f"builtin:box?size={size[0]:.6f},{size[1]:.6f},{size[2]:.6f}", mass=1.0))
+    c, half = obj.com, width_m / 2
     if gripper == "two_finger":
-        c, half = obj.com, width_m / 2
         return obj, Grasp(gripper="two_finger", contacts=[(c[0] + half, c[1], c[2]), (c[0] - half, c[1], c[2])],
                           closing=[(-1.0, 0.0, 0.0), (1.0, 0.0, 0.0)], approach=(0.0, 0.0, -1.0))
+    if gripper == "three_finger":
+        # the 3-Finger executes only side-by-side grasps (placement.py): two fingers 36 mm apart on the -x face
+        # (the block is 0.08 m long so both pads lie on it), the middle finger opposite, across x at any width
+        s = 0.018
+        return obj, Grasp(gripper="three_finger",
+                          contacts=[(c[0] - half, c[1] + s, c[2]), (c[0] - half, c[1] - s, c[2]), (c[0] + half, c[1], c[2])],
+                          closing=[(1.0, 0.0, 0.0), (1.0, 0.0, 0.0), (-1.0, 0.0, 0.0)], approach=(0.0, 0.0, -1.0))
     return obj, default_grasp(obj, gripper)
 
 
@@ -129,6 +136,7 @@ def measure_transmission(engine: str, gripper: str = "two_finger", widths_m: tup
     forces: list[list[float | None]] = []
     spread: list[list[float | None]] = []
     done, total = 0, 0
+    placed: list[float] = []
     b = get_backend(engine, gripper_model="robotiq")
     try:
         cmds = tuple(commands if commands is not None else b.calibration_commands)
@@ -138,6 +146,7 @@ def measure_transmission(engine: str, gripper: str = "two_finger", widths_m: tup
         for w in widths:
             obj, grasp = block_for(w, gripper)
             b.setup(obj, grasp, ContactModel(), "pad")
+            placed.append(b.placement.width_m)  # the width command_for is asked at (the block's for the 2F-85)
             row, row_spread = [], []
             for c in cmds:
                 b.reset()
@@ -164,7 +173,7 @@ def measure_transmission(engine: str, gripper: str = "two_finger", widths_m: tup
                 for row in forces]
         return TransmissionCurve(
             engine=engine, engine_version=b.version, model=b.placement.model.key, command_unit=b.command_unit,
-            widths_m=list(widths), commands=list(cmds), pad_force_n=forces, pad_imbalance_n=spread,
+            widths_m=placed, commands=list(cmds), pad_force_n=forces, pad_imbalance_n=spread,
             gain_n_per_unit=[f[0] for f in fits], offset_n=[f[1] for f in fits],
             max_residual_n=[f[2] for f in fits], settings=b.settings.model_dump())
     finally:
