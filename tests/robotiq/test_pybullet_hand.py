@@ -235,3 +235,57 @@ def test_palm_penetration_is_invalid(grippers_dir):
         reasons = b.health()
         assert b._engine_palm_contact().penetration_m > b.config.max_penetration_m
     assert any("palm penetrates" in x for x in reasons), reasons
+
+
+# ---- the Robotiq 3-Finger (phase 2) ---------------------------------------------------------------------------
+def _three_finger():
+    from advgrasp_xsim.backends.robotiq.placement import side_by_side_three_finger_grasp
+
+    obj = _box()
+    b = get_backend("pybullet", gripper_model="robotiq")
+    b.setup(obj, side_by_side_three_finger_grasp(obj), CM, "pad")
+    return b
+
+
+def test_three_finger_model_preshape_and_balanced_squeeze(grippers_dir):
+    """The 3-Finger on the box, two fingers side by side against the middle one: masses from the URDF with
+    hull inertias (the URDF's tensors are placeholders), pads where the placement put them; squeezing with the
+    calibrated 20 N and 40 N (mean pad force): the mean within 3 % (measured -0.5 % and -2.2 %), the middle
+    pad carrying the pair's sum within 2 % (statics; measured 0.1 %), the pre-shape joints held within 1e-3
+    rad (measured 3e-5)."""
+    with _three_finger() as b:
+        c, h = b._cid, b._hand
+        assert b._weights == pytest.approx([0.75, 0.75, 1.5])
+        for name in ("finger_1_link_1", "finger_middle_link_3", "palm"):
+            mass, _, inertia = pb.getDynamicsInfo(h, b._link[name], physicsClientId=c)[:3]
+            assert mass == pytest.approx({"finger_1_link_1": 0.15, "finger_middle_link_3": 0.05, "palm": 1.3}[name])
+            assert min(inertia) > 0 and max(inertia) < 0.01
+        assert np.allclose(b._engine_fingertips(), b.placement.pad_centres_m[np.argsort(b.placement.grasp_finger)],
+                           atol=1e-6)
+        for force in (20.0, 40.0):
+            b.reset()
+            b.close_fingers(force)
+            pads = b.pad_forces()  # grasp order: the pair, then the lone (middle) finger
+            assert pads.mean() == pytest.approx(force, rel=0.03), pads
+            assert pads[2] == pytest.approx(pads[0] + pads[1], rel=0.02), pads
+        q = b.joint_positions()
+        drift = max(abs(q[n] - b.placement.joints_start[n]) for n in q if not n.endswith("joint_1"))
+    assert drift < 1e-3
+
+
+def test_three_finger_holds_and_restores_exactly(grippers_dir):
+    d = Disturbance(force_n=(0.0, 40.0, -80.0))
+    with _three_finger() as b:
+        hold, snap = settled_hold(b, 50.0, 1.0)
+        assert hold.held and snap is not None
+        a = run_disturbance(b, snap, d)
+        pose_a = b.object_pose_in_hand()
+        b.restore(snap)
+        b.apply_pulse(np.array(d.force_n))
+        b.settle()
+        pose_b = b.object_pose_in_hand()
+        fresh = run_trial(b, 50.0, 1.0, d)
+        pose_fresh = b.object_pose_in_hand()
+    assert a.valid and a.held
+    assert np.array_equal(pose_a.position, pose_b.position) and np.array_equal(pose_a.quaternion, pose_b.quaternion)
+    assert np.array_equal(pose_fresh.position, pose_a.position) and fresh.displacement_m == a.displacement_m

@@ -302,9 +302,10 @@ def driver_pad_rates(placement: HandPlacement) -> np.ndarray:
 
 def balance_weights(placement: HandPlacement) -> np.ndarray:
     """Per actuated joint (model order), the factor on the commanded torque that makes the pads' normal forces
-    balance in the plane normal to the approach: w closest to all-ones with sum_k w_k n_k = 0, scaled so the
-    smallest is 1. Two fingers side by side against the 3-Finger's middle one get (1, 1, 2): with equal torques
-    the pair pushes the object into the middle finger and backdrives it (measured). The 2F-85: (1,)."""
+    balance in the plane normal to the approach: w closest to all-ones with sum_k w_k n_k = 0, scaled to mean 1
+    (the calibration's pad force is the mean over the pads). Two fingers side by side against the 3-Finger's
+    middle one get (0.75, 0.75, 1.5): with equal torques the pair pushes the object into the middle finger and
+    backdrives it (measured). The 2F-85: (1,)."""
     if len(placement.model.actuated) == 1:
         return np.ones(1)
     a = placement.approach / np.linalg.norm(placement.approach)
@@ -314,7 +315,7 @@ def balance_weights(placement: HandPlacement) -> np.ndarray:
     w = ones - np.linalg.pinv(C) @ (C @ ones)
     if np.any(w <= 1e-6):
         raise UserError("the Robotiq 3-Finger's pads cannot balance on this grasp with pushing forces only")
-    return w / w.min()
+    return w / w.mean()
 
 
 # ------------------------------------------------------------------------------------------------ backend
