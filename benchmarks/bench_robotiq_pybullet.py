@@ -1,7 +1,8 @@
 """Benchmark: the articulated Robotiq 2F-85 against the parametric hand in PyBullet, on the conformance box.
 
-Per hand (parametric pads, robotiq) and closing line (the default grasp at the box's mid-height; the same line
-10 mm toward the palm, where only the 2F-85's pads touch): MinGF and MaxLM (fast mode), and the speed of the
+Per hand (parametric pads, robotiq) and grasp (two-finger: the default grasp at the box's mid-height, and the
+same line 10 mm toward the palm, where only the 2F-85's pads touch; three-finger: two fingers side by side
+against one, the 3-Finger's kind of grasp): MinGF and MaxLM (fast mode), and the speed of the
 same box trial (50 N, 1 kg, close + lift + hold = 475 steps) repeated `--repeats` times: steps per second of
 CPU time and of wall time, with the setup and reset costs. `--figure PATH` also draws the shipped
 transmission curve (pad force against driver torque per block width). `--json` prints one JSON object.
@@ -120,9 +121,13 @@ def main() -> None:
     ap.add_argument("--figure", type=Path, default=None, help="also draw the transmission curve here (PNG)")
     args = ap.parse_args()
     rows = []
-    for grasp_name, grasp in (("toward_palm", TOWARD_PALM), ("default", None)):
+    from advgrasp_xsim.backends.robotiq.placement import side_by_side_three_finger_grasp
+
+    box = load_object(ObjectSpec(source="builtin:box"))
+    for grasp_name, grasp in (("toward_palm", TOWARD_PALM), ("default", default_grasp(box)),
+                              ("3f_side_by_side", side_by_side_three_finger_grasp(box))):
         for hand in ("parametric", "robotiq"):
-            g = grasp if grasp is not None else default_grasp(load_object(ObjectSpec(source="builtin:box")))
+            g = grasp
             rows.append(measure(hand, grasp_name, g, args.repeats))
             if not args.json:
                 r = rows[-1]
