@@ -211,6 +211,21 @@ def test_snapshot_restore_reproduces_a_trial_exactly(grippers_dir):
     assert fresh.displacement_m == a2.displacement_m and fresh.rotation_deg == a2.rotation_deg
 
 
+def test_reset_by_restore_equals_reset_by_rebuild(grippers_dir):
+    """The default reset restores the built world's saved state (no URDF reload); a rebuild gives the same
+    trial to the last bit, whatever ran before."""
+    from advgrasp_xsim.backends.robotiq.pybullet_hand import PyBulletRobotiqSettings
+
+    assert PyBulletRobotiqSettings().rebuild_per_trial is False
+    d = Disturbance(force_n=(0.0, 40.0, -90.0))
+    out = []
+    for rebuild in (True, False):
+        with _hand(settings=PyBulletRobotiqSettings(rebuild_per_trial=rebuild)) as b:
+            run_trial(b, 30.0, 2.0)
+            out.append(run_trial(b, 50.0, 1.0, d))
+    assert out[0].displacement_m == out[1].displacement_m and out[0].rotation_deg == out[1].rotation_deg
+
+
 def test_non_finite_and_pushed_through_are_invalid_not_slips(grippers_dir):
     from advgrasp_xsim.backends.robotiq.pybullet_hand import PyBulletRobotiqSettings
 

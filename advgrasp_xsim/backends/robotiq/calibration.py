@@ -120,7 +120,8 @@ def block_for(width_m: float, gripper: str):  # noqa: ANN201 - (RigidObject, Gra
         # (the block is 0.08 m long so both pads lie on it), the middle finger opposite, across x at any width
         s = 0.018
         return obj, Grasp(gripper="three_finger",
-                          contacts=[(c[0] - half, c[1] + s, c[2]), (c[0] - half, c[1] - s, c[2]), (c[0] + half, c[1], c[2])],
+                          contacts=[(c[0] - half, c[1] + s, c[2]), (c[0] - half, c[1] - s, c[2]),
+                                    (c[0] + half, c[1], c[2])],
                           closing=[(1.0, 0.0, 0.0), (1.0, 0.0, 0.0), (-1.0, 0.0, 0.0)], approach=(0.0, 0.0, -1.0))
     return obj, default_grasp(obj, gripper)
 

@@ -1,4 +1,4 @@
-"""The articulated Robotiq 2F-85 in PyBullet: the URDF's linkage on the parametric hand's three slides.
+"""The articulated Robotiq 2F-85 and 3-Finger in PyBullet: the URDF's links on the parametric hand's slides.
 
 Scene: the object exactly as `PyBulletBackend` builds it; the hand is one fixed-base multibody loaded from a
 URDF written at setup into the backend's temporary directory: three stiff position-driven slides (x, y, z,
@@ -17,7 +17,9 @@ target -o/m. Two fixes to the upstream model make this work (both in the generat
   that the gears drift (measured: 0.03-0.36 rad of mimic error at 20-40 N with 50 solver iterations), so
   each revolute link also carries the MJCF model's joint armature (driver 0.005, linkage 0.001 kg m^2) as an
   isotropic rotor inertia: every joint axis of the hand is parallel (link x) and the slides only translate,
-  so this acts exactly as an armature. With it the mimic error stays below 1e-3 rad up to 100 N at the pads.
+  so this acts exactly as an armature. With it the mimic error stays about 1e-3 rad at 100 N at the pads.
+The links' collision hulls are inset by PyBullet's fixed 1 mm URDF hull margin, so hull + margin is the
+model's surface (the placement's coal check sees the same geometry).
 
 Actuation: `finger_joint` is a velocity motor whose torque is capped at the command (N m): while closing
 the pads approach no faster than `closing_speed_m_s` (the joint speed is the limit over the largest pad speed
@@ -25,6 +27,11 @@ per radian over the stroke), and once the pads press on the object the motor sat
 torque. The torque reaches the pads through the gears; the calibration (`gripper calibrate`) measures pad
 force per command. Every hand link collides with the object (never with the hand's own links) with friction
 mu and torsion gamma by PyBullet's mixing rules (as the parametric fingertips, docs/ENGINES.md).
+
+3-Finger: each finger's joint_1 is such a torque-capped velocity motor, the torques weighted so the pads'
+normal forces balance on the grasp (`balance_weights`); joints 2, 3 and the scissor joints are stiff position
+drives at the placement's pre-shape; masses from its URDF with the inertia of each link's collision hull
+(the URDF's tensors are placeholders). Details and measurements: docs/robotiq/pybullet.md.
 """
 
 from __future__ import annotations
@@ -69,6 +76,9 @@ FK_AGREEMENT_M = 1e-6
 class PyBulletRobotiqSettings(PyBulletSettings):
     """PyBullet settings of the articulated Robotiq hand (the engine's own fields as in `PyBulletSettings`)."""
 
+    rebuild_per_trial: bool = Field(False, description="reset by restoring the built world's saved state (False, "
+                                                       "measured identical to a rebuild and 30 ms cheaper: the "
+                                                       "URDF load) or by rebuilding it (True)")
     preshape_torque_n_m: float = Field(100.0, gt=0, description="3-Finger: largest torque of the position drives "
                                                                 "holding joints 2, 3 and the scissor joints "
                                                                 "(the URDF's joint effort)")
@@ -204,7 +214,8 @@ def hand_urdf(model: RobotiqModel, base_pose: Pose, slide_mass_kg: float, settin
                 # the URDF's tensors are placeholders (0.01 kg m^2 on a 50 g phalanx, breaking the triangle
                 # inequality): its masses are kept, the inertia is the solid collision hull's
                 old_inertial = el.find("inertial")
-                mass = (float(old_inertial.find("mass").get("value")) if old_inertial is not None  # type: ignore[union-attr]
+                mass_el = old_inertial.find("mass") if old_inertial is not None else None
+                mass = (float(mass_el.get("value", "0")) if mass_el is not None
                         else PALM_MASS_3F_KG if name == model.base_link else FRAME_MASS_KG)
                 if old_inertial is not None:
                     el.remove(old_inertial)
@@ -323,7 +334,8 @@ class PyBulletRobotiqBackend(RobotiqHand, PyBulletBackend):
     """Grasp trials in PyBullet with the articulated Robotiq 2F-85 or 3-Finger (the command is the driver torque,
     the same on each of the 3-Finger's joint_1)."""
 
-    command_unit: ClassVar[str] = "N m at each driver joint (finger_joint; the 3-Finger's joint_1): torque cap of its velocity motor"
+    command_unit: ClassVar[str] = ("N m at each driver joint (finger_joint; the 3-Finger's joint_1): torque cap of "
+                                   "its velocity motor")
     #: driver torques the calibration measures: about 2-100 N at each pad over the stroke
     calibration_commands: ClassVar[tuple[float, ...]] = (0.25, 0.5, 1.0, 2.0, 4.0, 7.0, 10.0)
     settings: PyBulletRobotiqSettings
@@ -436,6 +448,10 @@ class PyBulletRobotiqBackend(RobotiqHand, PyBulletBackend):
             self._command = (0.0, ())
             self._build_world()
         else:
+            # snapshots die with the trial (Backend.restore refuses them after a reset): free their saved states
+            for sid in self._states:
+                pb.removeState(sid, physicsClientId=self._cid)
+            self._states = []
             pb.restoreState(self._initial_state, physicsClientId=self._cid)
             self._last_target, self._last_velocity = np.zeros(3), np.zeros(3)
             self._drive_hand(self._last_target, self._last_velocity)
@@ -501,7 +517,8 @@ class PyBulletRobotiqBackend(RobotiqHand, PyBulletBackend):
         """How far each mimic joint is from multiplier x driver + offset now (rad)."""
         assert self.placement is not None
         q = self.joint_positions()
-        return {name: q[name] - (mult * q[driver] + off) for name, (driver, mult, off) in self.placement.model.mimic.items()}
+        return {name: q[name] - (mult * q[driver] + off)
+                for name, (driver, mult, off) in self.placement.model.mimic.items()}
 
     # ---- health: the palm too ---------------------------------------------------------------------------
     def _monitor(self) -> None:
