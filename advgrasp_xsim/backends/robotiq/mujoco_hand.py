@@ -1,0 +1,444 @@
+"""The Robotiq 2F-85 in MuJoCo, from its MJCF (mujoco_menagerie), on the hand's three position-driven slides.
+
+Scene: the parametric MuJoCo backend's own scene (the object exactly as it builds it, the hand body on the
+x, y, z slides under stiff position servos) with its prismatic fingers, their pairs, couplings and servos
+removed, and the MJCF gripper attached to the hand body (`MjSpec` attach) so that its pads' front-face centres
+at the start opening sit on `HandPlacement.pad_centres_m`, closing along the grasp's closing line and
+approaching along its approach.
+
+The linkage is the MJCF's own: per finger driver, coupler, spring link and follower (with the pad), each
+four-bar loop closed by the MJCF's `connect` equality (follower to coupler), the two drivers tied by its joint
+equality, and its fixed tendon `split` sharing the actuator's effort between them. What was changed, and why:
+
+- The MJCF's actuator (a position servo on `split`, ctrl 0-255, kp 100, force range +-5) is replaced by a
+  velocity servo on the same tendon, `grip`, whose force range is [-C, C]: C (N m on the tendon, i.e. the
+  sum of the two driver torques) is the command. It drives the tendon toward the rate that moves the pads at
+  the closing speed limit (the largest pad speed per driver rate over the stroke, so never faster) with gain
+  `grip_velocity_gain` x C / rate: it saturates at exactly C whenever the pads press, as the parametric
+  fingers saturate at F. Command 0: no actuator force.
+- The MJCF's spring on each spring link (stiffness 0.05 N m/rad, springref 2.62 rad) preloads the follower
+  against its stop (the fingers stay parallel until the knuckles meet something), and it also pushes the
+  fingers closed: about 2.3 N at each pad with no command at all. `spring_compensation` adds a second tendon
+  actuator `spring_comp` whose force is the tendon-equivalent of the two springs' torque (affine in the tendon
+  length, fitted over the stroke), so that command 0 means no squeeze while the springs keep their preload.
+- Every geom takes part only through explicit `<pair>`s (contype = conaffinity = 0), as in the parametric
+  backend: each collision geom of the gripper (the two pad boxes per finger, the driver, coupler, spring link
+  and follower of each finger, the base and the base mount) against every convex piece of the object, with
+  the ContactModel's friction (mu, mu, gamma), condim 4 and the backend's contact solref/solimp. The hand's
+  links never collide with each other (the MJCF's own excludes only removed some of those pairs). MuJoCo
+  collides a mesh geom as its convex hull: the link meshes' hulls (the MJCF's collision geometry) are used.
+- Visual geoms are dropped (nothing renders); every gripper body is gravity-compensated (the arm carries
+  the hand, as in the parametric backend); the hand body the slides move keeps no mass of its own (the
+  gripper's bodies are its mass), and the slide servos' damping is critical for that load.
+
+Kinematics (placement, fingertips) are MuJoCo's own: the passive joints at a driver angle come from closing
+the MJCF's loop constraints with `mj_kinematics` (coupler on its stop, as the spring holds it with no
+contact), and the pads' front faces are read from the MJCF's pad boxes. Settings and measured values:
+docs/robotiq/mujoco.md.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+from pydantic import Field
+from scipy.optimize import brentq, least_squares
+
+from advgrasp_xsim.backends.base import FingerContact, Pose
+from advgrasp_xsim.backends.decomposition import ConvexPieces
+from advgrasp_xsim.backends.grippers import GripperGeometry
+from advgrasp_xsim.backends.mujoco import MuJoCoBackend, MuJoCoSettings, _quat_wxyz
+from advgrasp_xsim.backends.robotiq.hand import RobotiqHand
+from advgrasp_xsim.backends.robotiq.placement import HandPlacement
+from advgrasp_xsim.errors import UserError
+from advgrasp_xsim.models import ContactModel
+from advgrasp_xsim.objects import RigidObject
+
+import mujoco
+
+#: prefix of every gripper element in the scene
+PREFIX = "g_"
+#: MJCF names, per finger in the model's finger order (finger 0 = left, as RobotiqModel.pad_links)
+SIDES = ("left", "right")
+LINKS = ("driver", "coupler", "spring_link", "follower", "pad")
+PALM = ("base", "base_mount")
+TENDON = "split"
+
+
+class MuJoCoRobotiqSettings(MuJoCoSettings):
+    """MuJoCo settings plus the articulated 2F-85's own (docs/robotiq/mujoco.md gives the measurements)."""
+
+    grip_velocity_gain: float = Field(20.0, gt=1.0, description="grip servo gain in units of C / target rate: "
+                                                                 "it saturates at C when the tendon is slower "
+                                                                 "than (1 - 1/gain) of its target rate")
+    spring_compensation: bool = Field(True, description="cancel the spring links' closing torque at the driver "
+                                                        "(command 0 = no squeeze); the springs still preload "
+                                                        "the followers against their stops")
+    linkage_solref: tuple[float, float] = Field((0.005, 1.0), description="the MJCF's loop and driver "
+                                                                          "equalities (its own values)")
+    linkage_solimp: tuple[float, float, float, float, float] = Field((0.95, 0.99, 0.001, 0.5, 2.0),
+                                                                     description="the MJCF's loop and driver "
+                                                                                 "equalities (its own values)")
+
+
+# ------------------------------------------------------------------------------------------- the gripper spec
+def _gripper_spec(mjcf: Path) -> mujoco.MjSpec:
+    """The MJCF with its actuator and visual geoms removed and every geom out of dynamic collision."""
+    spec = mujoco.MjSpec.from_file(str(mjcf))
+    for a in list(spec.actuators):
+        spec.delete(a)
+    for body in spec.bodies:
+        for g in list(body.geoms):
+            if g.contype == 0 and g.conaffinity == 0:  # the MJCF's visual class
+                spec.delete(g)
+    for g in spec.geoms:
+        g.contype = 0
+        g.conaffinity = 0
+    for body in spec.bodies:
+        body.gravcomp = 1.0
+    # Name the collision geoms after their body (the MJCF leaves the links' meshes unnamed).
+    for body in spec.bodies:
+        for k, g in enumerate(body.geoms):
+            if not g.name:
+                g.name = f"{body.name}_collision{k}"
+    return spec
+
+
+def _pad_face_local(spec: mujoco.MjSpec, side: str) -> np.ndarray:
+    """The front-face centre of a finger's two pad boxes, in the pad body's frame (their common inner face
+    -y, centred over the length they span together)."""
+    boxes = [g for g in spec.body(f"{side}_pad").geoms if g.type == mujoco.mjtGeom.mjGEOM_BOX]
+    if not boxes:
+        raise UserError("the 2F-85 MJCF has no pad boxes (not the mujoco_menagerie model)")
+    pos = np.array([np.asarray(g.pos, dtype=float) for g in boxes])
+    size = np.array([np.asarray(g.size, dtype=float) for g in boxes])
+    z_lo, z_hi = float(np.min(pos[:, 2] - size[:, 2])), float(np.max(pos[:, 2] + size[:, 2]))
+    return np.array([float(np.mean(pos[:, 0])), float(np.min(pos[:, 1] - size[:, 1])), 0.5 * (z_lo + z_hi)])
+
+
+@dataclass(frozen=True)
+class MjcfKinematics:
+    """The MJCF gripper's pads over the driver's range, by MuJoCo's own kinematics, in the gripper's root frame
+    (the frame the MJCF's base_mount hangs from; +z is the approach, the fingers point along it).
+
+    `joints[i]` are all hinge values (MJCF joint order, names in `joint_names`) at `driver[i]`; `faces[i]` the
+    pad front-face centres (2, 3) in finger order (left, right)."""
+
+    driver: np.ndarray
+    joint_names: tuple[str, ...]
+    joints: np.ndarray
+    faces: np.ndarray
+    face_local: np.ndarray  # (2, 3): each pad's front-face centre in its pad body frame
+    rate_to_speed_m: float  # largest pad-face speed per driver rate over the range, m/rad
+    spring_fit: tuple[float, float]  # tendon force (N m) cancelling both springs: a + b x tendon length
+
+    def separation(self, q: float) -> float:
+        f = self.faces_at(q)
+        return float(np.linalg.norm(f[1] - f[0]))
+
+    def faces_at(self, q: float) -> np.ndarray:
+        return np.array([[np.interp(q, self.driver, self.faces[:, k, i]) for i in range(3)] for k in range(2)])
+
+    def joints_at(self, q: float) -> np.ndarray:
+        return np.array([np.interp(q, self.driver, self.joints[:, j]) for j in range(self.joints.shape[1])])
+
+    def driver_for(self, separation_m: float) -> float:
+        """The driver angle at which the pads' front faces are `separation_m` apart (clipped to the range)."""
+        s = np.linalg.norm(self.faces[:, 1] - self.faces[:, 0], axis=1)  # falls over the range
+        if separation_m >= s[0]:
+            return float(self.driver[0])
+        if separation_m <= s[-1]:
+            return float(self.driver[-1])
+        return float(brentq(lambda q: self.separation(q) - separation_m, self.driver[0], self.driver[-1],
+                            xtol=1e-10))
+
+
+@lru_cache(maxsize=2)
+def mjcf_kinematics(mjcf: Path, samples: int = 161) -> MjcfKinematics:
+    """Close each finger's loop (connect equality residual = 0, coupler on its upper stop) at `samples` driver
+    angles with `mj_kinematics`; the tables are smooth, so linear interpolation is good to well below 1 um."""
+    spec = _gripper_spec(mjcf)
+    face_local = np.array([_pad_face_local(spec, s) for s in SIDES])
+    m = spec.compile()
+    d = mujoco.MjData(m)
+    names = tuple(m.joint(j).name for j in range(m.njnt))
+    adr = {n: int(m.jnt_qposadr[m.joint(n).id]) for n in names}
+    lo, hi = m.jnt_range[m.joint("left_driver_joint").id]
+    connects = [i for i in range(m.neq) if m.eq_type[i] == mujoco.mjtEq.mjEQ_CONNECT]
+
+    def residual(u: np.ndarray, q: float) -> np.ndarray:
+        for s in SIDES:
+            d.qpos[adr[f"{s}_driver_joint"]] = q
+            d.qpos[adr[f"{s}_coupler_joint"]] = m.jnt_range[m.joint(f"{s}_coupler_joint").id][1]
+            d.qpos[adr[f"{s}_spring_link_joint"]] = u[0]
+            d.qpos[adr[f"{s}_follower_joint"]] = u[1]
+        mujoco.mj_kinematics(m, d)
+        out = []
+        for e in connects:
+            b1, b2 = m.eq_obj1id[e], m.eq_obj2id[e]
+            p1 = d.xpos[b1] + d.xmat[b1].reshape(3, 3) @ m.eq_data[e, 0:3]
+            p2 = d.xpos[b2] + d.xmat[b2].reshape(3, 3) @ m.eq_data[e, 3:6]
+            out.append(p1 - p2)
+        return np.concatenate(out)
+
+    qs = np.linspace(lo, hi, samples)
+    joints, faces = [], []
+    u = np.zeros(2)
+    pads = [m.body(f"{s}_pad").id for s in SIDES]
+    for q in qs:
+        sol = least_squares(residual, u, args=(q,), xtol=1e-14, ftol=1e-14, gtol=1e-14)
+        if float(np.max(np.abs(sol.fun))) > 1e-7:
+            raise UserError(f"{mjcf}: the 2F-85 loop does not close at driver {q:.3f} rad")
+        u = sol.x
+        residual(u, q)
+        joints.append(d.qpos[[adr[n] for n in names]].copy())
+        faces.append([d.xpos[b] + d.xmat[b].reshape(3, 3) @ face_local[k] for k, b in enumerate(pads)])
+    faces_a, joints_a = np.array(faces), np.array(joints)
+    speed = np.linalg.norm(np.gradient(faces_a, qs, axis=0), axis=2).max()
+    # Springs: torque k (springref - q_s) on each spring link; its tendon equivalent through the loop is
+    # 2 k (springref - q_s) dq_s/dq (the tendon length is the driver angle).
+    js = m.joint("left_spring_link_joint").id
+    k_s, ref = float(m.jnt_stiffness[js]), float(m.qpos_spring[m.jnt_qposadr[js]])
+    q_s = joints_a[:, names.index("left_spring_link_joint")]
+    equiv = 2.0 * k_s * (ref - q_s) * np.gradient(q_s, qs)
+    b, a = np.polyfit(qs, equiv, 1)
+    return MjcfKinematics(driver=qs, joint_names=names, joints=joints_a, faces=faces_a, face_local=face_local,
+                          rate_to_speed_m=float(speed), spring_fit=(float(a), float(b)))
+
+
+def mount_pose(kin: MjcfKinematics, placement: HandPlacement) -> tuple[Pose, float, float]:
+    """The gripper root's pose (object frame), its start driver angle and start clearance (m).
+
+    The driver angle opens the MJCF's pads to the placement's start separation (width + 2 clearance) or as far
+    as they go; the root is posed so that their front-face midpoint is the placement's, closing along finger
+    0's closing direction, the fingers along the approach.
+    """
+    target = placement.width_m + 2.0 * placement.clearance_m
+    q = kin.driver_for(target)
+    faces = kin.faces_at(q)
+    order = placement.grasp_finger  # model finger k executes grasp finger order[k]
+    centres = np.asarray(placement.pad_centres_m, dtype=float)
+    closing0 = np.asarray(placement.closing[order[0]], dtype=float)
+    approach = np.asarray(placement.approach, dtype=float)
+    approach = approach - closing0 * float(approach @ closing0)
+    approach /= np.linalg.norm(approach)
+    cg = (faces[1] - faces[0]) / np.linalg.norm(faces[1] - faces[0])
+    ag = np.array([0.0, 0.0, 1.0])
+    ag = ag - cg * float(ag @ cg)
+    ag /= np.linalg.norm(ag)
+    Rg = np.column_stack([cg, ag, np.cross(cg, ag)])
+    Rw = np.column_stack([closing0, approach, np.cross(closing0, approach)])
+    R = Rw @ Rg.T
+    t = centres.mean(axis=0) - R @ faces.mean(axis=0)
+    from scipy.spatial.transform import Rotation
+
+    clearance = 0.5 * (kin.separation(q) - placement.width_m)
+    return Pose(t, Rotation.from_matrix(R).as_quat()), q, float(clearance)
+
+
+# ------------------------------------------------------------------------------------------------ the backend
+class MuJoCoRobotiqBackend(RobotiqHand, MuJoCoBackend):
+    """The grasp trial in MuJoCo with the articulated Robotiq 2F-85 (module docstring; docs/robotiq/mujoco.md)."""
+
+    command_unit: ClassVar[str] = "N m on the MJCF's split tendon (sum of the two driver torques)"
+    calibration_commands: ClassVar[tuple[float, ...]] = (0.25, 0.5, 1.0, 2.0, 4.0, 7.0, 10.0)
+
+    @classmethod
+    def default_settings(cls) -> MuJoCoRobotiqSettings:
+        return MuJoCoRobotiqSettings()
+
+    # ---- scene ------------------------------------------------------------------------------------------
+    def _engine_build(self, obj: RigidObject, gripper: GripperGeometry, pieces: ConvexPieces,
+                      cm: ContactModel) -> None:
+        placement = self.placement
+        if placement is None or placement.model.key != "robotiq_2f85" or placement.model.mjcf is None:
+            raise UserError("the MuJoCo robotiq backend builds the Robotiq 2F-85 (two_finger grasps) only")
+        s: MuJoCoRobotiqSettings = self.settings  # type: ignore[assignment]
+        kin = mjcf_kinematics(placement.model.mjcf)
+        self._kin = kin
+        root, q_start, clearance = mount_pose(kin, placement)
+        self._mount_clearance_m = clearance
+
+        spec = mujoco.MjSpec.from_string(self._xml(obj, gripper, pieces, cm))
+        for p in list(spec.pairs):
+            spec.delete(p)
+        for e in list(spec.equalities):
+            spec.delete(e)
+        for a in list(spec.actuators):
+            if a.name.startswith("finger"):
+                spec.delete(a)
+        for k in range(gripper.n_fingers):
+            spec.delete(spec.body(f"finger{k}"))
+        hand = spec.body("hand")
+        hand.mass = 0.0
+        hand.inertia = [0.0, 0.0, 0.0]
+
+        gs = _gripper_spec(placement.model.mjcf)
+        for e in gs.equalities:
+            e.solref = list(s.linkage_solref)
+            e.solimp = list(s.linkage_solimp)
+        frame = hand.add_frame(pos=root.position, quat=_quat_wxyz(root.rotation().as_matrix()))
+        frame.attach_body(gs.body("base_mount"), PREFIX, "")
+        tendon = PREFIX + TENDON
+        spec.add_actuator(name="grip", target=tendon, trntype=mujoco.mjtTrn.mjTRN_TENDON,
+                          gaintype=mujoco.mjtGain.mjGAIN_FIXED, biastype=mujoco.mjtBias.mjBIAS_AFFINE,
+                          gainprm=[0.0] * 10, biasprm=[0.0] * 10, forcelimited=True, forcerange=[-1.0, 1.0])
+        a, b = kin.spring_fit if s.spring_compensation else (0.0, 0.0)
+        spec.add_actuator(name="spring_comp", target=tendon, trntype=mujoco.mjtTrn.mjTRN_TENDON,
+                          gaintype=mujoco.mjtGain.mjGAIN_FIXED, biastype=mujoco.mjtBias.mjBIAS_AFFINE,
+                          gainprm=[0.0] * 10, biasprm=[-a, -b] + [0.0] * 8)
+
+        finger_geoms: list[list[str]] = [[], []]
+        palm_geoms: list[str] = []
+        pad_geoms: list[list[str]] = [[], []]
+        for body in gs.bodies:
+            name = body.name
+            if not name:
+                continue
+            side = next((k for k, sd in enumerate(SIDES) if name.startswith(f"{PREFIX}{sd}_")), None)
+            for g in body.geoms:
+                if side is not None:
+                    finger_geoms[side].append(g.name)
+                    if name.endswith("_pad"):
+                        pad_geoms[side].append(g.name)
+                elif name[len(PREFIX):] in PALM:
+                    palm_geoms.append(g.name)
+        friction = [cm.mu, cm.mu, max(cm.gamma, 1e-9), 0.0, 0.0]
+        for gname in [*finger_geoms[0], *finger_geoms[1], *palm_geoms]:
+            for p in range(len(pieces.hulls)):
+                spec.add_pair(geomname1=gname, geomname2=f"piece{p}", condim=4, friction=friction,
+                              solref=list(s.contact_solref), solimp=list(s.contact_solimp), margin=0.0, gap=0.0)
+        try:
+            m = spec.compile()
+        except ValueError as err:
+            raise UserError(f"{obj.name}: MuJoCo could not compile the Robotiq scene ({err})") from None
+        self._m = m
+        self._d = mujoco.MjData(m)
+        # Hand servos: critical damping for the gripper's bodies and the object at its nominal mass.
+        hand_id = m.body("hand").id
+        load = float(m.body_subtreemass[hand_id]) + obj.mass
+        kv = 2.0 * s.hand_dampratio * math.sqrt(s.hand_kp_n_m * load)
+        self._hand_act = np.array([m.actuator(n).id for n in ("hand_x", "hand_y", "hand_z")])
+        m.actuator_biasprm[self._hand_act, 2] = -kv
+
+        # The parent's bookkeeping (object, hand slides, snapshots), as its _engine_build sets it up.
+        self._obj_body = m.body("object").id
+        self._obj_qadr = m.jnt_qposadr[m.joint("object").id]
+        self._obj_vadr = m.jnt_dofadr[m.joint("object").id]
+        self._hand_qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in ("hand_x", "hand_y", "hand_z")])
+        self._piece_geoms = {m.geom(f"piece{p}").id for p in range(len(pieces.hulls))}
+        m.geom_sameframe[list(self._piece_geoms)] = 0
+        m.body_sameframe[self._obj_body] = 0
+        self._com = np.asarray(obj.com, dtype=float).copy()
+        self._eq = np.zeros(0, dtype=int)  # no parametric coupling equalities
+        self._state_spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        self._state_size = mujoco.mj_stateSize(m, self._state_spec)
+        self._force6 = np.zeros(6)
+        self._diverged = False
+
+        # The hand: its actuator, joints at the start opening, and which geoms belong to which finger.
+        self._grip_act = m.actuator("grip").id
+        order = placement.grasp_finger
+        self._finger_of_geom: dict[int, int] = {}
+        self._pad_geom: set[int] = set()
+        for k in range(2):
+            for gname in finger_geoms[k]:
+                self._finger_of_geom[m.geom(gname).id] = order[k]
+            self._pad_geom |= {m.geom(gname).id for gname in pad_geoms[k]}
+        self._palm_geom = {m.geom(gname).id for gname in palm_geoms}
+        self._pad_body = np.array([m.body(f"{PREFIX}{SIDES[k]}_pad").id for k in np.argsort(order)])
+        self._face_local = kin.face_local[np.argsort(order)]
+        self._qpos_start = self._d.qpos.copy()
+        values = kin.joints_at(q_start)
+        for name, v in zip(kin.joint_names, values):
+            self._qpos_start[m.jnt_qposadr[m.joint(PREFIX + name).id]] = v
+        self._check_start_clear(obj)
+
+    def _check_start_clear(self, obj: RigidObject) -> None:
+        """MuJoCo's own collision test at the start opening: any gripper geom into the object is an error."""
+        m, d = self._m, self._d
+        d.qpos[:] = self._qpos_start
+        mujoco.mj_forward(m, d)
+        fromto = np.zeros(6)
+        hits: list[str] = []
+        for g in sorted([*self._finger_of_geom, *self._palm_geom]):
+            for p in self._piece_geoms:
+                if mujoco.mj_geomDistance(m, d, g, p, 0.01, fromto) < 0.0:
+                    body = m.body(int(m.geom_bodyid[g])).name[len(PREFIX):]
+                    if body not in hits:
+                        hits.append(body)
+        if hits:
+            raise UserError(f"{obj.name}: the Robotiq 2F-85 (MJCF) at its start opening collides with the object: "
+                            f"{', '.join(hits)}")
+
+    def _engine_reset(self) -> None:
+        mujoco.mj_resetData(self._m, self._d)
+        self._d.qpos[:] = self._qpos_start
+        mujoco.mj_forward(self._m, self._d)
+        self._diverged = False
+
+    # ---- the hand's primitives --------------------------------------------------------------------------
+    def _engine_set_command(self, command: float, closing_speed_m_s: float) -> None:
+        # Velocity servo on the tendon toward the rate that moves the pads at the speed limit, force in [-C, C].
+        if not (math.isfinite(command) and command >= 0):
+            raise UserError(f"the grip command must be a finite non-negative number ({self.command_unit}), "
+                            f"got {command}")
+        s: MuJoCoRobotiqSettings = self.settings  # type: ignore[assignment]
+        m, a = self._m, self._grip_act
+        rate = closing_speed_m_s / self._kin.rate_to_speed_m
+        kv = s.grip_velocity_gain * command / rate
+        m.actuator_gainprm[a, 0] = kv
+        m.actuator_biasprm[a, 2] = -kv
+        m.actuator_forcerange[a, 0] = -command
+        m.actuator_forcerange[a, 1] = command
+        self._d.ctrl[a] = rate
+
+    def _engine_set_coupling(self, coupled: bool) -> None:
+        """The 2F-85 has one actuator: its linkage couples the fingers."""
+
+    def _contacts(self) -> tuple[np.ndarray, np.ndarray, float, float]:
+        """Per grasp finger: pad normal force and deepest penetration of any of its links; palm force, depth."""
+        m, d = self._m, self._d
+        force = np.zeros(2)
+        depth = np.zeros(2)
+        palm_f, palm_d = 0.0, 0.0
+        for i in range(d.ncon):
+            con = d.contact[i]
+            g1, g2 = int(con.geom1), int(con.geom2)
+            hand_g = g1 if g2 in self._piece_geoms else (g2 if g1 in self._piece_geoms else -1)
+            if hand_g < 0:
+                continue
+            f = 0.0
+            if con.efc_address >= 0:
+                mujoco.mj_contactForce(m, d, i, self._force6)
+                f = float(self._force6[0])
+            k = self._finger_of_geom.get(hand_g)
+            if k is not None:
+                depth[k] = max(depth[k], -float(con.dist))
+                if hand_g in self._pad_geom:
+                    force[k] += f
+            elif hand_g in self._palm_geom:
+                palm_d = max(palm_d, -float(con.dist))
+                palm_f += f
+        return force, np.maximum(depth, 0.0), palm_f, max(palm_d, 0.0)
+
+    def _engine_pad_forces(self) -> np.ndarray:
+        return self._contacts()[0]
+
+    def _engine_finger_contacts(self) -> list[FingerContact]:
+        force, depth, _, _ = self._contacts()
+        return [FingerContact(normal_force_n=float(f), penetration_m=float(p)) for f, p in zip(force, depth)]
+
+    def _engine_palm_contact(self) -> FingerContact:
+        """The palm (base and base mount) against the object: summed normal force and deepest penetration."""
+        _, _, f, p = self._contacts()
+        return FingerContact(normal_force_n=f, penetration_m=p)
+
+    def _engine_fingertips(self) -> np.ndarray:
+        d = self._d
+        return np.array([d.xpos[b] + d.xmat[b].reshape(3, 3) @ c for b, c in zip(self._pad_body, self._face_local)])
