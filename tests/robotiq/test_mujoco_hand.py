@@ -1,0 +1,196 @@
+"""The articulated Robotiq 2F-85 in MuJoCo (MJCF): linkage, command, calibration and the conformance claims.
+
+Measured values and the reasons behind every tolerance: docs/robotiq/mujoco.md.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+mujoco = pytest.importorskip("mujoco", reason="mujoco not installed (pip install mujoco)")
+
+from advgrasp_xsim.backends.base import Disturbance  # noqa: E402
+from advgrasp_xsim.backends.registry import get_backend  # noqa: E402
+from advgrasp_xsim.backends.robotiq.calibration import block_for  # noqa: E402
+from advgrasp_xsim.grasps import default_grasp  # noqa: E402
+from advgrasp_xsim.models import ContactModel, ObjectSpec  # noqa: E402
+from advgrasp_xsim.objects import load_object  # noqa: E402
+from advgrasp_xsim.protocols import max_liftable_mass, min_grasp_force, run_disturbance, run_trial, settled_hold  # noqa: E402
+
+pytestmark = pytest.mark.engine
+
+CM = ContactModel()
+#: the conformance box (60 mm along the approach) and the same box 30 mm along it (shorter than the pads)
+BOX = "builtin:box"
+SHORT_BOX = "builtin:box?size=0.06,0.10,0.03"
+
+
+def _hand(source: str = SHORT_BOX, settings=None, cm: ContactModel = CM):
+    from advgrasp_xsim.backends.robotiq.mujoco_hand import MuJoCoRobotiqBackend
+
+    obj = load_object(ObjectSpec(source=source, mass=1.0))
+    b = MuJoCoRobotiqBackend(settings=settings)
+    b.setup(obj, default_grasp(obj, "two_finger"), cm, "pad")
+    return b
+
+
+@pytest.fixture(scope="module")
+def short_hand(grippers_dir):
+    b = _hand()
+    yield b
+    b.close()
+
+
+def test_registry_gives_the_articulated_hand(grippers_dir):
+    from advgrasp_xsim.backends.robotiq.mujoco_hand import MuJoCoRobotiqBackend
+
+    b = get_backend("mujoco", gripper_model="robotiq")
+    assert isinstance(b, MuJoCoRobotiqBackend) and b.gripper_model == "robotiq"
+    with pytest.raises(Exception, match="pad"):
+        obj = load_object(BOX)
+        b.setup(obj, default_grasp(obj), CM, "point")
+
+
+def test_scene_is_the_mjcf_linkage_with_explicit_pairs_only(short_hand):
+    b = short_hand
+    m = b._m
+    assert np.all(m.geom_contype == 0) and np.all(m.geom_conaffinity == 0)
+    # the MJCF's own loop closures (two connects) and driver equality, all active; its tendon carries the drive
+    kinds = sorted(int(t) for t in m.eq_type)
+    assert kinds == sorted([int(mujoco.mjtEq.mjEQ_CONNECT)] * 2 + [int(mujoco.mjtEq.mjEQ_JOINT)])
+    assert np.all(m.eq_active0 == 1)
+    assert m.actuator_trntype[b._grip_act] == mujoco.mjtTrn.mjTRN_TENDON
+    assert m.tendon(int(m.actuator_trnid[b._grip_act, 0])).name == "g_split"
+    # every pad, link and palm geom against every object piece, with exactly mu and gamma
+    hand_geoms = set(b._finger_of_geom) | b._palm_geom
+    assert len(hand_geoms) == 14  # 2 x (2 pad boxes + driver, coupler, spring link, follower) + base + mount
+    assert m.npair == len(hand_geoms) * len(b._piece_geoms)
+    assert set(m.pair_geom1) | set(m.pair_geom2) == hand_geoms | b._piece_geoms
+    assert np.all(m.pair_dim == 4) and np.allclose(m.pair_friction[:, :3], [CM.mu, CM.mu, CM.gamma])
+
+
+def test_start_pads_on_the_placement_and_contact_on_the_closing_line(short_hand):
+    b = short_hand
+    b.reset()
+    p = b.placement
+    assert np.allclose(b._engine_fingertips(), p.pad_centres_m, atol=1e-6)
+    b.close_fingers(20.0)
+    tips = b._engine_fingertips()
+    # the MJCF's pads ride along the approach a little differently from the URDF's (placement): measured 0.15 mm
+    for k, f in enumerate(b.gripper.fingers):
+        off = tips[k] - f.contact_m
+        along = float(off @ f.closing)
+        off_line = float(np.linalg.norm(off - along * f.closing))
+        assert off_line < 0.3e-3, off_line
+        assert abs(along) < 0.2e-3  # the face sits on the object's face (contact softness)
+
+
+def test_command_zero_is_no_squeeze_and_the_spring_compensation_is_why(grippers_dir):
+    from advgrasp_xsim.backends.robotiq.mujoco_hand import MuJoCoRobotiqSettings
+
+    forces = {}
+    for comp in (True, False):
+        with _hand(settings=MuJoCoRobotiqSettings(spring_compensation=comp)) as b:
+            b.set_command(0.0)
+            b.advance(0.7)
+            forces[comp] = b.pad_forces()
+    assert np.all(forces[True] == 0.0)
+    # without it the MJCF's spring links alone squeeze (measured 2.3 N per pad at this width)
+    assert np.all(forces[False] > 1.5), forces[False]
+
+
+def test_calibration_reads_back_20_and_40_n(grippers_dir):
+    """The shipped curve at a measured width and between two measured widths (47.5 mm): 20 N and 40 N at
+    each pad within 2 % (measured over 8 widths: at most 0.9 %)."""
+    b = get_backend("mujoco", gripper_model="robotiq")
+    try:
+        for width in (0.040, 0.0475):
+            obj, grasp = block_for(width, "two_finger")
+            b.setup(obj, grasp, CM, "pad")
+            for target in (20.0, 40.0):
+                b.reset()
+                b.set_grip_force(target)
+                b.advance(b.config.close_s + 0.3)
+                f = b.pad_forces()
+                assert np.all(np.abs(f - target) <= 0.02 * target), (width, target, f)
+                assert max(c.penetration_m for c in b.finger_contacts()) < 0.2e-3
+    finally:
+        b.close()
+
+
+def test_mingf_on_the_short_box_is_the_coulomb_limit_at_the_pads_during_the_hold(short_hand):
+    """The real linkage self-tightens: the object's weight pulls the pads along their closing arc, so the pad
+    normal force during the hold exceeds the squeeze at closing (+2.2 N for 9.81 N of weight, measured).
+    MinGF (the squeeze at closing) is therefore below the analytic 8.18 N (measured 6.2 N); the pads' normal
+    force in the hold at MinGF is the analytic one (8.18-8.66 N, the lift's acceleration included)."""
+    b = short_hand
+    r = min_grasp_force(b, "fast")
+    assert r.status == "ok" and 5.8 <= r.value <= 6.6, r
+    b.reset()
+    b.close_fingers(r.value)
+    closing = b.pad_forces()
+    assert np.allclose(closing, r.value, rtol=0.02)
+    b.set_gravity(True)
+    b.lift_and_hold()
+    assert not b.stopped
+    held = b.pad_forces()
+    assert np.all((held >= 8.18) & (held <= 8.66 * 1.02)), held
+
+
+def test_mingf_on_the_conformance_box_knuckles_share_the_squeeze(grippers_dir):
+    """On the 60 mm tall box the inner knuckles (spring links) reach the box's top edge and take part of the
+    actuator's effort: the pads get less than the calibrated force (measured 43 % of it at 8 N)."""
+    with _hand(BOX) as b:
+        b.close_fingers(8.0)
+        f = b.pad_forces()
+        assert np.all(f < 0.6 * 8.0), f
+        knuckle = [g for g, k in b._finger_of_geom.items() if "spring_link" in b._m.body(int(b._m.geom_bodyid[g])).name]
+        assert any(int(c.geom1) in knuckle or int(c.geom2) in knuckle for c in b._d.contact[:b._d.ncon])
+        r = min_grasp_force(b, "fast")
+    assert r.status == "ok" and 5.8 <= r.value <= 7.0, r
+
+
+def test_held_at_f_implies_held_at_2f(short_hand):
+    b = short_hand
+    outcomes = {f: run_trial(b, f, 1.0) for f in (3.0, 6.0, 6.5, 12.0, 13.0, 24.0, 26.0)}
+    for f, r in outcomes.items():
+        assert r.valid, (f, r.invalid_reasons)
+        if r.held and 2 * f in outcomes:
+            assert outcomes[2 * f].held, (f, outcomes[2 * f])
+    assert not outcomes[3.0].held and outcomes[6.5].held
+
+
+def test_maxlm_at_50_n(short_hand):
+    """The self-tightening linkage lifts more than 2 mu F / g = 6.12 kg (measured 8.1 kg)."""
+    r = max_liftable_mass(short_hand, "fast")
+    assert r.status == "ok" and 7.6 <= r.value <= 8.6, r
+
+
+def test_snapshot_restore_replays_exactly(short_hand):
+    b = short_hand
+    d = Disturbance(force_n=(0.0, 40.0, -60.0))
+    _, snap = settled_hold(b, 30.0, 1.0)
+    first = run_disturbance(b, snap, d)
+    state_first = b._d.qpos.copy()
+    b.restore(snap)
+    b.apply_pulse(np.array(d.force_n))
+    b.settle()
+    assert np.array_equal(b._d.qpos, state_first)
+    second = run_disturbance(b, snap, d)
+    assert second.displacement_m == first.displacement_m and second.rotation_deg == first.rotation_deg
+    fresh = run_trial(b, 30.0, 1.0, d)
+    assert fresh.displacement_m == first.displacement_m and np.array_equal(b._d.qpos, state_first)
+
+
+def test_bad_simulations_are_invalid_not_slips(short_hand):
+    b = short_hand
+    _, snap = settled_hold(b, 20.0, 1.0)
+    nan = run_disturbance(b, snap, Disturbance(force_n=(math.nan, 0.0, 0.0)))
+    assert not nan.valid and nan.slipped is None and any("non-finite" in r for r in nan.invalid_reasons)
+    # a huge push along the closing line drives the object through a pad (it then spins at ~3400 rad/s):
+    # reported, never a slip
+    through = run_disturbance(b, snap, Disturbance(force_n=(2.0e5, 0.0, 0.0)))
+    assert not through.valid and through.slipped is None, through
