@@ -62,8 +62,8 @@ def test_scene_is_the_mjcf_linkage_with_explicit_pairs_only(short_hand):
     kinds = sorted(int(t) for t in m.eq_type)
     assert kinds == sorted([int(mujoco.mjtEq.mjEQ_CONNECT)] * 2 + [int(mujoco.mjtEq.mjEQ_JOINT)])
     assert np.all(m.eq_active0 == 1)
-    assert m.actuator_trntype[b._grip_act] == mujoco.mjtTrn.mjTRN_TENDON
-    assert m.tendon(int(m.actuator_trnid[b._grip_act, 0])).name == "g_split"
+    assert m.actuator_trntype[b._grip_act[0]] == mujoco.mjtTrn.mjTRN_TENDON
+    assert m.tendon(int(m.actuator_trnid[b._grip_act[0], 0])).name == "g_split"
     # every pad, link and palm geom against every object piece, with exactly mu and gamma
     hand_geoms = set(b._finger_of_geom) | b._palm_geom
     assert len(hand_geoms) == 14  # 2 x (2 pad boxes + driver, coupler, spring link, follower) + base + mount

@@ -68,6 +68,8 @@ SIDES = ("left", "right")
 LINKS = ("driver", "coupler", "spring_link", "follower", "pad")
 PALM = ("base", "base_mount")
 TENDON = "split"
+#: the 3-Finger's fingers in its model order (RobotiqModel.pad_links)
+FINGERS_3F = ("finger_1", "finger_2", "finger_middle")
 
 
 class MuJoCoRobotiqSettings(MuJoCoSettings):
@@ -84,6 +86,12 @@ class MuJoCoRobotiqSettings(MuJoCoSettings):
     linkage_solimp: tuple[float, float, float, float, float] = Field((0.95, 0.99, 0.001, 0.5, 2.0),
                                                                      description="the MJCF's loop and driver "
                                                                                  "equalities (its own values)")
+    finger3f_armature_kg_m2: float = Field(0.01, ge=0.0, description="3-Finger: reflected drive inertia on every "
+                                                                      "finger joint (the URDF has none)")
+    lock_solref: tuple[float, float] = Field((0.004, 1.0), description="3-Finger: the equalities holding joints 2, "
+                                                                       "3 and the scissor joints at the start")
+    lock_solimp: tuple[float, float, float, float, float] = Field((0.95, 0.99, 0.001, 0.5, 2.0),
+                                                                  description="3-Finger: as lock_solref")
 
 
 # ------------------------------------------------------------------------------------------- the gripper spec
@@ -221,9 +229,8 @@ def mount_pose(kin: MjcfKinematics, placement: HandPlacement) -> tuple[Pose, flo
     target = placement.width_m + 2.0 * placement.clearance_m
     q = kin.driver_for(target)
     faces = kin.faces_at(q)
-    order = placement.grasp_finger  # model finger k executes grasp finger order[k]
     centres = np.asarray(placement.pad_centres_m, dtype=float)
-    closing0 = np.asarray(placement.closing[order[0]], dtype=float)
+    closing0 = np.asarray(placement.closing[0], dtype=float)  # model order
     approach = np.asarray(placement.approach, dtype=float)
     approach = approach - closing0 * float(approach @ closing0)
     approach /= np.linalg.norm(approach)
@@ -242,10 +249,37 @@ def mount_pose(kin: MjcfKinematics, placement: HandPlacement) -> tuple[Pose, flo
 
 
 # ------------------------------------------------------------------------------------------------ the backend
+@dataclass
+class _Hand:
+    """What the scene needs to know about one mounted hand, per model finger (RobotiqModel.pad_links order)."""
+
+    finger_geoms: list[list[str]]
+    pad_geoms: list[list[str]]
+    palm_geoms: list[str]
+    pad_bodies: list[str]
+    face_local: np.ndarray
+    joints_start: dict[str, float]  # scene joint name -> angle at the start opening
+    grip_actuators: list[str]
+    rate_to_speed_m: np.ndarray  # per grip actuator: largest pad-face speed per unit of its joint's rate, m/rad
+    command_unit: str
+
+
+def _collision_geoms(spec: mujoco.MjSpec, body_names: list[str]) -> list[str]:
+    out = []
+    for name in body_names:
+        for k, g in enumerate(spec.body(name).geoms):
+            if not g.name:
+                g.name = f"{name}_collision{k}"
+            out.append(g.name)
+    return out
+
+
 class MuJoCoRobotiqBackend(RobotiqHand, MuJoCoBackend):
-    """The grasp trial in MuJoCo with the articulated Robotiq 2F-85 (module docstring; docs/robotiq/mujoco.md)."""
+    """The grasp trial in MuJoCo with the articulated Robotiq 2F-85 (MJCF) or 3-Finger (URDF); module docstring
+    and docs/robotiq/mujoco.md."""
 
     command_unit: ClassVar[str] = "N m on the MJCF's split tendon (sum of the two driver torques)"
+    #: the 2F-85's tendon torques and the 3-Finger's joint_1 torques (both N m) span about 2-100 N at the pads
     calibration_commands: ClassVar[tuple[float, ...]] = (0.25, 0.5, 1.0, 2.0, 4.0, 7.0, 10.0)
 
     @classmethod
@@ -256,14 +290,9 @@ class MuJoCoRobotiqBackend(RobotiqHand, MuJoCoBackend):
     def _engine_build(self, obj: RigidObject, gripper: GripperGeometry, pieces: ConvexPieces,
                       cm: ContactModel) -> None:
         placement = self.placement
-        if placement is None or placement.model.key != "robotiq_2f85" or placement.model.mjcf is None:
-            raise UserError("the MuJoCo robotiq backend builds the Robotiq 2F-85 (two_finger grasps) only")
+        if placement is None:
+            raise RuntimeError("the robotiq backend builds after the hand's placement (RobotiqHand.setup)")
         s: MuJoCoRobotiqSettings = self.settings  # type: ignore[assignment]
-        kin = mjcf_kinematics(placement.model.mjcf)
-        self._kin = kin
-        root, q_start, clearance = mount_pose(kin, placement)
-        self._mount_clearance_m = clearance
-
         spec = mujoco.MjSpec.from_string(self._xml(obj, gripper, pieces, cm))
         for p in list(spec.pairs):
             spec.delete(p)
@@ -274,42 +303,14 @@ class MuJoCoRobotiqBackend(RobotiqHand, MuJoCoBackend):
                 spec.delete(a)
         for k in range(gripper.n_fingers):
             spec.delete(spec.body(f"finger{k}"))
-        hand = spec.body("hand")
-        hand.mass = 0.0
-        hand.inertia = [0.0, 0.0, 0.0]
+        if placement.model.key == "robotiq_2f85":
+            hand = self._mount_2f85(spec, placement, s)
+        else:
+            hand = self._mount_3f(spec, placement, s)
+        self.command_unit = hand.command_unit  # type: ignore[misc]
 
-        gs = _gripper_spec(placement.model.mjcf)
-        for e in gs.equalities:
-            e.solref = list(s.linkage_solref)
-            e.solimp = list(s.linkage_solimp)
-        frame = hand.add_frame(pos=root.position, quat=_quat_wxyz(root.rotation().as_matrix()))
-        frame.attach_body(gs.body("base_mount"), PREFIX, "")
-        tendon = PREFIX + TENDON
-        spec.add_actuator(name="grip", target=tendon, trntype=mujoco.mjtTrn.mjTRN_TENDON,
-                          gaintype=mujoco.mjtGain.mjGAIN_FIXED, biastype=mujoco.mjtBias.mjBIAS_AFFINE,
-                          gainprm=[0.0] * 10, biasprm=[0.0] * 10, forcelimited=True, forcerange=[-1.0, 1.0])
-        a, b = kin.spring_fit if s.spring_compensation else (0.0, 0.0)
-        spec.add_actuator(name="spring_comp", target=tendon, trntype=mujoco.mjtTrn.mjTRN_TENDON,
-                          gaintype=mujoco.mjtGain.mjGAIN_FIXED, biastype=mujoco.mjtBias.mjBIAS_AFFINE,
-                          gainprm=[0.0] * 10, biasprm=[-a, -b] + [0.0] * 8)
-
-        finger_geoms: list[list[str]] = [[], []]
-        palm_geoms: list[str] = []
-        pad_geoms: list[list[str]] = [[], []]
-        for body in gs.bodies:
-            name = body.name
-            if not name:
-                continue
-            side = next((k for k, sd in enumerate(SIDES) if name.startswith(f"{PREFIX}{sd}_")), None)
-            for g in body.geoms:
-                if side is not None:
-                    finger_geoms[side].append(g.name)
-                    if name.endswith("_pad"):
-                        pad_geoms[side].append(g.name)
-                elif name[len(PREFIX):] in PALM:
-                    palm_geoms.append(g.name)
         friction = [cm.mu, cm.mu, max(cm.gamma, 1e-9), 0.0, 0.0]
-        for gname in [*finger_geoms[0], *finger_geoms[1], *palm_geoms]:
+        for gname in [*[g for f in hand.finger_geoms for g in f], *hand.palm_geoms]:
             for p in range(len(pieces.hulls)):
                 spec.add_pair(geomname1=gname, geomname2=f"piece{p}", condim=4, friction=friction,
                               solref=list(s.contact_solref), solimp=list(s.contact_solimp), margin=0.0, gap=0.0)
@@ -319,9 +320,8 @@ class MuJoCoRobotiqBackend(RobotiqHand, MuJoCoBackend):
             raise UserError(f"{obj.name}: MuJoCo could not compile the Robotiq scene ({err})") from None
         self._m = m
         self._d = mujoco.MjData(m)
-        # Hand servos: critical damping for the gripper's bodies and the object at its nominal mass.
-        hand_id = m.body("hand").id
-        load = float(m.body_subtreemass[hand_id]) + obj.mass
+        # Hand servos: critical damping for the hand's bodies and the object at its nominal mass.
+        load = float(m.body_subtreemass[m.body("hand").id]) + obj.mass
         kv = 2.0 * s.hand_dampratio * math.sqrt(s.hand_kp_n_m * load)
         self._hand_act = np.array([m.actuator(n).id for n in ("hand_x", "hand_y", "hand_z")])
         m.actuator_biasprm[self._hand_act, 2] = -kv
@@ -341,26 +341,116 @@ class MuJoCoRobotiqBackend(RobotiqHand, MuJoCoBackend):
         self._force6 = np.zeros(6)
         self._diverged = False
 
-        # The hand: its actuator, joints at the start opening, and which geoms belong to which finger.
-        self._grip_act = m.actuator("grip").id
-        order = placement.grasp_finger
+        # The hand: its actuators, joints at the start opening, which geoms belong to which grasp finger.
+        self._grip_act = np.array([m.actuator(a).id for a in hand.grip_actuators])
+        self._rate_to_speed = np.asarray(hand.rate_to_speed_m, dtype=float)
+        order = placement.grasp_finger  # model finger k executes grasp finger order[k]
         self._finger_of_geom: dict[int, int] = {}
         self._pad_geom: set[int] = set()
-        for k in range(2):
-            for gname in finger_geoms[k]:
+        for k in range(len(hand.finger_geoms)):
+            for gname in hand.finger_geoms[k]:
                 self._finger_of_geom[m.geom(gname).id] = order[k]
-            self._pad_geom |= {m.geom(gname).id for gname in pad_geoms[k]}
-        self._palm_geom = {m.geom(gname).id for gname in palm_geoms}
-        self._pad_body = np.array([m.body(f"{PREFIX}{SIDES[k]}_pad").id for k in np.argsort(order)])
-        self._face_local = kin.face_local[np.argsort(order)]
+            self._pad_geom |= {m.geom(gname).id for gname in hand.pad_geoms[k]}
+        self._palm_geom = {m.geom(gname).id for gname in hand.palm_geoms}
+        inverse = np.argsort(order)  # grasp finger j is model finger inverse[j]
+        self._pad_body = np.array([m.body(hand.pad_bodies[k]).id for k in inverse])
+        self._face_local = hand.face_local[inverse]
+        self._n_fingers = len(order)
         self._qpos_start = self._d.qpos.copy()
-        values = kin.joints_at(q_start)
-        for name, v in zip(kin.joint_names, values):
-            self._qpos_start[m.jnt_qposadr[m.joint(PREFIX + name).id]] = v
+        for name, v in hand.joints_start.items():
+            self._qpos_start[m.jnt_qposadr[m.joint(name).id]] = v
         self._check_start_clear(obj)
 
+    def _mount_2f85(self, spec: mujoco.MjSpec, placement: HandPlacement, s: MuJoCoRobotiqSettings) -> _Hand:
+        """The MJCF 2F-85 on the hand body, its velocity servo and spring compensation on the `split` tendon."""
+        if placement.model.mjcf is None:
+            raise UserError("the Robotiq 2F-85 MJCF is missing from the gripper models")
+        kin = mjcf_kinematics(placement.model.mjcf)
+        self._kin = kin
+        root, q_start, clearance = mount_pose(kin, placement)
+        self._mount_clearance_m = clearance
+        hand = spec.body("hand")
+        hand.mass = 0.0  # the gripper's own bodies carry its mass
+        hand.inertia = [0.0, 0.0, 0.0]
+        gs = _gripper_spec(placement.model.mjcf)
+        for e in gs.equalities:
+            e.solref = list(s.linkage_solref)
+            e.solimp = list(s.linkage_solimp)
+        frame = hand.add_frame(pos=root.position, quat=_quat_wxyz(root.rotation().as_matrix()))
+        frame.attach_body(gs.body("base_mount"), PREFIX, "")
+        tendon = PREFIX + TENDON
+        spec.add_actuator(name="grip", target=tendon, trntype=mujoco.mjtTrn.mjTRN_TENDON,
+                          gaintype=mujoco.mjtGain.mjGAIN_FIXED, biastype=mujoco.mjtBias.mjBIAS_AFFINE,
+                          gainprm=[0.0] * 10, biasprm=[0.0] * 10, forcelimited=True, forcerange=[-1.0, 1.0])
+        a, b = kin.spring_fit if s.spring_compensation else (0.0, 0.0)
+        spec.add_actuator(name="spring_comp", target=tendon, trntype=mujoco.mjtTrn.mjTRN_TENDON,
+                          gaintype=mujoco.mjtGain.mjGAIN_FIXED, biastype=mujoco.mjtBias.mjBIAS_AFFINE,
+                          gainprm=[0.0] * 10, biasprm=[-a, -b] + [0.0] * 8)
+        fingers = [[PREFIX + f"{side}_{link}" for link in LINKS] for side in SIDES]
+        return _Hand(
+            finger_geoms=[_collision_geoms(spec, f) for f in fingers],
+            pad_geoms=[_collision_geoms(spec, [PREFIX + f"{side}_pad"]) for side in SIDES],
+            palm_geoms=_collision_geoms(spec, [PREFIX + p for p in PALM]),
+            pad_bodies=[PREFIX + f"{side}_pad" for side in SIDES], face_local=kin.face_local,
+            joints_start={PREFIX + n: float(v) for n, v in zip(kin.joint_names, kin.joints_at(q_start))},
+            grip_actuators=["grip"], rate_to_speed_m=np.array([kin.rate_to_speed_m]),
+            command_unit=type(self).command_unit)
+
+    def _mount_3f(self, spec: mujoco.MjSpec, placement: HandPlacement, s: MuJoCoRobotiqSettings) -> _Hand:
+        """The 3-Finger from its URDF on the hand body: each joint_1 driven by a velocity servo with force range
+        [-C, C]; joints 2 and 3 and the scissor joints locked at the placement's start by joint equalities."""
+        from advgrasp_xsim.backends.robotiq.kinematics import UrdfKinematics
+
+        model = placement.model
+        gs = mujoco.MjSpec.from_file(str(model.urdf))
+        gs.compiler.balanceinertia = True  # some finger inertias break the triangle inequality
+        gs.compiler.discardvisual = True
+        gs.compiler.fusestatic = False  # keep the palm and every link_0 as bodies
+        for g in gs.geoms:
+            g.contype = 0
+            g.conaffinity = 0
+        for body in gs.bodies:
+            body.gravcomp = 1.0
+        for j in gs.joints:
+            j.armature = s.finger3f_armature_kg_m2
+        pose = placement.base_pose
+        frame = spec.body("hand").add_frame(pos=pose.position, quat=_quat_wxyz(pose.rotation().as_matrix()))
+        frame.attach_body(gs.body(model.base_link), PREFIX, "")
+        kin = UrdfKinematics(model)
+        grip, rates = [], []
+        for k, (finger, pad) in enumerate(zip(FINGERS_3F, model.pad_links)):
+            j1 = f"{finger}_joint_1"
+            name = f"grip{k}"
+            spec.add_actuator(name=name, target=PREFIX + j1, trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                              gaintype=mujoco.mjtGain.mjGAIN_FIXED, biastype=mujoco.mjtBias.mjBIAS_AFFINE,
+                              gainprm=[0.0] * 10, biasprm=[0.0] * 10, forcelimited=True, forcerange=[-1.0, 1.0])
+            grip.append(name)
+            speed = 0.0
+            for joints in (placement.joints_start, placement.joints_contact):
+                c, _ = kin.pad_face_local(pad)
+                h = 1e-4
+                T0 = kin.transforms({**joints, j1: joints[j1]}, [pad])[pad]
+                T1 = kin.transforms({**joints, j1: joints[j1] + h}, [pad])[pad]
+                speed = max(speed, float(np.linalg.norm((T1[:3, :3] @ c + T1[:3, 3]) - (T0[:3, :3] @ c + T0[:3, 3]))) / h)
+            rates.append(speed)
+        held = [j for j in placement.joints_start if not j.endswith("_joint_1")]
+        for j in held:
+            spec.add_equality(name=f"lock_{j}", type=mujoco.mjtEq.mjEQ_JOINT, name1=PREFIX + j,
+                              data=[float(placement.joints_start[j]), 0.0, 0.0, 0.0, 0.0] + [0.0] * 6,
+                              solref=list(s.lock_solref), solimp=list(s.lock_solimp))
+        bodies = [[PREFIX + link for link in links] for links in model.finger_links]
+        return _Hand(
+            finger_geoms=[_collision_geoms(spec, f) for f in bodies],
+            pad_geoms=[_collision_geoms(spec, [PREFIX + p]) for p in model.pad_links],
+            palm_geoms=_collision_geoms(spec, [PREFIX + p for p in model.palm_links]),
+            pad_bodies=[PREFIX + p for p in model.pad_links],
+            face_local=np.array([kin.pad_face_local(p)[0] for p in model.pad_links]),
+            joints_start={PREFIX + n: float(v) for n, v in placement.joints_start.items()},
+            grip_actuators=grip, rate_to_speed_m=np.array(rates),
+            command_unit="N m at each finger's joint_1")
+
     def _check_start_clear(self, obj: RigidObject) -> None:
-        """MuJoCo's own collision test at the start opening: any gripper geom into the object is an error."""
+        """MuJoCo's own collision test at the start opening: any hand geom into the object is an error."""
         m, d = self._m, self._d
         d.qpos[:] = self._qpos_start
         mujoco.mj_forward(m, d)
@@ -373,8 +463,8 @@ class MuJoCoRobotiqBackend(RobotiqHand, MuJoCoBackend):
                     if body not in hits:
                         hits.append(body)
         if hits:
-            raise UserError(f"{obj.name}: the Robotiq 2F-85 (MJCF) at its start opening collides with the object: "
-                            f"{', '.join(hits)}")
+            raise UserError(f"{obj.name}: the {self.placement.model.key} hand at its start opening collides with "
+                            f"the object in MuJoCo: {', '.join(hits)}")
 
     def _engine_reset(self) -> None:
         mujoco.mj_resetData(self._m, self._d)
@@ -384,13 +474,13 @@ class MuJoCoRobotiqBackend(RobotiqHand, MuJoCoBackend):
 
     # ---- the hand's primitives --------------------------------------------------------------------------
     def _engine_set_command(self, command: float, closing_speed_m_s: float) -> None:
-        # Velocity servo on the tendon toward the rate that moves the pads at the speed limit, force in [-C, C].
+        # Velocity servos toward the rate that moves the pads at the speed limit, force in [-C, C].
         if not (math.isfinite(command) and command >= 0):
             raise UserError(f"the grip command must be a finite non-negative number ({self.command_unit}), "
                             f"got {command}")
         s: MuJoCoRobotiqSettings = self.settings  # type: ignore[assignment]
         m, a = self._m, self._grip_act
-        rate = closing_speed_m_s / self._kin.rate_to_speed_m
+        rate = closing_speed_m_s / self._rate_to_speed
         kv = s.grip_velocity_gain * command / rate
         m.actuator_gainprm[a, 0] = kv
         m.actuator_biasprm[a, 2] = -kv
@@ -399,13 +489,13 @@ class MuJoCoRobotiqBackend(RobotiqHand, MuJoCoBackend):
         self._d.ctrl[a] = rate
 
     def _engine_set_coupling(self, coupled: bool) -> None:
-        """The 2F-85 has one actuator: its linkage couples the fingers."""
+        """No-op: the 2F-85's one actuator and linkage couple its fingers; the 3-Finger's are driven apart."""
 
     def _contacts(self) -> tuple[np.ndarray, np.ndarray, float, float]:
         """Per grasp finger: pad normal force and deepest penetration of any of its links; palm force, depth."""
         m, d = self._m, self._d
-        force = np.zeros(2)
-        depth = np.zeros(2)
+        force = np.zeros(self._n_fingers)
+        depth = np.zeros(self._n_fingers)
         palm_f, palm_d = 0.0, 0.0
         for i in range(d.ncon):
             con = d.contact[i]
@@ -435,7 +525,7 @@ class MuJoCoRobotiqBackend(RobotiqHand, MuJoCoBackend):
         return [FingerContact(normal_force_n=float(f), penetration_m=float(p)) for f, p in zip(force, depth)]
 
     def _engine_palm_contact(self) -> FingerContact:
-        """The palm (base and base mount) against the object: summed normal force and deepest penetration."""
+        """The palm against the object: summed normal force and deepest penetration (not in any finger)."""
         _, _, f, p = self._contacts()
         return FingerContact(normal_force_n=f, penetration_m=p)
 
