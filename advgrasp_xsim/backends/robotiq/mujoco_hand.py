@@ -436,7 +436,7 @@ class MuJoCoRobotiqBackend(RobotiqHand, MuJoCoBackend):
         held = [j for j in placement.joints_start if not j.endswith("_joint_1")]
         for j in held:
             spec.add_equality(name=f"lock_{j}", type=mujoco.mjtEq.mjEQ_JOINT, name1=PREFIX + j,
-                              data=[float(placement.joints_start[j]), 0.0, 0.0, 0.0, 0.0] + [0.0] * 6,
+                              data=[float(placement.joints_start[j])] + [0.0] * 11,
                               solref=list(s.lock_solref), solimp=list(s.lock_solimp))
         bodies = [[PREFIX + link for link in links] for links in model.finger_links]
         return _Hand(
