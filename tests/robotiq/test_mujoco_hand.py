@@ -18,7 +18,8 @@ from advgrasp_xsim.backends.robotiq.calibration import block_for  # noqa: E402
 from advgrasp_xsim.grasps import default_grasp  # noqa: E402
 from advgrasp_xsim.models import ContactModel, ObjectSpec  # noqa: E402
 from advgrasp_xsim.objects import load_object  # noqa: E402
-from advgrasp_xsim.protocols import max_liftable_mass, min_grasp_force, run_disturbance, run_trial, settled_hold  # noqa: E402
+from advgrasp_xsim.protocols import (max_liftable_mass, min_grasp_force, run_disturbance, run_trial,  # noqa: E402
+                                     settled_hold)
 
 pytestmark = pytest.mark.engine
 
@@ -194,3 +195,24 @@ def test_bad_simulations_are_invalid_not_slips(short_hand):
     # reported, never a slip
     through = run_disturbance(b, snap, Disturbance(force_n=(2.0e5, 0.0, 0.0)))
     assert not through.valid and through.slipped is None, through
+
+
+def test_three_finger_builds_on_its_placement_with_locked_joints(grippers_dir):
+    """Phase 2, partial (docs/robotiq/mujoco.md): the 3-Finger from its URDF starts on the placement's pad
+    centres, joints 2 and 3 and the scissor joints stay at the placement's values while joint_1 squeezes."""
+    from advgrasp_xsim.backends.robotiq.mujoco_hand import MuJoCoRobotiqBackend
+    from advgrasp_xsim.backends.robotiq.placement import side_by_side_three_finger_grasp
+
+    obj = load_object(ObjectSpec(source=BOX, mass=1.0))
+    with MuJoCoRobotiqBackend() as b:
+        b.setup(obj, side_by_side_three_finger_grasp(obj), CM, "pad")
+        p = b.placement
+        assert np.allclose(b._engine_fingertips(), p.pad_centres_m[np.argsort(p.grasp_finger)], atol=1e-6)
+        m, d = b._m, b._d
+        assert m.neq == 8 and len(b._grip_act) == 3 and b.command_unit == "N m at each finger's joint_1"
+        b.set_command(2.0)
+        b.advance(0.15)
+        locked = [j for j in p.joints_start if not j.endswith("_joint_1")]
+        drift = max(abs(d.qpos[m.jnt_qposadr[m.joint("g_" + j).id]] - p.joints_start[j]) for j in locked)
+        assert drift < 1e-3, drift  # measured 6e-5 rad at 2 N m
+        assert np.all(b.pad_forces() > 1.0)  # every distal phalanx meets the box

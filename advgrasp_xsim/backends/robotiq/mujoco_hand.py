@@ -1,4 +1,6 @@
-"""The Robotiq 2F-85 in MuJoCo, from its MJCF (mujoco_menagerie), on the hand's three position-driven slides.
+"""The Robotiq 2F-85 (from its MJCF, mujoco_menagerie) and 3-Finger (from its URDF) in MuJoCo, on the hand's
+three position-driven slides. The 3-Finger (`_mount_3f`) builds and places but is partial: see
+docs/robotiq/mujoco.md ("Phase 2") for why equal joint_1 torques do not balance its grasps.
 
 Scene: the parametric MuJoCo backend's own scene (the object exactly as it builds it, the hand body on the
 x, y, z slides under stiff position servos) with its prismatic fingers, their pairs, couplings and servos
@@ -43,7 +45,7 @@ import math
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 from pydantic import Field
@@ -425,13 +427,14 @@ class MuJoCoRobotiqBackend(RobotiqHand, MuJoCoBackend):
                               gaintype=mujoco.mjtGain.mjGAIN_FIXED, biastype=mujoco.mjtBias.mjBIAS_AFFINE,
                               gainprm=[0.0] * 10, biasprm=[0.0] * 10, forcelimited=True, forcerange=[-1.0, 1.0])
             grip.append(name)
+            c, _ = kin.pad_face_local(pad)
             speed = 0.0
-            for joints in (placement.joints_start, placement.joints_contact):
-                c, _ = kin.pad_face_local(pad)
+            for joints in (placement.joints_start, placement.joints_contact):  # finite difference in joint_1
                 h = 1e-4
-                T0 = kin.transforms({**joints, j1: joints[j1]}, [pad])[pad]
-                T1 = kin.transforms({**joints, j1: joints[j1] + h}, [pad])[pad]
-                speed = max(speed, float(np.linalg.norm((T1[:3, :3] @ c + T1[:3, 3]) - (T0[:3, :3] @ c + T0[:3, 3]))) / h)
+                a0 = kin.transforms(joints, [pad])[pad]
+                a1 = kin.transforms({**joints, j1: joints[j1] + h}, [pad])[pad]
+                moved = (a1[:3, :3] @ c + a1[:3, 3]) - (a0[:3, :3] @ c + a0[:3, 3])
+                speed = max(speed, float(np.linalg.norm(moved)) / h)
             rates.append(speed)
         held = [j for j in placement.joints_start if not j.endswith("_joint_1")]
         for j in held:
