@@ -337,7 +337,11 @@ class MuJoCoRobotiqBackend(RobotiqHand, MuJoCoBackend):
         m.geom_sameframe[list(self._piece_geoms)] = 0
         m.body_sameframe[self._obj_body] = 0
         self._com = np.asarray(obj.com, dtype=float).copy()
-        self._eq = np.zeros(0, dtype=int)  # no parametric coupling equalities
+        # Coupling (3-Finger only): the parent's joint equalities q_k = offset_k + q_0 on each joint_1.
+        couplings = [i for i in range(m.neq) if m.equality(i).name.startswith("coupling")]
+        self._eq = np.array(couplings, dtype=int)
+        if len(couplings):
+            self._finger_qadr = np.array([m.jnt_qposadr[m.joint(f"{PREFIX}{f}_joint_1").id] for f in FINGERS_3F])
         self._state_spec = mujoco.mjtState.mjSTATE_INTEGRATION
         self._state_size = mujoco.mj_stateSize(m, self._state_spec)
         self._force6 = np.zeros(6)
@@ -441,6 +445,13 @@ class MuJoCoRobotiqBackend(RobotiqHand, MuJoCoBackend):
             spec.add_equality(name=f"lock_{j}", type=mujoco.mjtEq.mjEQ_JOINT, name1=PREFIX + j,
                               data=[float(placement.joints_start[j])] + [0.0] * 11,
                               solref=list(s.lock_solref), solimp=list(s.lock_solimp))
+        # As the parametric fingers: independent while closing, then their joint_1 angles locked relative to
+        # finger 0's (offsets set when coupling) so that a push moves them together.
+        for k in range(1, len(FINGERS_3F)):
+            spec.add_equality(name=f"coupling{k}", type=mujoco.mjtEq.mjEQ_JOINT,
+                              name1=f"{PREFIX}{FINGERS_3F[k]}_joint_1", name2=f"{PREFIX}{FINGERS_3F[0]}_joint_1",
+                              data=[0.0, 1.0] + [0.0] * 10, active=False, solref=list(s.coupling_solref),
+                              solimp=list(s.coupling_solimp))
         bodies = [[PREFIX + link for link in links] for links in model.finger_links]
         return _Hand(
             finger_geoms=[_collision_geoms(spec, f) for f in bodies],
@@ -492,7 +503,10 @@ class MuJoCoRobotiqBackend(RobotiqHand, MuJoCoBackend):
         self._d.ctrl[a] = rate
 
     def _engine_set_coupling(self, coupled: bool) -> None:
-        """No-op: the 2F-85's one actuator and linkage couple its fingers; the 3-Finger's are driven apart."""
+        """The 2F-85: nothing to do (one actuator; its linkage couples the fingers). The 3-Finger: the parametric
+        backend's coupling on the joint_1 angles (`MuJoCoBackend._engine_set_coupling`)."""
+        if len(self._eq):
+            super()._engine_set_coupling(coupled)
 
     def _contacts(self) -> tuple[np.ndarray, np.ndarray, float, float]:
         """Per grasp finger: pad normal force and deepest penetration of any of its links; palm force, depth."""
