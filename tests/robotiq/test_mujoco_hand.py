@@ -209,10 +209,16 @@ def test_three_finger_builds_on_its_placement_with_locked_joints(grippers_dir):
         p = b.placement
         assert np.allclose(b._engine_fingertips(), p.pad_centres_m[np.argsort(p.grasp_finger)], atol=1e-6)
         m, d = b._m, b._d
-        assert m.neq == 8 and len(b._grip_act) == 3 and b.command_unit == "N m at each finger's joint_1"
+        names = [m.equality(i).name for i in range(m.neq)]
+        assert sum(n.startswith("lock_") for n in names) == 8 and sum(n.startswith("coupling") for n in names) == 2
+        assert len(b._grip_act) == 3 and b.command_unit == "N m at each finger's joint_1"
         b.set_command(2.0)
         b.advance(0.15)
         locked = [j for j in p.joints_start if not j.endswith("_joint_1")]
         drift = max(abs(d.qpos[m.jnt_qposadr[m.joint("g_" + j).id]] - p.joints_start[j]) for j in locked)
         assert drift < 1e-3, drift  # measured 6e-5 rad at 2 N m
         assert np.all(b.pad_forces() > 1.0)  # every distal phalanx meets the box
+        assert not np.any(d.eq_active[b._eq])  # the fingers close independently ...
+        b._engine_set_coupling(True)  # ... and are locked relative to finger_1 after closing
+        q = d.qpos[b._finger_qadr]
+        assert np.all(d.eq_active[b._eq]) and np.allclose(m.eq_data[b._eq, 0], q[1:] - q[0])
