@@ -1,0 +1,460 @@
+"""The articulated Robotiq 2F-85 in SAPIEN 3 (PhysX 5, CPU), built from the URDF, on the parametric hand's slides.
+
+The object, the three position-driven slides (x, y, z) and the exact snapshot/restore (rebuild and replay the
+command log) are the parent `SapienBackend`'s; only the hand differs. The URDF base link hangs from the last
+slide by a fixed joint at the placement's base pose; links joined by fixed URDF joints are merged into one
+PhysX link (PhysX tendons cannot span a fixed joint), with their collision shapes and inertias combined.
+
+How the linkage is closed (measured, see docs/robotiq/sapien.md):
+- The URDF has no loop: `finger_joint` drives the left outer knuckle; the right outer knuckle and both inner
+  knuckles mimic it (x 1) and the inner fingers counter-rotate (x -1). SAPIEN 3.0.3 (PhysX 5.3.1) has no
+  mimic joint; its URDF loader turns <mimic> into PhysX fixed tendons but silently skips the inner fingers
+  (their parent is a fixed-joint child). Sibling tendons (right outer knuckle = finger_joint) transmit
+  torque exactly (pad force within 0.5 % of the rigid lever). A parent-child tendon (inner finger =
+  -finger_joint) does not: squeezing a rigid block with 1 N m gave 50-18 500 N at the pad depending on the
+  tendon stiffness, instead of 22 N.
+- So each side's four-bar is closed as in the real gripper (and the MJCF's `connect` equality): a PhysX D6
+  joint pins the inner knuckle's far pivot to the inner finger (translations locked, rotations free). The
+  inner knuckles and inner fingers are then passive; the only tendon couples the right outer knuckle to
+  `finger_joint` (the gripper's single actuator). Measured: pad force = torque / (pad speed per rad),
+  9.67 N per N m at 60 mm on a free block (virtual work: 9.71), linear in the torque.
+
+Actuation: `finger_joint` has a velocity drive whose torque is capped at the command (N m): it closes at the
+pads' speed limit and, once the pads press, pushes with exactly the command (as the parametric fingers do with
+force). `command_unit` "N m at finger_joint"; the shipped calibration maps pad force to it.
+
+Inertials: the URDF's finger links have their <inertial> blocks commented out upstream (PyBullet would take
+1 kg each). We use those commented-out CAD values (8.5 g outer knuckle, 22.6 g outer finger, 10.4 g inner
+finger, 27.1 g inner knuckle), the base link's own (0.227 kg) and, for the pad box (none upstream), the MJCF
+pad's 3.5 g as a uniform box. Every revolute joint gets `armature_kg_m2` (the MJCF uses 0.001-0.005): without
+it the gram-scale links made the first contact impulse fling a free block.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+import trimesh
+from pydantic import Field
+
+from advgrasp_xsim.backends.base import FingerContact
+from advgrasp_xsim.backends.robotiq.hand import RobotiqHand
+from advgrasp_xsim.backends.robotiq.kinematics import UrdfKinematics
+from advgrasp_xsim.backends.sapien import (_FINGER_GROUP, _OBJECT_GROUP, SapienBackend, SapienSettings, _wxyz,
+                                           physx, sapien)
+from advgrasp_xsim.errors import UserError
+
+#: Upstream's commented-out CAD inertials (link name suffix -> CoM (m), mass (kg), ixx ixy ixz iyy iyz izz (kg m^2)).
+_CAD_INERTIALS: dict[str, tuple[tuple[float, float, float], float, tuple[float, ...]]] = {
+    "outer_knuckle": ((-0.0002, 0.0199435877845359, 0.0292245259211331), 0.00853198276973456,
+                      (2.89328108496468e-06, -1.57935047237397e-19, -1.93980378593255e-19, 1.86719750325683e-06,
+                       -1.21858577871576e-06, 1.21905238907251e-06)),
+    "outer_finger": ((0.00030115855001899, 0.0373907951953854, -0.0208027427000385), 0.022614240507152,
+                     (1.52518312458174e-05, 9.76583423954399e-10, -5.43838577022588e-10, 6.17694243867776e-06,
+                      6.78636130740228e-06, 1.16494917907219e-05)),
+    "inner_finger": ((0.000299999999999317, 0.0160078233491243, -0.0136945669206257), 0.0104003125914103,
+                     (2.71909453810972e-06, 1.35402465472579e-21, -7.1817349065269e-22, 7.69100314106116e-07,
+                      6.74715432769696e-07, 2.30315190420171e-06)),
+    "inner_knuckle": ((0.000123011831763771, 0.0507850843201817, 0.00103968640075166), 0.0271177346495152,
+                      (2.61910379223783e-05, -2.43616858946494e-07, -6.37789906117123e-09, 2.8270243746167e-06,
+                       -5.37200748039765e-07, 2.83695868220296e-05)),
+}
+#: The pad box has no inertial upstream: the MJCF pad's mass, as a uniform box.
+_PAD_MASS_KG = 0.0035
+#: Pad speed per driver radian is sampled at this many angles over the joint range to cap the closing speed.
+_SPEED_SAMPLES = 33
+
+
+class SapienRobotiqSettings(SapienSettings):
+    """SAPIEN settings plus the articulated hand's own (docs/robotiq/sapien.md gives the measurements)."""
+
+    armature_kg_m2: float = Field(1e-3, ge=0, description="armature of every revolute joint of the hand; "
+                                                          "0 lets the first contact impulse fling a free block")
+    mimic_stiffness_n_m_rad: float = Field(1e4, gt=0, description="stiffness of the fixed tendon that makes the "
+                                                                  "right outer knuckle follow finger_joint")
+    mimic_damping_n_m_s_rad: float = Field(0.0, ge=0, description="damping of that tendon")
+    driver_saturation: float = Field(0.01, gt=0, le=1, description="the finger_joint velocity drive reaches the "
+                                                                   "command torque this fraction below its speed")
+
+
+@dataclass(frozen=True)
+class _UrdfLink:
+    """A URDF link as the hand builds it: which PhysX link carries it and where (4x4, that link's frame)."""
+
+    body: str
+    in_body: np.ndarray
+
+
+@lru_cache(maxsize=2)
+def _urdf(path: Path):  # noqa: ANN202 - yourdfpy.URDF
+    import yourdfpy
+
+    return yourdfpy.URDF.load(str(path), load_meshes=False, build_scene_graph=False, load_collision_meshes=False,
+                              build_collision_scene_graph=False)
+
+
+@lru_cache(maxsize=32)
+def _hull_vertices(path: str, scale: tuple[float, float, float]) -> np.ndarray:
+    """Vertices of the convex hull of a collision mesh (PhysX dynamic links take convex shapes only)."""
+    m = trimesh.load(path, force="mesh", process=False)
+    m.apply_scale(np.asarray(scale, dtype=float))
+    return np.ascontiguousarray(m.convex_hull.vertices, dtype=np.float32)
+
+
+def _inertial(name: str) -> tuple[float, np.ndarray, np.ndarray]:
+    """Mass (kg), CoM (m) and inertia tensor about the CoM (kg m^2) of a 2F-85 link, in the link frame."""
+    for suffix, (com, mass, (ixx, ixy, ixz, iyy, iyz, izz)) in _CAD_INERTIALS.items():
+        if name.endswith(suffix):
+            return mass, np.asarray(com), np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    raise KeyError(name)
+
+
+def _box_tensor(mass: float, size: np.ndarray) -> np.ndarray:
+    a, b, c = (float(s) for s in size)
+    return np.diag([mass * (b * b + c * c) / 12, mass * (a * a + c * c) / 12, mass * (a * a + b * b) / 12])
+
+
+def _pose(T: np.ndarray) -> Any:
+    return sapien.Pose(T[:3, 3].tolist(), _wxyz(T[:3, :3]))
+
+
+class SapienRobotiqBackend(RobotiqHand, SapienBackend):
+    """Grasp trials in SAPIEN with the articulated Robotiq 2F-85 (URDF) instead of the parametric fingertips."""
+
+    settings: SapienRobotiqSettings
+    command_unit: ClassVar[str] = "N m at finger_joint"
+    calibration_commands: ClassVar[tuple[float, ...]] = (0.25, 1.0, 2.5, 5.0, 10.0)
+
+    @classmethod
+    def default_settings(cls) -> SapienRobotiqSettings:
+        return SapienRobotiqSettings()
+
+    # ---- building -----------------------------------------------------------------------------------------
+    def _engine_build(self, obj, gripper, pieces, cm) -> None:  # noqa: ANN001 - as the parent's
+        p = self.placement
+        if p is None:
+            raise RuntimeError("the robotiq hand is placed by setup() before it is built")
+        if p.model.key != "robotiq_2f85":
+            raise UserError(f"the SAPIEN robotiq backend builds the Robotiq 2F-85 only, not {p.model.key}")
+        self._omega_rad_s_per_m_s = 1.0 / self._max_pad_speed(p)
+        self._command_key: tuple[float, float] | None = None
+        super()._engine_build(obj, gripper, pieces, cm)
+
+    @staticmethod
+    def _max_pad_speed(p) -> float:  # noqa: ANN001 - HandPlacement
+        """Largest pad closing speed per driver radian (m/rad) over the stroke: caps the closing speed."""
+        kin = UrdfKinematics(p.model)
+        driver = p.model.actuated[0]
+        lo, hi = kin.joint_limits[driver]
+        qs = np.linspace(lo, hi, _SPEED_SAMPLES)
+        sep = np.array([float(np.linalg.norm(np.diff(kin.pad_faces(kin.configure({driver: q})).centres_m, axis=0)))
+                        for q in qs])
+        return float(np.max(np.abs(np.diff(sep) / np.diff(qs)))) / 2.0
+
+    def _build_scene(self) -> None:
+        super()._build_scene()
+        self._command_key = None
+
+    def _build_hand(self) -> None:
+        """Slides as the parametric hand's, then the URDF tree (fixed joints merged), tendon and loop closures."""
+        s, g = self.settings, self._gripper
+        p = self.placement
+        assert p is not None
+        model = p.model
+        urdf = _urdf(model.urdf)
+        root = physx.PhysxArticulationLinkComponent(None)
+        root.set_mass(g.hand_mass_kg)
+        root.set_inertia([1e-3] * 3)
+        slides = []
+        parent = root
+        for _ in range(3):
+            link = physx.PhysxArticulationLinkComponent(parent)
+            link.set_mass(g.hand_mass_kg / 3.0)
+            link.set_inertia([1e-3] * 3)
+            slides.append(link)
+            parent = link
+
+        # URDF links -> PhysX bodies (a fixed joint merges the child into its parent's body)
+        by_child = {j.child: j for j in urdf.joint_map.values()}
+        order = [model.base_link]
+        for name in order:
+            order.extend(j.child for j in urdf.joint_map.values() if j.parent == name)
+        where: dict[str, _UrdfLink] = {}
+        for name in order:
+            j = by_child.get(name)
+            if j is not None and j.type == "fixed":
+                up = where[j.parent]
+                where[name] = _UrdfLink(up.body, up.in_body @ np.asarray(j.origin, dtype=float))
+            else:
+                where[name] = _UrdfLink(name, np.eye(4))
+        bodies = [n for n in order if where[n].body == n]
+        root_dir = model.urdf.parent
+        material = self._material
+        comps: dict[str, Any] = {}
+        self._urdf_where = where
+        self._shape_owner: dict[int, str] = {}
+        self._shape_refs: list[Any] = []  # keeps the Python wrappers alive: contacts then return the same objects
+        for b in bodies:
+            j = by_child.get(b)
+            link = physx.PhysxArticulationLinkComponent(slides[-1] if j is None else comps[where[j.parent].body])
+            parts = []
+            for name in order:
+                if where[name].body != b:
+                    continue
+                T = where[name].in_body
+                for c in urdf.link_map[name].collisions:
+                    origin = np.asarray(c.origin if c.origin is not None else np.eye(4), dtype=float)
+                    geo = c.geometry
+                    if geo.box is not None:
+                        shape = physx.PhysxCollisionShapeBox((np.asarray(geo.box.size) / 2).tolist(), material)
+                    elif geo.mesh is not None:
+                        scale = tuple(float(x) for x in (geo.mesh.scale if geo.mesh.scale is not None else (1, 1, 1)))
+                        shape = physx.PhysxCollisionShapeConvexMesh(
+                            _hull_vertices(str(root_dir / geo.mesh.filename), scale), [1.0, 1.0, 1.0], material)
+                    else:  # pragma: no cover - the 2F-85 has boxes and meshes only
+                        raise UserError(f"{model.urdf}: link {name} has a collision shape SAPIEN's hand cannot build")
+                    shape.set_local_pose(_pose(T @ origin))
+                    self._shape_setup(shape, _FINGER_GROUP, _OBJECT_GROUP)
+                    # as the parametric pads: twisting friction gamma*f_n on single-anchor patches (docs/ENGINES.md)
+                    shape.set_patch_radius(0.0)
+                    shape.set_min_patch_radius(self._cm.gamma / self._cm.mu if s.torsion == "min_patch_radius" else 0.0)
+                    link.attach(shape)
+                    self._shape_owner[id(shape)] = name
+                    self._shape_refs.append(shape)
+                if name in model.pad_links:
+                    box = np.asarray(urdf.link_map[name].collisions[0].geometry.box.size, dtype=float)
+                    mass, com, tensor = _PAD_MASS_KG, np.zeros(3), _box_tensor(_PAD_MASS_KG, box)
+                elif name == model.base_link:
+                    inertial = urdf.link_map[name].inertial
+                    mass = float(inertial.mass)
+                    com = np.asarray(inertial.origin, dtype=float)[:3, 3]
+                    tensor = np.asarray(inertial.inertia, dtype=float)
+                else:
+                    mass, com, tensor = _inertial(name)
+                parts.append((mass, T[:3, :3] @ com + T[:3, 3], T[:3, :3] @ tensor @ T[:3, :3].T))
+            total = sum(m for m, _, _ in parts)
+            centre = sum(m * c for m, c, _ in parts) / total
+            inertia = sum(I + m * (float(d @ d) * np.eye(3) - np.outer(d, d))
+                          for m, c, I in parts for d in [c - centre])
+            evals, evecs = np.linalg.eigh(inertia)
+            if np.linalg.det(evecs) < 0:
+                evecs[:, 0] = -evecs[:, 0]
+            link.set_mass(total)
+            link.set_cmass_local_pose(sapien.Pose(centre.tolist(), _wxyz(evecs)))
+            link.set_inertia(evals.tolist())
+            comps[b] = link
+
+        links = [root, *slides, *[comps[b] for b in bodies]]
+        entities = []
+        for k, link in enumerate(links):
+            link.set_linear_damping(0.0)
+            link.set_angular_damping(0.0)
+            e = sapien.Entity()
+            e.name = f"hand_{k}"
+            e.add_component(link)
+            entities.append(e)
+        root.joint.type = "fixed"
+        from advgrasp_xsim.backends.sapien import _HAND_RANGE_M, _SLIDE_ROTATIONS
+
+        for link, rot in zip(slides, _SLIDE_ROTATIONS):
+            q = _wxyz(rot)
+            link.joint.type = "prismatic"
+            link.joint.pose_in_parent = sapien.Pose([0.0, 0.0, 0.0], q)
+            link.joint.pose_in_child = sapien.Pose([0.0, 0.0, 0.0], q)
+            link.joint.limit = [[-_HAND_RANGE_M, _HAND_RANGE_M]]
+        base = comps[model.base_link]
+        base.joint.type = "fixed"
+        base.joint.pose_in_parent = _pose(p.base_matrix())
+        base.joint.pose_in_child = sapien.Pose()
+        for b in bodies[1:]:
+            j = by_child[b]
+            if not np.allclose(np.abs(np.asarray(j.axis, dtype=float)), [1.0, 0.0, 0.0]):
+                raise UserError(f"{model.urdf}: joint {j.name} does not turn about its frame's x axis")
+            link = comps[b]
+            link.joint.type = j.type if j.type != "continuous" else "revolute"
+            flip = np.eye(4)
+            if float(np.asarray(j.axis)[0]) < 0:  # PhysX turns about +x: flip the frame for a -x axis
+                flip[:3, :3] = np.diag([-1.0, -1.0, 1.0])
+            link.joint.pose_in_parent = _pose(where[j.parent].in_body @ np.asarray(j.origin, dtype=float) @ flip)
+            link.joint.pose_in_child = _pose(flip)
+            if j.mimic is None:
+                link.joint.limit = [[float(j.limit.lower), float(j.limit.upper)]]
+            else:  # the URDF's limits on the -1 mimics contradict their multiplier; the linkage bounds them
+                link.joint.limit = [[-np.pi, np.pi]]
+            link.joint.set_armature([s.armature_kg_m2])
+            link.joint.set_name(j.name)
+        for e in entities:
+            self._scene.add_entity(e)
+        art = root.articulation
+        art.set_solver_position_iterations(s.position_iterations)
+        art.set_solver_velocity_iterations(s.velocity_iterations)
+        art.set_sleep_threshold(0.0)
+        for link in slides:
+            link.joint.set_drive_properties(s.hand_stiffness_n_m, s.hand_damping_n_s_m, 1e9, "force")
+            link.joint.set_drive_target(0.0)
+            link.joint.set_drive_velocity_target(0.0)
+        for k, link in enumerate(slides):
+            link.joint.set_name(f"slide_{'xyz'[k]}")
+
+        # the single actuator couples both fingers: the right outer knuckle follows finger_joint (sibling tendon)
+        driver = model.actuated[0]
+        drv_link = comps[urdf.joint_map[driver].child]
+        for jn, (mdriver, mult, offset) in model.mimic.items():
+            j = urdf.joint_map[jn]
+            if mdriver != driver or j.parent != urdf.joint_map[driver].parent or jn.endswith("inner_knuckle_joint"):
+                continue  # inner knuckles and inner fingers: closed by the four-bar below
+            art.create_fixed_tendon([drv_link.parent, drv_link, comps[j.child]], [0.0, -mult, 1.0],
+                                    [0.0, -1.0 / mult, 1.0], rest_length=offset,
+                                    stiffness=s.mimic_stiffness_n_m_rad, damping=s.mimic_damping_n_m_s_rad)
+        self._loops = self._close_four_bars(urdf, model, comps, entities, links)
+
+        self._art, self._links, self._slides = art, links, slides
+        self._fingers = [comps[where[pad].body] for pad in model.pad_links]  # the links carrying the pads
+        self._slide_joints = [link.joint for link in slides]
+        names = [jt.get_name() for jt in art.get_active_joints()]
+        self._finger_dofs = np.array([], dtype=int)
+        self._driver_joint = drv_link.joint
+        self._driver_dof = names.index(driver)
+        qpos = np.zeros(len(names), dtype=np.float32)
+        for jn, v in p.joints_start.items():
+            if jn in names:
+                qpos[names.index(jn)] = v
+        art.set_qpos(qpos)
+        self._pad_faces_in_body = [self._face_in_body(urdf, pad) for pad in model.pad_links]
+        self._pad_bodies = [comps[where[pad].body] for pad in model.pad_links]
+        self._finger_of = {n: i for i, f in enumerate(model.finger_links) for n in f}
+        self._pads = set(model.pad_links)
+        self._palm = set(model.palm_links)
+
+    def _face_in_body(self, urdf, pad: str) -> np.ndarray:  # noqa: ANN001
+        """The pad's front-face centre in its body's frame: the box face that looks at the other pad at start."""
+        p = self.placement
+        assert p is not None
+        col = urdf.link_map[pad].collisions[0]
+        box = np.asarray(col.geometry.box.size, dtype=float)
+        origin = np.asarray(col.origin if col.origin is not None else np.eye(4), dtype=float)
+        axis = int(np.argmin(box))
+        T = self._urdf_where[pad].in_body @ origin
+        kin = UrdfKinematics(p.model)
+        T_base = kin.transforms(p.joints_start, [pad])[pad] @ origin
+        i = p.model.pad_links.index(pad)
+        face_base = (np.linalg.inv(p.base_matrix()) @ np.r_[p.pad_centres_m[i], 1.0])[:3]
+        local = (np.linalg.inv(T_base) @ np.r_[face_base, 1.0])[:3]  # = +-half thickness along `axis`
+        sign = 1.0 if local[axis] > 0 else -1.0
+        offset = np.zeros(3)
+        offset[axis] = sign * box[axis] / 2
+        return (T @ np.r_[offset, 1.0])[:3]
+
+    def _close_four_bars(self, urdf, model, comps, entities, links) -> list[Any]:  # noqa: ANN001
+        """Pin each inner knuckle's far pivot to its inner finger (PhysX D6: translations locked, rotations free).
+
+        The pivot on the knuckle is where the outer finger carries the inner finger's joint (the parallelogram's
+        equal side); on the inner finger it is the same world point at the open hand (all joints 0).
+        """
+        kin = UrdfKinematics(model)
+        driver = model.actuated[0]
+        open_cfg = kin.configure({driver: 0.0})
+        loops = []
+        for side in ("left", "right"):
+            knuckle, finger = f"{side}_inner_knuckle", f"{side}_inner_finger"
+            outer = urdf.joint_map[f"{side}_outer_finger_joint"]
+            inner = urdf.joint_map[f"{side}_inner_finger_joint"]
+            if knuckle not in urdf.link_map or finger not in urdf.link_map:
+                raise UserError(f"{model.urdf}: no {knuckle}/{finger} to close the four-bar")
+            pivot = (np.asarray(outer.origin, dtype=float) @ np.asarray(inner.origin, dtype=float))[:3, 3]
+            T = kin.transforms(open_cfg, [knuckle, finger])
+            world = T[knuckle] @ np.r_[pivot, 1.0]
+            on_finger = (np.linalg.inv(T[finger]) @ world)[:3]
+            kb, fb = self._urdf_where[knuckle], self._urdf_where[finger]
+            a = (kb.in_body @ np.r_[pivot, 1.0])[:3]
+            c = (fb.in_body @ np.r_[on_finger, 1.0])[:3]
+            drive = physx.PhysxDriveComponent(comps[fb.body])
+            drive.parent = comps[kb.body]
+            drive.pose_in_parent = sapien.Pose(a.tolist())
+            drive.pose_in_child = sapien.Pose(c.tolist())
+            drive.set_limit_x(0.0, 0.0)
+            drive.set_limit_y(0.0, 0.0)
+            drive.set_limit_z(0.0, 0.0)
+            comps[fb.body].entity.add_component(drive)
+            loops.append(drive)
+        return loops
+
+    # ---- commands -----------------------------------------------------------------------------------------
+    def _engine_set_command(self, command: float, closing_speed_m_s: float) -> None:
+        if not np.isfinite(command) or command < 0:
+            raise UserError(f"the 2F-85 command is a torque >= 0 (N m), got {command}")
+        key = (float(command), float(closing_speed_m_s))
+        if key != self._command_key:  # unchanged: not re-applied (a restore must not disturb the state)
+            self._command_key = key
+            self._command(("command", *key))
+
+    def _apply(self, cmd: tuple[Any, ...]) -> None:
+        if cmd[0] == "command":
+            _, torque, speed = cmd
+            omega = speed * self._omega_rad_s_per_m_s
+            damping = torque / (self.settings.driver_saturation * omega)
+            self._driver_joint.set_drive_properties(0.0, damping, torque, "force")
+            self._driver_joint.set_drive_velocity_target(omega)
+        else:
+            super()._apply(cmd)
+
+    def _sync_keys(self) -> None:
+        super()._sync_keys()
+        for cmd in self._commands:
+            if cmd[0] == "command":
+                self._command_key = (cmd[1], cmd[2])
+
+    def _engine_set_coupling(self, coupled: bool) -> None:
+        """One actuator: the linkage and the tendon couple the fingers at all times."""
+
+    # ---- observation --------------------------------------------------------------------------------------
+    def _engine_fingertips(self) -> np.ndarray:
+        return np.array([(b.entity.pose.to_transformation_matrix() @ np.r_[f, 1.0])[:3]
+                         for b, f in zip(self._pad_bodies, self._pad_faces_in_body)], dtype=float)
+
+    def _contact_sums(self) -> tuple[np.ndarray, np.ndarray, float, float]:
+        """Per finger: pad normal force (N) and deepest penetration of any of its links (m); palm force, depth."""
+        n = len(self._pad_bodies)
+        force, depth = np.zeros(n), np.zeros(n)
+        palm_force, palm_depth = 0.0, 0.0
+        dt = self.settings.timestep_s
+        owner = self._shape_owner
+        for c in self._system.get_contacts():
+            s0, s1 = c.shapes
+            name = owner.get(id(s0)) or owner.get(id(s1))
+            if name is None or not (c.bodies[0] is self._body or c.bodies[1] is self._body):
+                continue
+            f = sum(abs(float(np.dot(pt.impulse, pt.normal))) for pt in c.points) / dt
+            d = max((-float(pt.separation) for pt in c.points), default=0.0)
+            i = self._finger_of.get(name)
+            if i is not None:
+                if name in self._pads:
+                    force[i] += f
+                depth[i] = max(depth[i], d)
+            elif name in self._palm:
+                palm_force += f
+                palm_depth = max(palm_depth, d)
+        return force, depth, palm_force, palm_depth
+
+    def _engine_pad_forces(self) -> np.ndarray:
+        return self._contact_sums()[0]
+
+    def _engine_finger_contacts(self) -> list[FingerContact]:
+        force, depth, _, _ = self._contact_sums()
+        return [FingerContact(normal_force_n=float(f), penetration_m=float(max(d, 0.0))) for f, d in zip(force, depth)]
+
+    def _engine_palm_contact(self) -> FingerContact:
+        """The palm (base link) against the object: summed normal force and deepest penetration."""
+        _, _, f, d = self._contact_sums()
+        return FingerContact(normal_force_n=float(f), penetration_m=float(max(d, 0.0)))
+
+    def driver_angle(self) -> float:
+        """finger_joint now (rad)."""
+        return float(self._art.get_qpos()[self._driver_dof])
+
+    def _coupling_stretch(self) -> float:
+        return 0.0  # no parametric coupling tendons on this hand
