@@ -96,13 +96,18 @@ def fit(commands: np.ndarray, forces: np.ndarray) -> tuple[float, float, float |
     return float(gain), float(offset), residual
 
 
-def block_for(width_m: float, gripper: str):  # noqa: ANN201 - (RigidObject, Grasp)
-    """A 1 kg box `width_m` across the closing axis (x), 0.06 m along the others, and its default grasp."""
+#: test block size along the other two axes (m); a backend may ask for a lower block (`calibration_block_height_m`)
+BLOCK_SIDE_M = 0.06
+
+
+def block_for(width_m: float, gripper: str, height_m: float = BLOCK_SIDE_M):  # noqa: ANN201 - (RigidObject, Grasp)
+    """A 1 kg box `width_m` across the closing axis (x), 0.06 m along y, `height_m` along z (the approach), and
+    its default grasp (pads at mid-height)."""
     from advgrasp_xsim.grasps import default_grasp
     from advgrasp_xsim.models import ObjectSpec
     from advgrasp_xsim.objects import load_object
 
-    size = (width_m, 0.06, 0.06) if gripper == "two_finger" else (width_m, width_m, 0.06)
+    size = (width_m, BLOCK_SIDE_M, height_m) if gripper == "two_finger" else (width_m, width_m, height_m)
     obj = load_object(ObjectSpec(source=f"builtin:box?size={size[0]:.6f},{size[1]:.6f},{size[2]:.6f}", mass=1.0))
     return obj, default_grasp(obj, gripper)
 
@@ -125,7 +130,7 @@ def measure_transmission(engine: str, gripper: str = "two_finger", widths_m: tup
             raise UserError(f"{engine}: its robotiq backend names no calibration commands")
         total = len(widths) * len(cmds)
         for w in widths:
-            obj, grasp = block_for(w, gripper)
+            obj, grasp = block_for(w, gripper, getattr(b, "calibration_block_height_m", BLOCK_SIDE_M))
             b.setup(obj, grasp, ContactModel(), "pad")
             row, row_spread = [], []
             for c in cmds:
