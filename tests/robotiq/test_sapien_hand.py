@@ -1,0 +1,123 @@
+"""The articulated Robotiq 2F-85 in SAPIEN: placement, linkage, calibration, and the conformance claims that apply.
+
+Tolerances are the measured ones (docs/robotiq/sapien.md). The conformance box is the 1 kg box 0.06 x 0.10 x
+0.06 m of tests/conformance; with the URDF's geometry the inner knuckles meet its top edges before the pads
+(a model fact, tested below), so the pad claims run on the same box 5 cm tall (pads only, measured).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from advgrasp_xsim.backends.base import Disturbance
+from advgrasp_xsim.backends.registry import get_backend, is_installed
+from advgrasp_xsim.grasps import default_grasp
+from advgrasp_xsim.models import ContactModel, ObjectSpec
+from advgrasp_xsim.objects import load_object
+from advgrasp_xsim.protocols import min_grasp_force, run_disturbance, run_trial, settled_hold
+
+pytestmark = [pytest.mark.engine,
+              pytest.mark.skipif(not is_installed("sapien"), reason="sapien is not installed")]
+
+CM = ContactModel()
+PAD_BOX = "builtin:box?size=0.06,0.1,0.05"  # the conformance box, 5 cm tall: only the pads touch it
+
+
+def _hand(source: str = PAD_BOX):
+    obj = load_object(ObjectSpec(source=source, mass=1.0))
+    b = get_backend("sapien", gripper_model="robotiq")
+    b.setup(obj, default_grasp(obj), CM, "pad")
+    return b
+
+
+def test_pads_start_where_the_placement_puts_them(grippers_dir):
+    with _hand() as b:
+        assert np.allclose(b._engine_fingertips(), b.placement.pad_centres_m, atol=1e-6)
+        assert b.driver_angle() == pytest.approx(b.placement.joints_start["finger_joint"], abs=1e-6)
+
+
+def test_linkage_stays_closed_and_pads_parallel_while_squeezing(grippers_dir):
+    """The four-bars (D6 pins) and the knuckle tendon hold the URDF's mimic relations under a 10 N m squeeze."""
+    with _hand() as b:
+        b.set_command(10.0)
+        b.advance(0.6)
+        names = [j.get_name() for j in b._art.get_active_joints()]
+        q = dict(zip(names, np.asarray(b._art.get_qpos(), dtype=float)))
+        for joint, (driver, mult, offset) in b.placement.model.mimic.items():
+            assert q[joint] == pytest.approx(mult * q[driver] + offset, abs=2e-3), joint  # measured < 5e-4 rad
+        assert q["finger_joint"] == pytest.approx(b.placement.joints_contact["finger_joint"], abs=5e-3)
+        assert not b.health()
+
+
+@pytest.mark.parametrize("force_n", [20.0, 40.0])
+def test_calibration_reads_back_at_the_pads(grippers_dir, force_n):
+    """A requested pad force reaches each pad within 3 % (measured 1.4 % at 20 N on the 60 mm box)."""
+    with _hand() as b:
+        b.set_grip_force(force_n)
+        b.advance(b.config.close_s + 0.2)
+        pads = b.pad_forces()
+    assert np.all(np.abs(pads - force_n) <= 0.03 * force_n), pads
+
+
+def test_conformance_box_is_squeezed_by_the_inner_knuckles_not_the_pads(grippers_dir):
+    """6 cm tall box, pads at mid-height: the knuckles' inner faces reach its top edges ~1 mm before the pads."""
+    with _hand("builtin:box") as b:
+        r = run_trial(b, 20.0, 1.0)
+        assert r.valid and r.held
+        assert r.closing_forces_n == [0.0, 0.0]  # no pad contact at all
+
+
+def _self_tightening_n(b) -> float:
+    """Pad force the load adds through the linkage: the pads move toward the fingertips as they close (dz/dq),
+    so friction m g / 2 per pad along the approach does work on the closing: (m g / 2) (dz/dq) / (dy/dq)."""
+    from advgrasp_xsim.backends.robotiq.kinematics import UrdfKinematics
+
+    kin = UrdfKinematics(b.placement.model)
+    q = b.placement.joints_contact["finger_joint"]
+    f0 = kin.pad_faces(kin.configure({"finger_joint": q - 1e-4})).centres_m[0]
+    f1 = kin.pad_faces(kin.configure({"finger_joint": q + 1e-4})).centres_m[0]
+    d = f1 - f0
+    return 9.81 / 2 * abs(d[2]) / abs(d[1])
+
+
+def test_mingf_in_the_linkage_band_and_monotone(grippers_dir):
+    """Analytic m g / (2 mu) = 8.18 N (8.66 N with the lift) minus the linkage's self-tightening (2.35 N at 60 mm):
+    5.83-6.31 N. Measured 5.4 N (fast mode); band 0.85 x 5.83 .. 6.31 N. Held at MinGF implies held at 2 MinGF."""
+    with _hand() as b:
+        tighten = _self_tightening_n(b)
+        r = min_grasp_force(b, "fast")
+        assert r.status == "ok" and r.held_at_start
+        lo, hi = 0.85 * (9.81 / 1.2 - tighten), 9.81 / 1.2 * 1.06 - tighten * 1.06
+        assert lo <= r.value <= hi, (r.value, lo, hi)
+        held = run_trial(b, r.value, 1.0)
+        double = run_trial(b, 2 * r.value, 1.0)
+        below = run_trial(b, 0.5 * r.value, 1.0)
+    assert held.held and double.held
+    assert below.valid and below.slipped
+
+
+def test_snapshot_restore_reproduces_a_trial_exactly(grippers_dir):
+    d = Disturbance(force_n=(0.0, 30.0, -60.0))
+    with _hand() as b:
+        _, snap = settled_hold(b, 30.0, 1.0)
+        assert snap is not None
+        a = run_disturbance(b, snap, d)
+        pose_a = b.object_pose_in_hand()
+        b.restore(snap)
+        b.apply_pulse(np.array(d.force_n))
+        b.settle()
+        pose_b = b.object_pose_in_hand()
+        fresh = run_trial(b, 30.0, 1.0, d)
+        pose_fresh = b.object_pose_in_hand()
+    assert np.array_equal(pose_a.position, pose_b.position) and np.array_equal(pose_a.quaternion, pose_b.quaternion)
+    assert np.array_equal(pose_fresh.position, pose_a.position)
+    assert fresh.displacement_m == a.displacement_m and fresh.rotation_deg == a.rotation_deg
+
+
+def test_object_shot_through_the_hand_is_invalid_not_a_slip(grippers_dir):
+    """A 100 kN pulse for 8 ms moves the box faster than any physical pulse explains: invalid, never a slip."""
+    with _hand() as b:
+        _, snap = settled_hold(b, 30.0, 1.0)
+        r = run_disturbance(b, snap, Disturbance(force_n=(1e5, 0.0, 0.0)))
+    assert not r.valid and r.slipped is None and r.invalid_reasons
