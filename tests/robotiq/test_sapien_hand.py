@@ -121,3 +121,20 @@ def test_object_shot_through_the_hand_is_invalid_not_a_slip(grippers_dir):
         _, snap = settled_hold(b, 30.0, 1.0)
         r = run_disturbance(b, snap, Disturbance(force_n=(1e5, 0.0, 0.0)))
     assert not r.valid and r.slipped is None and r.invalid_reasons
+
+
+def test_pads_close_no_faster_than_the_speed_limit(grippers_dir):
+    """The driver turns at the limit over the largest pad speed per radian of the stroke (0.0571 m/rad), so the
+    pads never exceed the limit; near the open end they are slower (measured 0.079-0.085 m/s at 0.1 m/s)."""
+    with _hand() as b:
+        b.set_command(5.0)
+        closing = b.placement.closing
+        speeds = []
+        for _ in range(3):
+            before = b._engine_fingertips()
+            b.advance(0.02)
+            moved = np.einsum("ij,ij->i", b._engine_fingertips() - before, closing)
+            speeds.append(moved / 0.02)
+    v = b.config.closing_speed_m_s
+    assert np.all(np.array(speeds) <= v * 1.005), speeds
+    assert np.all(np.array(speeds) >= 0.7 * v), speeds  # and it does close, near the limit
