@@ -52,12 +52,12 @@ def test_linkage_stays_closed_and_pads_parallel_while_squeezing(grippers_dir):
 
 @pytest.mark.parametrize("force_n", [20.0, 40.0])
 def test_calibration_reads_back_at_the_pads(grippers_dir, force_n):
-    """A requested pad force reaches each pad within 3 % (measured 1.4 % at 20 N on the 60 mm box)."""
+    """A requested pad force reaches each pad within 1.5 % (measured -0.3 to -0.4 % at 20-100 N on the 60 mm box)."""
     with _hand() as b:
         b.set_grip_force(force_n)
         b.advance(b.config.close_s + 0.2)
         pads = b.pad_forces()
-    assert np.all(np.abs(pads - force_n) <= 0.03 * force_n), pads
+    assert np.all(np.abs(pads - force_n) <= 0.015 * force_n), pads
 
 
 def test_conformance_box_is_squeezed_by_the_inner_knuckles_not_the_pads(grippers_dir):

@@ -128,9 +128,6 @@ class SapienRobotiqBackend(RobotiqHand, SapienBackend):
     settings: SapienRobotiqSettings
     command_unit: ClassVar[str] = "N m at finger_joint"
     calibration_commands: ClassVar[tuple[float, ...]] = (0.25, 1.0, 2.5, 5.0, 10.0)
-    #: the calibration blocks are 5 cm tall: on 6 cm blocks the inner knuckles meet the top edges first at
-    #: widths >= 40 mm (pads 0 N, measured), so the pads' transmission could not be read there
-    calibration_block_height_m: ClassVar[float] = 0.05
 
     @classmethod
     def default_settings(cls) -> SapienRobotiqSettings:
