@@ -1,33 +1,42 @@
-"""The articulated Robotiq 2F-85 in SAPIEN 3 (PhysX 5, CPU), built from the URDF, on the parametric hand's slides.
+"""The articulated Robotiq grippers in SAPIEN 3 (PhysX 5, CPU), built from their URDFs, on the parametric slides.
 
 The object, the three position-driven slides (x, y, z) and the exact snapshot/restore (rebuild and replay the
 command log) are the parent `SapienBackend`'s; only the hand differs. The URDF base link hangs from the last
 slide by a fixed joint at the placement's base pose; links joined by fixed URDF joints are merged into one
-PhysX link (PhysX tendons cannot span a fixed joint), with their collision shapes and inertias combined.
+PhysX link (PhysX tendons cannot span a fixed joint), with their collision shapes and inertias combined. Every
+hand link collides with the object (convex collision meshes, as shipped), never with the other hand links.
 
-How the linkage is closed (measured, see docs/robotiq/sapien.md):
+Robotiq 2F-85: how the linkage is closed (measured, see docs/robotiq/sapien.md):
 - The URDF has no loop: `finger_joint` drives the left outer knuckle; the right outer knuckle and both inner
   knuckles mimic it (x 1) and the inner fingers counter-rotate (x -1). SAPIEN 3.0.3 (PhysX 5.3.1) has no
   mimic joint; its URDF loader turns <mimic> into PhysX fixed tendons but silently skips the inner fingers
   (their parent is a fixed-joint child). Sibling tendons (right outer knuckle = finger_joint) transmit
-  torque exactly (pad force within 0.5 % of the rigid lever). A parent-child tendon (inner finger =
-  -finger_joint) does not: squeezing a rigid block with 1 N m gave 50-18 500 N at the pad depending on the
-  tendon stiffness, instead of 22 N.
+  torque exactly. A parent-child tendon (inner finger = -finger_joint) does not: squeezing a rigid block with
+  1 N m gave 50-18 500 N at the pad depending on the tendon stiffness, instead of 22 N.
 - So each side's four-bar is closed as in the real gripper (and the MJCF's `connect` equality): a PhysX D6
   joint pins the inner knuckle's far pivot to the inner finger (translations locked, rotations free). The
   inner knuckles and inner fingers are then passive; the only tendon couples the right outer knuckle to
-  `finger_joint` (the gripper's single actuator). Measured: pad force = torque / (pad speed per rad),
-  9.67 N per N m at 60 mm on a free block (virtual work: 9.71), linear in the torque.
+  `finger_joint` (the gripper's single actuator). Measured: pad force = torque / (2 x pad speed per rad) to
+  within 0.07 % at every width of the calibration.
 
-Actuation: `finger_joint` has a velocity drive whose torque is capped at the command (N m): it closes at the
-pads' speed limit and, once the pads press, pushes with exactly the command (as the parametric fingers do with
-force). `command_unit` "N m at finger_joint"; the shipped calibration maps pad force to it.
+Robotiq 3-Finger: each finger's `joint_1` is driven by the command; `joint_2`, `joint_3` and the two scissor
+joints are held by stiff position drives at the placement's start values (a fully actuated stand-in for the
+real underactuated finger, as the placement assumes). The fingers have their own motors: no coupling.
 
-Inertials: the URDF's finger links have their <inertial> blocks commented out upstream (PyBullet would take
-1 kg each). We use those commented-out CAD values (8.5 g outer knuckle, 22.6 g outer finger, 10.4 g inner
-finger, 27.1 g inner knuckle), the base link's own (0.227 kg) and, for the pad box (none upstream), the MJCF
-pad's 3.5 g as a uniform box. Every revolute joint gets `armature_kg_m2` (the MJCF uses 0.001-0.005): without
-it the gram-scale links made the first contact impulse fling a free block.
+Actuation: each driven joint has a velocity drive whose torque is capped at the command (N m): it closes at
+the pads' speed limit and, once the pads press, pushes with exactly the command (as the parametric fingers do
+with force). The shipped calibration maps pad force to it.
+
+Inertials:
+- 2F-85: the finger links' <inertial> blocks are commented out upstream (PyBullet would take 1 kg each). We use
+  those commented-out CAD values (8.5 g outer knuckle, 22.6 g outer finger, 10.4 g inner finger, 27.1 g inner
+  knuckle), the base link's own (0.227 kg) and, for the pad box (none upstream), the MJCF pad's 3.5 g as a
+  uniform box.
+- 3-Finger: the URDF's masses (0.05/0.15/0.15/0.05 kg per phalanx), with inertia tensors of the convex
+  collision meshes at uniform density instead of the upstream tensors (e.g. 0.0128 kg m^2 for a 0.15 kg, 10 cm
+  phalanx: a 1 m rod). The palm takes the 1.3 kg <inertial> that upstream placed outside any <link>.
+- Every revolute joint gets `armature_kg_m2` (the MJCF uses 0.001-0.005): without it the gram-scale 2F-85
+  links made the first contact impulse fling a free block.
 """
 
 from __future__ import annotations
@@ -44,11 +53,13 @@ from pydantic import Field
 from advgrasp_xsim.backends.base import FingerContact
 from advgrasp_xsim.backends.robotiq.hand import RobotiqHand
 from advgrasp_xsim.backends.robotiq.kinematics import UrdfKinematics
-from advgrasp_xsim.backends.sapien import (_FINGER_GROUP, _OBJECT_GROUP, SapienBackend, SapienSettings, _wxyz,
-                                           physx, sapien)
+from advgrasp_xsim.backends.robotiq.placement import HandPlacement
+from advgrasp_xsim.backends.sapien import (_FINGER_GROUP, _HAND_RANGE_M, _OBJECT_GROUP, _SLIDE_ROTATIONS,
+                                           SapienBackend, SapienSettings, _wxyz, physx, sapien)
 from advgrasp_xsim.errors import UserError
 
-#: Upstream's commented-out CAD inertials (link name suffix -> CoM (m), mass (kg), ixx ixy ixz iyy iyz izz (kg m^2)).
+#: Upstream's commented-out CAD inertials of the 2F-85 (link name suffix -> CoM (m), mass (kg), ixx ixy ixz iyy
+#: iyz izz (kg m^2)).
 _CAD_INERTIALS: dict[str, tuple[tuple[float, float, float], float, tuple[float, ...]]] = {
     "outer_knuckle": ((-0.0002, 0.0199435877845359, 0.0292245259211331), 0.00853198276973456,
                       (2.89328108496468e-06, -1.57935047237397e-19, -1.93980378593255e-19, 1.86719750325683e-06,
@@ -63,9 +74,11 @@ _CAD_INERTIALS: dict[str, tuple[tuple[float, float, float], float, tuple[float, 
                       (2.61910379223783e-05, -2.43616858946494e-07, -6.37789906117123e-09, 2.8270243746167e-06,
                        -5.37200748039765e-07, 2.83695868220296e-05)),
 }
-#: The pad box has no inertial upstream: the MJCF pad's mass, as a uniform box.
+#: The 2F-85 pad box has no inertial upstream: the MJCF pad's mass, as a uniform box.
 _PAD_MASS_KG = 0.0035
-#: Pad speed per driver radian is sampled at this many angles over the joint range to cap the closing speed.
+#: The 3-Finger palm's <inertial>, which upstream's URDF places outside any <link> (parsers ignore it).
+_PALM_3F = (1.3, np.array([[0.006012, 0.000079, -0.00024], [0.000079, 0.012892, 0.0], [-0.00024, 0.0, 0.002435]]))
+#: Pad speed per driven-joint radian is sampled at this many angles to cap the closing speed.
 _SPEED_SAMPLES = 33
 
 
@@ -74,11 +87,14 @@ class SapienRobotiqSettings(SapienSettings):
 
     armature_kg_m2: float = Field(1e-3, ge=0, description="armature of every revolute joint of the hand; "
                                                           "0 lets the first contact impulse fling a free block")
-    mimic_stiffness_n_m_rad: float = Field(1e4, gt=0, description="stiffness of the fixed tendon that makes the "
-                                                                  "right outer knuckle follow finger_joint")
-    mimic_damping_n_m_s_rad: float = Field(0.0, ge=0, description="damping of that tendon")
-    driver_saturation: float = Field(0.01, gt=0, le=1, description="the finger_joint velocity drive reaches the "
+    mimic_stiffness_n_m_rad: float = Field(1e4, gt=0, description="2F-85: stiffness of the fixed tendon that "
+                                                                  "makes the right outer knuckle follow finger_joint")
+    mimic_damping_n_m_s_rad: float = Field(0.0, ge=0, description="2F-85: damping of that tendon")
+    driver_saturation: float = Field(0.01, gt=0, le=1, description="a driven joint's velocity drive reaches the "
                                                                    "command torque this fraction below its speed")
+    hold_stiffness_n_m_rad: float = Field(1e4, gt=0, description="3-Finger: position drives holding joint_2, "
+                                                                 "joint_3 and the scissor joints")
+    hold_damping_n_m_s_rad: float = Field(10.0, ge=0, description="3-Finger: damping of those drives")
 
 
 @dataclass(frozen=True)
@@ -98,19 +114,19 @@ def _urdf(path: Path):  # noqa: ANN202 - yourdfpy.URDF
 
 
 @lru_cache(maxsize=32)
-def _hull_vertices(path: str, scale: tuple[float, float, float]) -> np.ndarray:
-    """Vertices of the convex hull of a collision mesh (PhysX dynamic links take convex shapes only)."""
+def _hull(path: str, scale: tuple[float, float, float]) -> trimesh.Trimesh:
+    """Convex hull of a collision mesh (PhysX dynamic links take convex shapes only; the Robotiq meshes are
+    convex already: hull volume = mesh volume)."""
     m = trimesh.load(path, force="mesh", process=False)
     m.apply_scale(np.asarray(scale, dtype=float))
-    return np.ascontiguousarray(m.convex_hull.vertices, dtype=np.float32)
+    return m.convex_hull
 
 
-def _inertial(name: str) -> tuple[float, np.ndarray, np.ndarray]:
-    """Mass (kg), CoM (m) and inertia tensor about the CoM (kg m^2) of a 2F-85 link, in the link frame."""
+def _cad_inertial(name: str) -> tuple[float, np.ndarray, np.ndarray] | None:
     for suffix, (com, mass, (ixx, ixy, ixz, iyy, iyz, izz)) in _CAD_INERTIALS.items():
         if name.endswith(suffix):
             return mass, np.asarray(com), np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-    raise KeyError(name)
+    return None
 
 
 def _box_tensor(mass: float, size: np.ndarray) -> np.ndarray:
@@ -122,11 +138,22 @@ def _pose(T: np.ndarray) -> Any:
     return sapien.Pose(T[:3, 3].tolist(), _wxyz(T[:3, :3]))
 
 
+def _axis_frame(axis: np.ndarray) -> np.ndarray:
+    """4x4 rotation whose x axis is `axis` (PhysX revolute joints turn about the joint frame's x)."""
+    x = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+    helper = np.array([0.0, 0.0, 1.0]) if abs(x[2]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    y = np.cross(helper, x)
+    y /= np.linalg.norm(y)
+    T = np.eye(4)
+    T[:3, :3] = np.column_stack([x, y, np.cross(x, y)])
+    return T
+
+
 class SapienRobotiqBackend(RobotiqHand, SapienBackend):
-    """Grasp trials in SAPIEN with the articulated Robotiq 2F-85 (URDF) instead of the parametric fingertips."""
+    """Grasp trials in SAPIEN with the articulated Robotiq 2F-85 or 3-Finger instead of the parametric fingertips."""
 
     settings: SapienRobotiqSettings
-    command_unit: ClassVar[str] = "N m at finger_joint"
+    command_unit: ClassVar[str] = "N m at each driven joint (2F-85: finger_joint; 3-Finger: every joint_1)"
     calibration_commands: ClassVar[tuple[float, ...]] = (0.25, 1.0, 2.5, 5.0, 10.0)
 
     @classmethod
@@ -138,29 +165,71 @@ class SapienRobotiqBackend(RobotiqHand, SapienBackend):
         p = self.placement
         if p is None:
             raise RuntimeError("the robotiq hand is placed by setup() before it is built")
-        if p.model.key != "robotiq_2f85":
-            raise UserError(f"the SAPIEN robotiq backend builds the Robotiq 2F-85 only, not {p.model.key}")
-        self._omega_rad_s_per_m_s = 1.0 / self._max_pad_speed(p)
+        self._kin = UrdfKinematics(p.model)
+        self._drivers = [f"{f}_joint_1" for f in ("finger_1", "finger_2", "finger_middle")] \
+            if p.model.key == "robotiq_3f" else [p.model.actuated[0]]
+        self._omega_per_speed = [1.0 / v for v in self._max_pad_speeds(p)]
+        # model finger k reports as grasp finger grasp_finger[k]: out = value[self._to_grasp]
+        self._to_grasp = np.argsort(np.asarray(p.grasp_finger))
         self._command_key: tuple[float, float] | None = None
         super()._engine_build(obj, gripper, pieces, cm)
 
-    @staticmethod
-    def _max_pad_speed(p) -> float:  # noqa: ANN001 - HandPlacement
-        """Largest pad closing speed per driver radian (m/rad) over the stroke: caps the closing speed."""
-        kin = UrdfKinematics(p.model)
-        driver = p.model.actuated[0]
-        lo, hi = kin.joint_limits[driver]
-        qs = np.linspace(lo, hi, _SPEED_SAMPLES)
-        sep = np.array([float(np.linalg.norm(np.diff(kin.pad_faces(kin.configure({driver: q})).centres_m, axis=0)))
-                        for q in qs])
-        return float(np.max(np.abs(np.diff(sep) / np.diff(qs)))) / 2.0
+    def _max_pad_speeds(self, p: HandPlacement) -> list[float]:
+        """Per driven joint: the largest pad closing speed per radian (m/rad) over its range, the rest of the hand
+        at the start configuration; the drive's angular speed is the speed limit over it."""
+        kin, out = self._kin, []
+        if p.model.key == "robotiq_2f85":
+            driver = self._drivers[0]
+            qs = np.linspace(*kin.joint_limits[driver], _SPEED_SAMPLES)
+            sep = np.array([float(np.linalg.norm(np.diff(kin.pad_faces(kin.configure({driver: q})).centres_m, axis=0)))
+                            for q in qs])
+            return [float(np.max(np.abs(np.diff(sep) / np.diff(qs)))) / 2.0]
+        for k, driver in enumerate(self._drivers):
+            qs = np.linspace(*kin.joint_limits[driver], _SPEED_SAMPLES)
+            faces = [kin.pad_faces({**p.joints_start, driver: q}) for q in qs]
+            c = np.array([f.centres_m[k] for f in faces])
+            n = np.array([f.normals[k] for f in faces])
+            along = np.einsum("ij,ij->i", np.diff(c, axis=0), 0.5 * (n[1:] + n[:-1]))
+            out.append(float(np.max(np.abs(along / np.diff(qs)))))
+        return out
 
     def _build_scene(self) -> None:
         super()._build_scene()
         self._command_key = None
 
+    def _link_inertial(self, urdf, name: str, model) -> tuple[float, np.ndarray, np.ndarray] | None:  # noqa: ANN001
+        """Mass (kg), CoM (m) and inertia about the CoM (kg m^2) of a URDF link in its frame (module docstring)."""
+        link = urdf.link_map[name]
+        if model.key == "robotiq_2f85":
+            if name in model.pad_links:
+                box = np.asarray(link.collisions[0].geometry.box.size, dtype=float)
+                return _PAD_MASS_KG, np.zeros(3), _box_tensor(_PAD_MASS_KG, box)
+            cad = _cad_inertial(name)
+            if cad is not None:
+                return cad
+        elif name == model.base_link:
+            return _PALM_3F[0], np.zeros(3), _PALM_3F[1]
+        if link.inertial is None:
+            return None
+        mass = float(link.inertial.mass)
+        if model.key == "robotiq_3f" and link.collisions and link.collisions[0].geometry.mesh is not None:
+            hull = self._collision_hull(model, link.collisions[0])
+            origin = np.asarray(link.collisions[0].origin if link.collisions[0].origin is not None else np.eye(4))
+            hull = hull.copy().apply_transform(origin)
+            tensor = np.asarray(hull.moment_inertia, dtype=float) * (mass / hull.mass)
+            return mass, np.asarray(hull.center_mass, dtype=float), tensor
+        origin = np.asarray(link.inertial.origin if link.inertial.origin is not None else np.eye(4), dtype=float)
+        tensor = origin[:3, :3] @ np.asarray(link.inertial.inertia, dtype=float) @ origin[:3, :3].T
+        return mass, origin[:3, 3], tensor
+
+    @staticmethod
+    def _collision_hull(model, collision) -> trimesh.Trimesh:  # noqa: ANN001
+        g = collision.geometry.mesh
+        scale = tuple(float(x) for x in (g.scale if g.scale is not None else (1, 1, 1)))
+        return _hull(str(model.urdf.parent / g.filename), scale)
+
     def _build_hand(self) -> None:
-        """Slides as the parametric hand's, then the URDF tree (fixed joints merged), tendon and loop closures."""
+        """Slides as the parametric hand's, the URDF tree (fixed joints merged), then the model's actuation."""
         s, g = self.settings, self._gripper
         p = self.placement
         assert p is not None
@@ -192,12 +261,12 @@ class SapienRobotiqBackend(RobotiqHand, SapienBackend):
             else:
                 where[name] = _UrdfLink(name, np.eye(4))
         bodies = [n for n in order if where[n].body == n]
-        root_dir = model.urdf.parent
         material = self._material
         comps: dict[str, Any] = {}
         self._urdf_where = where
         self._shape_owner: dict[int, str] = {}
         self._shape_refs: list[Any] = []  # keeps the Python wrappers alive: contacts then return the same objects
+        twist = self._cm.gamma / self._cm.mu if s.torsion == "min_patch_radius" else 0.0
         for b in bodies:
             j = by_child.get(b)
             link = physx.PhysxArticulationLinkComponent(slides[-1] if j is None else comps[where[j.parent].body])
@@ -212,30 +281,22 @@ class SapienRobotiqBackend(RobotiqHand, SapienBackend):
                     if geo.box is not None:
                         shape = physx.PhysxCollisionShapeBox((np.asarray(geo.box.size) / 2).tolist(), material)
                     elif geo.mesh is not None:
-                        scale = tuple(float(x) for x in (geo.mesh.scale if geo.mesh.scale is not None else (1, 1, 1)))
-                        shape = physx.PhysxCollisionShapeConvexMesh(
-                            _hull_vertices(str(root_dir / geo.mesh.filename), scale), [1.0, 1.0, 1.0], material)
-                    else:  # pragma: no cover - the 2F-85 has boxes and meshes only
+                        verts = np.ascontiguousarray(self._collision_hull(model, c).vertices, dtype=np.float32)
+                        shape = physx.PhysxCollisionShapeConvexMesh(verts, [1.0, 1.0, 1.0], material)
+                    else:  # pragma: no cover - the Robotiq models have boxes and meshes only
                         raise UserError(f"{model.urdf}: link {name} has a collision shape SAPIEN's hand cannot build")
                     shape.set_local_pose(_pose(T @ origin))
                     self._shape_setup(shape, _FINGER_GROUP, _OBJECT_GROUP)
                     # as the parametric pads: twisting friction gamma*f_n on single-anchor patches (docs/ENGINES.md)
                     shape.set_patch_radius(0.0)
-                    shape.set_min_patch_radius(self._cm.gamma / self._cm.mu if s.torsion == "min_patch_radius" else 0.0)
+                    shape.set_min_patch_radius(twist)
                     link.attach(shape)
                     self._shape_owner[id(shape)] = name
                     self._shape_refs.append(shape)
-                if name in model.pad_links:
-                    box = np.asarray(urdf.link_map[name].collisions[0].geometry.box.size, dtype=float)
-                    mass, com, tensor = _PAD_MASS_KG, np.zeros(3), _box_tensor(_PAD_MASS_KG, box)
-                elif name == model.base_link:
-                    inertial = urdf.link_map[name].inertial
-                    mass = float(inertial.mass)
-                    com = np.asarray(inertial.origin, dtype=float)[:3, 3]
-                    tensor = np.asarray(inertial.inertia, dtype=float)
-                else:
-                    mass, com, tensor = _inertial(name)
-                parts.append((mass, T[:3, :3] @ com + T[:3, 3], T[:3, :3] @ tensor @ T[:3, :3].T))
+                inertial = self._link_inertial(urdf, name, model)
+                if inertial is not None:
+                    mass, com, tensor = inertial
+                    parts.append((mass, T[:3, :3] @ com + T[:3, 3], T[:3, :3] @ tensor @ T[:3, :3].T))
             total = sum(m for m, _, _ in parts)
             centre = sum(m * c for m, c, _ in parts) / total
             inertia = sum(I + m * (float(d @ d) * np.eye(3) - np.outer(d, d))
@@ -245,7 +306,7 @@ class SapienRobotiqBackend(RobotiqHand, SapienBackend):
                 evecs[:, 0] = -evecs[:, 0]
             link.set_mass(total)
             link.set_cmass_local_pose(sapien.Pose(centre.tolist(), _wxyz(evecs)))
-            link.set_inertia(evals.tolist())
+            link.set_inertia(np.maximum(evals, 1e-9).tolist())
             comps[b] = link
 
         links = [root, *slides, *[comps[b] for b in bodies]]
@@ -258,33 +319,30 @@ class SapienRobotiqBackend(RobotiqHand, SapienBackend):
             e.add_component(link)
             entities.append(e)
         root.joint.type = "fixed"
-        from advgrasp_xsim.backends.sapien import _HAND_RANGE_M, _SLIDE_ROTATIONS
-
-        for link, rot in zip(slides, _SLIDE_ROTATIONS):
+        for k, (link, rot) in enumerate(zip(slides, _SLIDE_ROTATIONS)):
             q = _wxyz(rot)
             link.joint.type = "prismatic"
             link.joint.pose_in_parent = sapien.Pose([0.0, 0.0, 0.0], q)
             link.joint.pose_in_child = sapien.Pose([0.0, 0.0, 0.0], q)
             link.joint.limit = [[-_HAND_RANGE_M, _HAND_RANGE_M]]
+            link.joint.set_name(f"slide_{'xyz'[k]}")
         base = comps[model.base_link]
         base.joint.type = "fixed"
         base.joint.pose_in_parent = _pose(p.base_matrix())
         base.joint.pose_in_child = sapien.Pose()
         for b in bodies[1:]:
             j = by_child[b]
-            if not np.allclose(np.abs(np.asarray(j.axis, dtype=float)), [1.0, 0.0, 0.0]):
-                raise UserError(f"{model.urdf}: joint {j.name} does not turn about its frame's x axis")
+            if j.type not in ("revolute", "continuous"):
+                raise UserError(f"{model.urdf}: joint {j.name} is {j.type}; the SAPIEN hand builds revolute joints")
             link = comps[b]
-            link.joint.type = j.type if j.type != "continuous" else "revolute"
-            flip = np.eye(4)
-            if float(np.asarray(j.axis)[0]) < 0:  # PhysX turns about +x: flip the frame for a -x axis
-                flip[:3, :3] = np.diag([-1.0, -1.0, 1.0])
-            link.joint.pose_in_parent = _pose(where[j.parent].in_body @ np.asarray(j.origin, dtype=float) @ flip)
-            link.joint.pose_in_child = _pose(flip)
-            if j.mimic is None:
-                link.joint.limit = [[float(j.limit.lower), float(j.limit.upper)]]
-            else:  # the URDF's limits on the -1 mimics contradict their multiplier; the linkage bounds them
+            link.joint.type = "revolute"
+            frame = _axis_frame(np.asarray(j.axis, dtype=float))
+            link.joint.pose_in_parent = _pose(where[j.parent].in_body @ np.asarray(j.origin, dtype=float) @ frame)
+            link.joint.pose_in_child = _pose(frame)
+            if j.name in model.mimic:  # the URDF's limits on the -1 mimics contradict their multiplier
                 link.joint.limit = [[-np.pi, np.pi]]
+            else:
+                link.joint.limit = [[float(j.limit.lower), float(j.limit.upper)]]
             link.joint.set_armature([s.armature_kg_m2])
             link.joint.set_name(j.name)
         for e in entities:
@@ -297,96 +355,81 @@ class SapienRobotiqBackend(RobotiqHand, SapienBackend):
             link.joint.set_drive_properties(s.hand_stiffness_n_m, s.hand_damping_n_s_m, 1e9, "force")
             link.joint.set_drive_target(0.0)
             link.joint.set_drive_velocity_target(0.0)
-        for k, link in enumerate(slides):
-            link.joint.set_name(f"slide_{'xyz'[k]}")
 
-        # the single actuator couples both fingers: the right outer knuckle follows finger_joint (sibling tendon)
-        driver = model.actuated[0]
-        drv_link = comps[urdf.joint_map[driver].child]
-        for jn, (mdriver, mult, offset) in model.mimic.items():
-            j = urdf.joint_map[jn]
-            if mdriver != driver or j.parent != urdf.joint_map[driver].parent or jn.endswith("inner_knuckle_joint"):
-                continue  # inner knuckles and inner fingers: closed by the four-bar below
-            art.create_fixed_tendon([drv_link.parent, drv_link, comps[j.child]], [0.0, -mult, 1.0],
-                                    [0.0, -1.0 / mult, 1.0], rest_length=offset,
-                                    stiffness=s.mimic_stiffness_n_m_rad, damping=s.mimic_damping_n_m_s_rad)
-        self._loops = self._close_four_bars(urdf, model, comps, entities, links)
+        if model.key == "robotiq_2f85":
+            self._couple_2f85(urdf, model, comps, art)
+            self._close_four_bars(urdf, model, comps)
+        else:
+            for jn, v in p.joints_start.items():  # 3-Finger: everything but joint_1 held where the placement put it
+                if jn not in self._drivers:
+                    joint = comps[urdf.joint_map[jn].child].joint
+                    joint.set_drive_properties(s.hold_stiffness_n_m_rad, s.hold_damping_n_m_s_rad, 1e9, "force")
+                    joint.set_drive_target(float(v))
+                    joint.set_drive_velocity_target(0.0)
 
         self._art, self._links, self._slides = art, links, slides
         self._fingers = [comps[where[pad].body] for pad in model.pad_links]  # the links carrying the pads
         self._slide_joints = [link.joint for link in slides]
         names = [jt.get_name() for jt in art.get_active_joints()]
         self._finger_dofs = np.array([], dtype=int)
-        self._driver_joint = drv_link.joint
-        self._driver_dof = names.index(driver)
+        self._driver_joints = [comps[urdf.joint_map[d].child].joint for d in self._drivers]
+        self._driver_dofs = [names.index(d) for d in self._drivers]
+        self._joint_names = names
         qpos = np.zeros(len(names), dtype=np.float32)
         for jn, v in p.joints_start.items():
             if jn in names:
                 qpos[names.index(jn)] = v
         art.set_qpos(qpos)
-        self._pad_faces_in_body = [self._face_in_body(urdf, pad) for pad in model.pad_links]
         self._pad_bodies = [comps[where[pad].body] for pad in model.pad_links]
-        self._finger_of = {n: i for i, f in enumerate(model.finger_links) for n in f}
+        self._pad_faces_in_body = [(where[pad].in_body @ np.r_[self._kin.pad_face_local(pad)[0], 1.0])[:3]
+                                   for pad in model.pad_links]
+        grasp_finger = np.asarray(p.grasp_finger)
+        self._finger_of = {n: int(grasp_finger[i]) for i, f in enumerate(model.finger_links) for n in f}
         self._pads = set(model.pad_links)
         self._palm = set(model.palm_links)
 
-    def _face_in_body(self, urdf, pad: str) -> np.ndarray:  # noqa: ANN001
-        """The pad's front-face centre in its body's frame: the box face that looks at the other pad at start."""
-        p = self.placement
-        assert p is not None
-        col = urdf.link_map[pad].collisions[0]
-        box = np.asarray(col.geometry.box.size, dtype=float)
-        origin = np.asarray(col.origin if col.origin is not None else np.eye(4), dtype=float)
-        axis = int(np.argmin(box))
-        T = self._urdf_where[pad].in_body @ origin
-        kin = UrdfKinematics(p.model)
-        T_base = kin.transforms(p.joints_start, [pad])[pad] @ origin
-        i = p.model.pad_links.index(pad)
-        face_base = (np.linalg.inv(p.base_matrix()) @ np.r_[p.pad_centres_m[i], 1.0])[:3]
-        local = (np.linalg.inv(T_base) @ np.r_[face_base, 1.0])[:3]  # = +-half thickness along `axis`
-        sign = 1.0 if local[axis] > 0 else -1.0
-        offset = np.zeros(3)
-        offset[axis] = sign * box[axis] / 2
-        return (T @ np.r_[offset, 1.0])[:3]
+    def _couple_2f85(self, urdf, model, comps, art) -> None:  # noqa: ANN001
+        """The single actuator couples both fingers: the right outer knuckle follows finger_joint (sibling tendon)."""
+        s = self.settings
+        driver = self._drivers[0]
+        drv_link = comps[urdf.joint_map[driver].child]
+        for jn, (mdriver, mult, offset) in model.mimic.items():
+            j = urdf.joint_map[jn]
+            if mdriver != driver or j.parent != urdf.joint_map[driver].parent or jn.endswith("inner_knuckle_joint"):
+                continue  # inner knuckles and inner fingers: closed by the four-bars
+            art.create_fixed_tendon([drv_link.parent, drv_link, comps[j.child]], [0.0, -mult, 1.0],
+                                    [0.0, -1.0 / mult, 1.0], rest_length=offset,
+                                    stiffness=s.mimic_stiffness_n_m_rad, damping=s.mimic_damping_n_m_s_rad)
 
-    def _close_four_bars(self, urdf, model, comps, entities, links) -> list[Any]:  # noqa: ANN001
+    def _close_four_bars(self, urdf, model, comps) -> None:  # noqa: ANN001
         """Pin each inner knuckle's far pivot to its inner finger (PhysX D6: translations locked, rotations free).
 
         The pivot on the knuckle is where the outer finger carries the inner finger's joint (the parallelogram's
         equal side); on the inner finger it is the same world point at the open hand (all joints 0).
         """
-        kin = UrdfKinematics(model)
-        driver = model.actuated[0]
-        open_cfg = kin.configure({driver: 0.0})
-        loops = []
+        kin = self._kin
+        open_cfg = kin.configure({self._drivers[0]: 0.0})
         for side in ("left", "right"):
             knuckle, finger = f"{side}_inner_knuckle", f"{side}_inner_finger"
             outer = urdf.joint_map[f"{side}_outer_finger_joint"]
             inner = urdf.joint_map[f"{side}_inner_finger_joint"]
-            if knuckle not in urdf.link_map or finger not in urdf.link_map:
-                raise UserError(f"{model.urdf}: no {knuckle}/{finger} to close the four-bar")
             pivot = (np.asarray(outer.origin, dtype=float) @ np.asarray(inner.origin, dtype=float))[:3, 3]
             T = kin.transforms(open_cfg, [knuckle, finger])
-            world = T[knuckle] @ np.r_[pivot, 1.0]
-            on_finger = (np.linalg.inv(T[finger]) @ world)[:3]
+            on_finger = (np.linalg.inv(T[finger]) @ (T[knuckle] @ np.r_[pivot, 1.0]))[:3]
             kb, fb = self._urdf_where[knuckle], self._urdf_where[finger]
-            a = (kb.in_body @ np.r_[pivot, 1.0])[:3]
-            c = (fb.in_body @ np.r_[on_finger, 1.0])[:3]
             drive = physx.PhysxDriveComponent(comps[fb.body])
             drive.parent = comps[kb.body]
-            drive.pose_in_parent = sapien.Pose(a.tolist())
-            drive.pose_in_child = sapien.Pose(c.tolist())
+            drive.pose_in_parent = sapien.Pose((kb.in_body @ np.r_[pivot, 1.0])[:3].tolist())
+            drive.pose_in_child = sapien.Pose((fb.in_body @ np.r_[on_finger, 1.0])[:3].tolist())
             drive.set_limit_x(0.0, 0.0)
             drive.set_limit_y(0.0, 0.0)
             drive.set_limit_z(0.0, 0.0)
             comps[fb.body].entity.add_component(drive)
-            loops.append(drive)
-        return loops
 
     # ---- commands -----------------------------------------------------------------------------------------
     def _engine_set_command(self, command: float, closing_speed_m_s: float) -> None:
         if not np.isfinite(command) or command < 0:
-            raise UserError(f"the 2F-85 command is a torque >= 0 (N m), got {command}")
+            raise UserError(f"the Robotiq command is a torque >= 0 (N m), got {command}")
         key = (float(command), float(closing_speed_m_s))
         if key != self._command_key:  # unchanged: not re-applied (a restore must not disturb the state)
             self._command_key = key
@@ -395,10 +438,10 @@ class SapienRobotiqBackend(RobotiqHand, SapienBackend):
     def _apply(self, cmd: tuple[Any, ...]) -> None:
         if cmd[0] == "command":
             _, torque, speed = cmd
-            omega = speed * self._omega_rad_s_per_m_s
-            damping = torque / (self.settings.driver_saturation * omega)
-            self._driver_joint.set_drive_properties(0.0, damping, torque, "force")
-            self._driver_joint.set_drive_velocity_target(omega)
+            for joint, per in zip(self._driver_joints, self._omega_per_speed):
+                omega = speed * per
+                joint.set_drive_properties(0.0, torque / (self.settings.driver_saturation * omega), torque, "force")
+                joint.set_drive_velocity_target(omega)
         else:
             super()._apply(cmd)
 
@@ -409,15 +452,16 @@ class SapienRobotiqBackend(RobotiqHand, SapienBackend):
                 self._command_key = (cmd[1], cmd[2])
 
     def _engine_set_coupling(self, coupled: bool) -> None:
-        """One actuator: the linkage and the tendon couple the fingers at all times."""
+        """2F-85: the linkage and the tendon couple the fingers at all times; 3-Finger: one motor per finger."""
 
     # ---- observation --------------------------------------------------------------------------------------
     def _engine_fingertips(self) -> np.ndarray:
-        return np.array([(b.entity.pose.to_transformation_matrix() @ np.r_[f, 1.0])[:3]
+        tips = np.array([(b.entity.pose.to_transformation_matrix() @ np.r_[f, 1.0])[:3]
                          for b, f in zip(self._pad_bodies, self._pad_faces_in_body)], dtype=float)
+        return tips[self._to_grasp]
 
     def _contact_sums(self) -> tuple[np.ndarray, np.ndarray, float, float]:
-        """Per finger: pad normal force (N) and deepest penetration of any of its links (m); palm force, depth."""
+        """Per grasp finger: pad normal force (N), deepest penetration of any of its links (m); palm force, depth."""
         n = len(self._pad_bodies)
         force, depth = np.zeros(n), np.zeros(n)
         palm_force, palm_depth = 0.0, 0.0
@@ -452,9 +496,14 @@ class SapienRobotiqBackend(RobotiqHand, SapienBackend):
         _, _, f, d = self._contact_sums()
         return FingerContact(normal_force_n=float(f), penetration_m=float(max(d, 0.0)))
 
+    def joint_positions(self) -> dict[str, float]:
+        """Every moving URDF joint of the hand now (rad), by its URDF name."""
+        q = np.asarray(self._art.get_qpos(), dtype=float)
+        return {n: float(v) for n, v in zip(self._joint_names, q) if not n.startswith("slide_")}
+
     def driver_angle(self) -> float:
-        """finger_joint now (rad)."""
-        return float(self._art.get_qpos()[self._driver_dof])
+        """The first driven joint now (rad): finger_joint on the 2F-85."""
+        return float(self._art.get_qpos()[self._driver_dofs[0]])
 
     def _coupling_stretch(self) -> float:
         return 0.0  # no parametric coupling tendons on this hand
