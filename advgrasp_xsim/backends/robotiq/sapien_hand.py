@@ -169,6 +169,7 @@ class SapienRobotiqBackend(RobotiqHand, SapienBackend):
         self._drivers = [f"{f}_joint_1" for f in ("finger_1", "finger_2", "finger_middle")] \
             if p.model.key == "robotiq_3f" else [p.model.actuated[0]]
         self._omega_per_speed = [1.0 / v for v in self._max_pad_speeds(p)]
+        self._torque_share = self._torque_shares(p)
         # model finger k reports as grasp finger grasp_finger[k]: out = value[self._to_grasp]
         self._to_grasp = np.argsort(np.asarray(p.grasp_finger))
         self._command_key: tuple[float, float] | None = None
@@ -192,6 +193,34 @@ class SapienRobotiqBackend(RobotiqHand, SapienBackend):
             along = np.einsum("ij,ij->i", np.diff(c, axis=0), 0.5 * (n[1:] + n[:-1]))
             out.append(float(np.max(np.abs(along / np.diff(qs)))))
         return out
+
+    def _torque_shares(self, p: HandPlacement) -> list[float]:
+        """Per driven joint, the fraction of the command it applies, so that the pads' forces balance.
+
+        2F-85: one actuator, 1. 3-Finger: equal torques would push a side-by-side grasp (fingers 1 and 2 against
+        the middle finger) toward the middle finger with the excess of one finger's force, closing it back open
+        (measured). Pad forces w_k F with sum_k w_k c_k = 0 (closing directions c_k, normal to the approach) and
+        max_k w_k = 1 balance: no pad pushes harder than the grip force, the others push what statics needs
+        (side by side: 0.5, 0.5, 1). Pad force per torque differs per finger (1 / pad speed per radian of
+        joint_1 at contact), so finger k applies w_k (J_k / mean J) of the command.
+        """
+        if p.model.key != "robotiq_3f":
+            return [1.0]
+        a = p.approach / np.linalg.norm(p.approach)
+        C = p.closing - np.outer(p.closing @ a, a)  # (finger, xyz), model finger order as placement.closing
+        # the balanced shares nearest to equal: ones projected onto {w : C^T w = 0}
+        w = np.ones(3) - C @ (np.linalg.pinv(C, rcond=1e-6) @ np.ones(3))
+        if np.min(w) <= 1e-6 * np.max(np.abs(w)):
+            w = np.ones(3)  # no pushing balance exists: equal shares (the object is then carried by friction)
+        w = w / np.max(w)
+        kin, jac = self._kin, []
+        for k, driver in enumerate(self._drivers):
+            q = p.joints_contact[driver]
+            f0 = kin.pad_faces({**p.joints_contact, driver: q - 1e-4})
+            f1 = kin.pad_faces({**p.joints_contact, driver: q + 1e-4})
+            jac.append(abs(float((f1.centres_m[k] - f0.centres_m[k]) @ f1.normals[k])) / 2e-4)
+        jac_arr = np.array(jac)
+        return (w * jac_arr / jac_arr.mean()).tolist()
 
     def _build_scene(self) -> None:
         super()._build_scene()
@@ -438,9 +467,9 @@ class SapienRobotiqBackend(RobotiqHand, SapienBackend):
     def _apply(self, cmd: tuple[Any, ...]) -> None:
         if cmd[0] == "command":
             _, torque, speed = cmd
-            for joint, per in zip(self._driver_joints, self._omega_per_speed):
-                omega = speed * per
-                joint.set_drive_properties(0.0, torque / (self.settings.driver_saturation * omega), torque, "force")
+            for joint, per, share in zip(self._driver_joints, self._omega_per_speed, self._torque_share):
+                omega, tau = speed * per, torque * share
+                joint.set_drive_properties(0.0, tau / (self.settings.driver_saturation * omega), tau, "force")
                 joint.set_drive_velocity_target(omega)
         else:
             super()._apply(cmd)
