@@ -105,17 +105,20 @@ def block_for(width_m: float, gripper: str):  # noqa: ANN201 - (RigidObject, Gra
     knuckles swing in below the pads: a block reaching 30 mm toward the palm from the pads' centres touches
     them at widths of 25 mm and more (coal, URDF collision meshes at the contact opening), so the pads would
     not carry the squeeze."""
-    from advgrasp_xsim.grasps import default_grasp
     from advgrasp_xsim.models import Grasp, ObjectSpec
     from advgrasp_xsim.objects import load_object
 
-    size = (width_m, 0.06, 0.03) if gripper == "two_finger" else (width_m, width_m, 0.06)
+    size = (width_m, 0.06, 0.03) if gripper == "two_finger" else (width_m, max(0.10, width_m + 0.04), 0.06)
     obj = load_object(ObjectSpec(source=f"builtin:box?size={size[0]:.6f},{size[1]:.6f},{size[2]:.6f}", mass=1.0))
     if gripper == "two_finger":
         c, half = obj.com, width_m / 2
         return obj, Grasp(gripper="two_finger", contacts=[(c[0] + half, c[1], c[2]), (c[0] - half, c[1], c[2])],
                           closing=[(-1.0, 0.0, 0.0), (1.0, 0.0, 0.0)], approach=(0.0, 0.0, -1.0))
-    return obj, default_grasp(obj, gripper)
+    from advgrasp_xsim.backends.robotiq.placement import side_by_side_three_finger_grasp
+
+    # the 3-Finger closes fingers 1 and 2 side by side against the middle finger: the default 120-degree grasp
+    # is refused by its placement, so the block is long enough (y) for two fingers on one face
+    return obj, side_by_side_three_finger_grasp(obj)
 
 
 def measure_transmission(engine: str, gripper: str = "two_finger", widths_m: tuple[float, ...] | None = None,
