@@ -108,7 +108,7 @@ def block_for(width_m: float, gripper: str):  # noqa: ANN201 - (RigidObject, Gra
     from advgrasp_xsim.models import Grasp, ObjectSpec
     from advgrasp_xsim.objects import load_object
 
-    size = (width_m, 0.06, 0.03) if gripper == "two_finger" else (width_m, max(0.10, width_m + 0.04), 0.06)
+    size = (width_m, 0.06, 0.03) if gripper == "two_finger" else (width_m, max(0.10, width_m + 0.04), 0.03)
     obj = load_object(ObjectSpec(source=f"builtin:box?size={size[0]:.6f},{size[1]:.6f},{size[2]:.6f}", mass=1.0))
     if gripper == "two_finger":
         c, half = obj.com, width_m / 2
@@ -117,7 +117,8 @@ def block_for(width_m: float, gripper: str):  # noqa: ANN201 - (RigidObject, Gra
     from advgrasp_xsim.backends.robotiq.placement import side_by_side_three_finger_grasp
 
     # the 3-Finger closes fingers 1 and 2 side by side against the middle finger: the default 120-degree grasp
-    # is refused by its placement, so the block is long enough (y) for two fingers on one face
+    # is refused by its placement, so the block is long enough (y) for two fingers on one face, and 0.03 m along
+    # the approach: 6 cm blocks met the medial phalanges (link_2) before the pads at 130 mm (SAPIEN, measured)
     return obj, side_by_side_three_finger_grasp(obj)
 
 
