@@ -138,3 +138,51 @@ def test_pads_close_no_faster_than_the_speed_limit(grippers_dir):
     v = b.config.closing_speed_m_s
     assert np.all(np.array(speeds) <= v * 1.005), speeds
     assert np.all(np.array(speeds) >= 0.7 * v), speeds  # and it does close, near the limit
+
+
+# ---- Robotiq 3-Finger ---------------------------------------------------------------------------------------
+def _hand_3f():
+    from advgrasp_xsim.backends.robotiq.placement import side_by_side_three_finger_grasp
+
+    obj = load_object(ObjectSpec(source="builtin:box", mass=1.0))
+    b = get_backend("sapien", gripper_model="robotiq")
+    b.setup(obj, side_by_side_three_finger_grasp(obj), CM, "pad")
+    return b
+
+
+def test_3f_pads_start_on_the_placement_and_squeeze_in_balance(grippers_dir):
+    """Fingers 1 and 2 side by side against the middle finger: torque shares give pad forces 1 : 1 : 2 (measured
+    4.45 / 4.34 / 8.70 N at 1 N m), so the block stays put (measured < 1 mm; equal torques pushed it 5 cm)."""
+    with _hand_3f() as b:
+        p = b.placement
+        model_order = b._engine_fingertips()[np.asarray(p.grasp_finger)]
+        assert np.allclose(model_order, p.pad_centres_m, atol=1e-6)
+        b.set_command(2.0)
+        b.advance(0.6)
+        pads = b.pad_forces()[np.asarray(p.grasp_finger)]  # model order: finger_1, finger_2, finger_middle
+        moved = float(np.linalg.norm(b.object_pose().position))
+        assert not b.health()
+    assert pads[2] == pytest.approx(pads[0] + pads[1], rel=0.05), pads
+    assert pads[0] == pytest.approx(pads[1], rel=0.05), pads
+    assert moved < 0.002, moved
+
+
+def test_3f_calibration_reads_back_the_mean_pad_force(grippers_dir):
+    """The calibration's force is the pads' mean: 20 N asked reads back within 1.5 % (measured 0.35 %)."""
+    with _hand_3f() as b:
+        b.set_grip_force(20.0)
+        b.advance(b.config.close_s + 0.2)
+        pads = b.pad_forces()
+    assert abs(pads.mean() - 20.0) <= 0.015 * 20.0, pads
+
+
+def test_3f_mingf_holds_and_is_monotone(grippers_dir):
+    """Measured MinGF 6.4 N (mean pad force; friction mu on all three pads: m g / (3 mu) = 5.45 N without
+    torsion or the lift's acceleration). Held at MinGF implies held at 2 MinGF; half of it slips."""
+    with _hand_3f() as b:
+        r = min_grasp_force(b, "fast")
+        assert r.status == "ok" and r.held_at_start
+        assert 9.81 / (3 * 0.6) <= r.value <= 1.5 * 9.81 / (3 * 0.6), r.value
+        held, double, below = (run_trial(b, k * r.value, 1.0) for k in (1.0, 2.0, 0.5))
+    assert held.held and double.held
+    assert below.valid and below.slipped
