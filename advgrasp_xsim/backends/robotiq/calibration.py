@@ -97,8 +97,9 @@ def fit(commands: np.ndarray, forces: np.ndarray) -> tuple[float, float, float |
 
 
 def block_for(width_m: float, gripper: str):  # noqa: ANN201 - (RigidObject, Grasp)
-    """A 1 kg box `width_m` across the closing axis (x), 0.06 m long (y) and, for the two-finger hand, 0.03 m
-    along the approach (z, shorter than the 37.5 mm pads), with its grasp across x from above.
+    """A 1 kg box `width_m` across the closing axis (x), 0.06 m long (y; three-finger: max(0.10, width + 0.04) m)
+    and 0.03 m along the approach (z, shorter than the 37.5 mm pads), with its grasp across x from above
+    (three-finger: side by side, `side_by_side_three_finger_grasp`).
 
     Two-finger: the grasp is given explicitly (the default grasp closes across the thinnest side, which is y
     for blocks wider than 0.06 m), and the block is short along the approach because the 2F-85's inner
