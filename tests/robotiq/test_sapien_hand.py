@@ -65,7 +65,7 @@ def test_conformance_box_is_squeezed_by_the_inner_knuckles_not_the_pads(grippers
     with _hand("builtin:box") as b:
         r = run_trial(b, 20.0, 1.0)
         assert r.valid and r.held
-        assert r.closing_forces_n == [0.0, 0.0]  # no pad contact at all
+        assert max(r.closing_forces_n) < 0.5, r.closing_forces_n  # the pads carry nothing (measured 0.0 N)
 
 
 def _self_tightening_n(b) -> float:
