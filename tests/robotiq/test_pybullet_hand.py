@@ -265,12 +265,15 @@ def _three_finger():
 def test_three_finger_model_preshape_and_balanced_squeeze(grippers_dir):
     """The 3-Finger on the box, two fingers side by side against the middle one: masses from the URDF with
     hull inertias (the URDF's tensors are placeholders), pads where the placement put them; squeezing with the
-    calibrated 20 N and 40 N (mean pad force): the mean within 3 % (measured -0.5 % and -2.2 %), the middle
+    calibrated 20 N and 40 N (the most loaded pad's force): that pad within 3 %, the middle
     pad carrying the pair's sum within 2 % (statics; measured 0.1 %), the pre-shape joints held within 1e-3
     rad (measured 3e-5)."""
     with _three_finger() as b:
         c, h = b._cid, b._hand
-        assert b._weights == pytest.approx([0.75, 0.75, 1.5])
+        from advgrasp_xsim.backends.robotiq.hand import driver_torque_shares, pad_force_shares
+
+        assert pad_force_shares(b.placement) == pytest.approx([0.5, 0.5, 1.0])  # the lone finger pushes the pair's sum
+        assert b._weights == pytest.approx(driver_torque_shares(b.placement))
         for name in ("finger_1_link_1", "finger_middle_link_3", "palm"):
             mass, _, inertia = pb.getDynamicsInfo(h, b._link[name], physicsClientId=c)[:3]
             assert mass == pytest.approx({"finger_1_link_1": 0.15, "finger_middle_link_3": 0.05, "palm": 1.3}[name])
@@ -281,7 +284,7 @@ def test_three_finger_model_preshape_and_balanced_squeeze(grippers_dir):
             b.reset()
             b.close_fingers(force)
             pads = b.pad_forces()  # grasp order: the pair, then the lone (middle) finger
-            assert pads.mean() == pytest.approx(force, rel=0.03), pads
+            assert pads.max() == pytest.approx(force, rel=0.03), pads  # the grip force is the most loaded pad's
             assert pads[2] == pytest.approx(pads[0] + pads[1], rel=0.02), pads
         q = b.joint_positions()
         drift = max(abs(q[n] - b.placement.joints_start[n]) for n in q if not n.endswith("joint_1"))

@@ -4,8 +4,10 @@ A real gripper's actuator torque reaches the pads through the linkage, with a ra
 stroke and that each engine realises a little differently (joint friction, springs, constraint softness).
 The benchmark's forces are pad normal forces (N), so every engine's transmission is measured and inverted:
 a 1 kg box as wide as the stroke position (gravity off, so only the squeeze acts) is closed on with each
-command for `close_s` + `hold_s`, and the mean pad normal force over the last `average_s` is recorded. Per
-width, pad force = gain x command + offset is fitted by least squares; `command_for` inverts it with gain and
+command for `close_s` + `hold_s`, and the normal force of the most loaded pad, averaged over the last
+`average_s`, is recorded. That is what a grip force F means with either hand: with two fingers both pads carry
+F; on a side-by-side three-finger grasp the lone (middle) finger carries F and the pair F/2 each, exactly as
+on the parametric hand, whose fingers are pushed with F and settle there. Per width, pad force = gain x command + offset is fitted by least squares; `command_for` inverts it with gain and
 offset interpolated linearly in the width (held constant beyond the measured widths, which says so in
 `extrapolated`). The curves ship as JSON beside this module, one per engine and model.
 """
@@ -30,7 +32,7 @@ AVERAGE_S = 0.1
 
 
 class TransmissionCurve(BaseModel):
-    """Measured pad force (N, mean of the pads) per block width (m) and actuator command, with the fits."""
+    """Measured pad force (N, the most loaded pad) per block width (m) and actuator command, with the fits."""
 
     model_config = ConfigDict(extra="forbid")
 
@@ -40,7 +42,8 @@ class TransmissionCurve(BaseModel):
     command_unit: str
     widths_m: list[float]
     commands: list[float]
-    pad_force_n: list[list[float | None]] = Field(description="[width][command] mean pad normal force; None: invalid")
+    pad_force_n: list[list[float | None]] = Field(description="[width][command] normal force (time mean) of the most "
+                                                              "loaded pad; None: invalid")
     pad_imbalance_n: list[list[float | None]] = Field(description="[width][command] largest minus smallest pad force")
     gain_n_per_unit: list[float]
     offset_n: list[float]
@@ -97,33 +100,30 @@ def fit(commands: np.ndarray, forces: np.ndarray) -> tuple[float, float, float |
 
 
 def block_for(width_m: float, gripper: str):  # noqa: ANN201 - (RigidObject, Grasp)
-    """A 1 kg box `width_m` across the closing axis (x), 0.06 m long (y) and, for the two-finger hand, 0.03 m
-    along the approach (z, shorter than the 37.5 mm pads), with its grasp across x from above.
+    """A 1 kg box `width_m` across the closing axis (x), 0.06 m long (y; three-finger: max(0.10, width + 0.04) m)
+    and 0.03 m along the approach (z, shorter than the 37.5 mm pads), with its grasp across x from above
+    (three-finger: side by side, `side_by_side_three_finger_grasp`).
 
     Two-finger: the grasp is given explicitly (the default grasp closes across the thinnest side, which is y
     for blocks wider than 0.06 m), and the block is short along the approach because the 2F-85's inner
     knuckles swing in below the pads: a block reaching 30 mm toward the palm from the pads' centres touches
     them at widths of 25 mm and more (coal, URDF collision meshes at the contact opening), so the pads would
     not carry the squeeze."""
-    from advgrasp_xsim.grasps import default_grasp
     from advgrasp_xsim.models import Grasp, ObjectSpec
     from advgrasp_xsim.objects import load_object
 
-    size = (width_m, 0.06, 0.03) if gripper == "two_finger" else (width_m, 0.08, 0.03)
+    size = (width_m, 0.06, 0.03) if gripper == "two_finger" else (width_m, max(0.10, width_m + 0.04), 0.03)
     obj = load_object(ObjectSpec(source=f"builtin:box?size={size[0]:.6f},{size[1]:.6f},{size[2]:.6f}", mass=1.0))
     c, half = obj.com, width_m / 2
     if gripper == "two_finger":
         return obj, Grasp(gripper="two_finger", contacts=[(c[0] + half, c[1], c[2]), (c[0] - half, c[1], c[2])],
                           closing=[(-1.0, 0.0, 0.0), (1.0, 0.0, 0.0)], approach=(0.0, 0.0, -1.0))
-    if gripper == "three_finger":
-        # the 3-Finger executes only side-by-side grasps (placement.py): two fingers 36 mm apart on the -x face
-        # (the block is 0.08 m long so both pads lie on it), the middle finger opposite, across x at any width
-        s = 0.018
-        return obj, Grasp(gripper="three_finger",
-                          contacts=[(c[0] - half, c[1] + s, c[2]), (c[0] - half, c[1] - s, c[2]),
-                                    (c[0] + half, c[1], c[2])],
-                          closing=[(1.0, 0.0, 0.0), (1.0, 0.0, 0.0), (-1.0, 0.0, 0.0)], approach=(0.0, 0.0, -1.0))
-    return obj, default_grasp(obj, gripper)
+    from advgrasp_xsim.backends.robotiq.placement import side_by_side_three_finger_grasp
+
+    # the 3-Finger closes fingers 1 and 2 side by side against the middle finger: the default 120-degree grasp
+    # is refused by its placement, so the block is long enough (y) for two fingers on one face, and 0.03 m along
+    # the approach: 6 cm blocks met the medial phalanges (link_2) before the pads at 130 mm (SAPIEN, measured)
+    return obj, side_by_side_three_finger_grasp(obj)
 
 
 def measure_transmission(engine: str, gripper: str = "two_finger", widths_m: tuple[float, ...] | None = None,
@@ -163,7 +163,7 @@ def measure_transmission(engine: str, gripper: str = "two_finger", widths_m: tup
                     row_spread.append(None)
                 else:
                     mean = np.mean(np.array(samples), axis=0)
-                    row.append(float(mean.mean()))
+                    row.append(float(mean.max()))
                     row_spread.append(float(mean.max() - mean.min()))
                 done += 1
                 if progress is not None:

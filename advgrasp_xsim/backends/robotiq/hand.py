@@ -86,3 +86,47 @@ class RobotiqHand:
         if self._transmission is not None:
             d["calibration"] = self._transmission.label()
         return d
+
+
+def pad_force_shares(placement: HandPlacement) -> np.ndarray:
+    """Per model finger, the fraction of the grip force its pad must push so that the pads' forces balance in
+    the plane normal to the approach (no net push on the object), largest 1.
+
+    The 2F-85: (1, 1), by symmetry (one actuator drives both). The 3-Finger: the shares nearest to all-ones
+    with sum_k w_k c_k = 0 (in-plane closing directions c_k); two fingers side by side against the middle
+    one get (0.5, 0.5, 1), which is where the parametric hand's force-limited fingers settle too. Equal pushes
+    instead shove the object into the middle finger and back-drive it (measured in PyBullet, MuJoCo and SAPIEN).
+    A grasp whose pads cannot balance with pushing forces only is refused.
+    """
+    n = placement.model.n_fingers
+    if len(placement.model.actuated) == 1:
+        return np.ones(n)
+    a = placement.approach / np.linalg.norm(placement.approach)
+    C = np.asarray(placement.closing, dtype=float)
+    C = C - np.outer(C @ a, a)
+    ones = np.ones(n)
+    w = ones - C @ (np.linalg.pinv(C, rcond=1e-6) @ ones)
+    if np.min(w) <= 1e-6 * np.max(np.abs(w)):
+        raise UserError("the Robotiq 3-Finger's pads cannot balance on this grasp with pushing forces only")
+    return w / np.max(w)
+
+
+def driver_torque_shares(placement: HandPlacement) -> np.ndarray:
+    """Per actuated joint (model order), the factor on the command so that each pad pushes its
+    `pad_force_shares` fraction: the share divided by that finger's lever (pad travel along its normal per
+    radian of its driver at the contact pre-shape, from the URDF kinematics), normalised to mean 1."""
+    from advgrasp_xsim.backends.robotiq.kinematics import UrdfKinematics
+
+    w = pad_force_shares(placement)
+    if len(placement.model.actuated) == 1:
+        return np.ones(1)
+    kin = UrdfKinematics(placement.model)
+    travel = []
+    for k, driver in enumerate(placement.model.actuated):
+        q = placement.joints_contact[driver]
+        f0 = kin.pad_faces({**placement.joints_contact, driver: q - 1e-4})
+        f1 = kin.pad_faces({**placement.joints_contact, driver: q + 1e-4})
+        travel.append(abs(float((f1.centres_m[k] - f0.centres_m[k]) @ f1.normals[k])) / 2e-4)
+    # pad force per torque is 1 / travel per radian (virtual work): torque_k = w_k F travel_k
+    t = w * np.asarray(travel)
+    return t / t.mean()

@@ -55,7 +55,7 @@ from advgrasp_xsim.backends.base import FingerContact, Pose
 from advgrasp_xsim.backends.decomposition import ConvexPieces
 from advgrasp_xsim.backends.grippers import GripperGeometry
 from advgrasp_xsim.backends.mujoco import MuJoCoBackend, MuJoCoSettings, _quat_wxyz
-from advgrasp_xsim.backends.robotiq.hand import RobotiqHand
+from advgrasp_xsim.backends.robotiq.hand import RobotiqHand, driver_torque_shares
 from advgrasp_xsim.backends.robotiq.placement import HandPlacement
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.models import ContactModel
@@ -350,6 +350,9 @@ class MuJoCoRobotiqBackend(RobotiqHand, MuJoCoBackend):
         # The hand: its actuators, joints at the start opening, which geoms belong to which grasp finger.
         self._grip_act = np.array([m.actuator(a).id for a in hand.grip_actuators])
         self._rate_to_speed = np.asarray(hand.rate_to_speed_m, dtype=float)
+        # per actuator, the factor on the command that balances the pads (3-Finger side by side: the lone finger
+        # pushes the pair's sum); the 2F-85's one actuator: 1
+        self._shares = driver_torque_shares(placement) if len(self._grip_act) > 1 else np.ones(len(self._grip_act))
         order = placement.grasp_finger  # model finger k executes grasp finger order[k]
         self._finger_of_geom: dict[int, int] = {}
         self._pad_geom: set[int] = set()
@@ -495,11 +498,12 @@ class MuJoCoRobotiqBackend(RobotiqHand, MuJoCoBackend):
         s: MuJoCoRobotiqSettings = self.settings  # type: ignore[assignment]
         m, a = self._m, self._grip_act
         rate = closing_speed_m_s / self._rate_to_speed
-        kv = s.grip_velocity_gain * command / rate
+        cap = command * self._shares
+        kv = s.grip_velocity_gain * cap / rate
         m.actuator_gainprm[a, 0] = kv
         m.actuator_biasprm[a, 2] = -kv
-        m.actuator_forcerange[a, 0] = -command
-        m.actuator_forcerange[a, 1] = command
+        m.actuator_forcerange[a, 0] = -cap
+        m.actuator_forcerange[a, 1] = cap
         self._d.ctrl[a] = rate
 
     def _engine_set_coupling(self, coupled: bool) -> None:

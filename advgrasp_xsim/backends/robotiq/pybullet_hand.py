@@ -29,7 +29,7 @@ force per command. Every hand link collides with the object (never with the hand
 mu and torsion gamma by PyBullet's mixing rules (as the parametric fingertips, docs/ENGINES.md).
 
 3-Finger: each finger's joint_1 is such a torque-capped velocity motor, the torques weighted so the pads'
-normal forces balance on the grasp (`balance_weights`); joints 2, 3 and the scissor joints are stiff position
+normal forces balance on the grasp (`hand.driver_torque_shares`); joints 2, 3 and the scissor joints are stiff position
 drives at the placement's pre-shape; masses from its URDF with the inertia of each link's collision hull
 (the URDF's tensors are placeholders). Details and measurements: docs/robotiq/pybullet.md.
 """
@@ -50,7 +50,7 @@ from advgrasp_xsim.backends.decomposition import ConvexPieces
 from advgrasp_xsim.backends.grippers import GripperGeometry
 from advgrasp_xsim.backends.pybullet import N_SLIDES, PyBulletBackend, PyBulletSettings, pb
 from advgrasp_xsim.backends.quiet import silenced_c_output
-from advgrasp_xsim.backends.robotiq.hand import RobotiqHand
+from advgrasp_xsim.backends.robotiq.hand import RobotiqHand, driver_torque_shares
 from advgrasp_xsim.backends.robotiq.kinematics import UrdfKinematics
 from advgrasp_xsim.backends.robotiq.models import RobotiqModel
 from advgrasp_xsim.backends.robotiq.placement import HandPlacement
@@ -311,24 +311,6 @@ def driver_pad_rates(placement: HandPlacement) -> np.ndarray:
     return np.array(rates)
 
 
-def balance_weights(placement: HandPlacement) -> np.ndarray:
-    """Per actuated joint (model order), the factor on the commanded torque that makes the pads' normal forces
-    balance in the plane normal to the approach: w closest to all-ones with sum_k w_k n_k = 0, scaled to mean 1
-    (the calibration's pad force is the mean over the pads). Two fingers side by side against the 3-Finger's
-    middle one get (0.75, 0.75, 1.5): with equal torques the pair pushes the object into the middle finger and
-    backdrives it (measured). The 2F-85: (1,)."""
-    if len(placement.model.actuated) == 1:
-        return np.ones(1)
-    a = placement.approach / np.linalg.norm(placement.approach)
-    C = np.asarray(placement.closing, dtype=float)
-    C = (C - np.outer(C @ a, a)).T  # (3, n): in-plane closing directions as columns
-    ones = np.ones(C.shape[1])
-    w = ones - np.linalg.pinv(C) @ (C @ ones)
-    if np.any(w <= 1e-6):
-        raise UserError("the Robotiq 3-Finger's pads cannot balance on this grasp with pushing forces only")
-    return w / w.mean()
-
-
 # ------------------------------------------------------------------------------------------------ backend
 class PyBulletRobotiqBackend(RobotiqHand, PyBulletBackend):
     """Grasp trials in PyBullet with the articulated Robotiq 2F-85 or 3-Finger (the command is the driver torque,
@@ -361,7 +343,7 @@ class PyBulletRobotiqBackend(RobotiqHand, PyBulletBackend):
         self._urdf_path.write_text(hand_urdf(p.model, p.base_pose, gripper.hand_mass_kg / N_SLIDES, self.settings,
                                              Path(self._tmp.name)))
         self._rates = driver_pad_rates(p)
-        self._weights = balance_weights(p)
+        self._weights = driver_torque_shares(p)
         super()._engine_build(obj, gripper, pieces, cm)
 
     def _build_hand(self) -> None:
