@@ -136,3 +136,5 @@ def command(
     out.print(t)
     if note:
         out.print(f"note: {note}")
+    for hand_note in res.hand.get("notes", []):
+        out.print(f"note: {hand_note}")

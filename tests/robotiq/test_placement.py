@@ -149,3 +149,16 @@ def test_three_finger_pads_meet_the_contacts_in_any_finger_order(grippers_dir, p
     start = p.base_pose.apply(kin.pad_faces(p.joints_start).centres_m)
     for k, gi in enumerate(p.grasp_finger):
         assert float((first[gi] - start[k]) @ np.array(g.closing[gi])) == pytest.approx(p.clearance_m, abs=2e-4)
+
+
+def test_links_that_share_the_squeeze_are_named(grippers_dir):
+    """On the conformance box (6 cm tall, pads at mid-height) the 2F-85's inner knuckles reach the box's top edges
+    at the contact opening (measured in all three engines: the pads then carry almost nothing); 5 cm tall, only
+    the pads touch."""
+    for source, expected in (("builtin:box", ["left_inner_knuckle", "right_inner_knuckle"]),
+                             ("builtin:box?size=0.06,0.1,0.05", [])):
+        obj = load_object(ObjectSpec(source=source))
+        g = default_grasp(obj)
+        p = place_hand(obj, g, build_gripper(obj, g, "pad"), robotiq_model("two_finger"))
+        assert sorted(p.links_at_contact) == expected
+        assert any("share the squeeze" in n for n in p.notes) == bool(expected)

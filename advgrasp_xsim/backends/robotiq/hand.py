@@ -82,7 +82,9 @@ class RobotiqHand:
         assert self.placement is not None
         d: dict[str, Any] = {"gripper_model": "robotiq", "model": self.placement.model.key,
                              "width_m": self.placement.width_m, "clearance_m": self.placement.clearance_m,
-                             "command_unit": self.command_unit}
+                             "command_unit": self.command_unit,
+                             "links_at_contact": list(self.placement.links_at_contact),
+                             "notes": list(self.placement.notes)}
         if self._transmission is not None:
             d["calibration"] = self._transmission.label()
         return d

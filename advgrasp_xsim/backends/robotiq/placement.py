@@ -11,6 +11,7 @@ close (the linkage), as on the real gripper.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -44,6 +45,8 @@ class HandPlacement:
     #: model finger k (RobotiqModel.pad_links order) executes grasp finger grasp_finger[k]; engines report
     #: fingertips and contacts in the grasp's order (the health checks and results use it)
     grasp_finger: tuple[int, ...] = (0, 1)
+    #: links other than the pads that touch the object at the contact opening (`links_at_contact`)
+    links_at_contact: tuple[str, ...] = ()
     notes: tuple[str, ...] = field(default=())
 
     def base_matrix(self) -> np.ndarray:
@@ -120,6 +123,14 @@ def place_two_finger(obj: RigidObject, grasp: Grasp, gripper: GripperGeometry, m
     return placement
 
 
+def links_at_contact(obj: RigidObject, placement: HandPlacement, kin: UrdfKinematics | None = None) -> list[str]:
+    """Links other than the pads that touch the object when the pads reach the contacts: there the linkage
+    (the 2F-85's inner knuckles, the 3-Finger's medial phalanges) takes part of the squeeze, as on the real hand,
+    and the pads carry less than the grip force (measured: nothing at all on the conformance box)."""
+    at_contact = dataclasses.replace(placement, joints_start=placement.joints_contact)
+    return [l for l in colliding_links(obj, at_contact, kin) if l not in placement.model.pad_links]
+
+
 def colliding_links(obj: RigidObject, placement: HandPlacement, kin: UrdfKinematics | None = None) -> list[str]:
     """Links of the hand at its start opening that touch or lie inside the object mesh (coal BVH queries)."""
     import coal
@@ -155,12 +166,19 @@ def _bvh(coal, vertices: np.ndarray, faces: np.ndarray):  # noqa: ANN001, ANN202
 
 def place_hand(obj: RigidObject, grasp: Grasp, gripper: GripperGeometry, model: RobotiqModel,
                check_collision: bool = True) -> HandPlacement:
-    """The start pose and opening of `model` for `grasp` (UserError: out of reach, or colliding)."""
+    """The start pose and opening of `model` for `grasp` (UserError: out of reach, or colliding); its notes say
+    which links other than the pads will touch the object at the contact opening."""
     if model.gripper != grasp.gripper:
         raise UserError(f"the {model.key} model executes {model.gripper} grasps, not {grasp.gripper}")
     if grasp.gripper == "two_finger":
-        return place_two_finger(obj, grasp, gripper, model, check_collision)
-    return place_three_finger(obj, grasp, gripper, model, check_collision)
+        p = place_two_finger(obj, grasp, gripper, model, check_collision)
+    else:
+        p = place_three_finger(obj, grasp, gripper, model, check_collision)
+    touching = links_at_contact(obj, p)
+    if touching:
+        p = dataclasses.replace(p, links_at_contact=tuple(touching), notes=p.notes + (
+            f"at the contact opening {', '.join(touching)} also touch the object: the pads share the squeeze",))
+    return p
 
 
 def three_finger_closing_directions(model: RobotiqModel) -> np.ndarray:
