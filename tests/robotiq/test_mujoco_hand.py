@@ -1,4 +1,5 @@
-"""The articulated Robotiq 2F-85 in MuJoCo (MJCF): linkage, command, calibration and the conformance claims.
+"""The articulated Robotiq hands in MuJoCo (the MJCF 2F-85, the URDF 3-Finger): linkage, command, spring
+compensation, knuckles; the shared conformance claims are tests/robotiq/test_conformance.py.
 
 Measured values and the reasons behind every tolerance: docs/robotiq/mujoco.md.
 """
@@ -14,12 +15,10 @@ mujoco = pytest.importorskip("mujoco", reason="mujoco not installed (pip install
 
 from advgrasp_xsim.backends.base import Disturbance  # noqa: E402
 from advgrasp_xsim.backends.registry import get_backend  # noqa: E402
-from advgrasp_xsim.backends.robotiq.calibration import block_for  # noqa: E402
 from advgrasp_xsim.grasps import default_grasp  # noqa: E402
 from advgrasp_xsim.models import ContactModel, ObjectSpec  # noqa: E402
 from advgrasp_xsim.objects import load_object  # noqa: E402
-from advgrasp_xsim.protocols import (max_liftable_mass, min_grasp_force, run_disturbance, run_trial,  # noqa: E402
-                                     settled_hold)
+from advgrasp_xsim.protocols import max_liftable_mass, min_grasp_force, run_disturbance, settled_hold  # noqa: E402
 
 pytestmark = pytest.mark.engine
 
@@ -103,44 +102,6 @@ def test_command_zero_is_no_squeeze_and_the_spring_compensation_is_why(grippers_
     assert np.all(forces[False] > 1.5), forces[False]
 
 
-def test_calibration_reads_back_20_and_40_n(grippers_dir):
-    """The shipped curve at a measured width and between two measured widths (47.5 mm): 20 N and 40 N at
-    each pad within 2 % (measured over 8 widths: at most 0.9 %)."""
-    b = get_backend("mujoco", gripper_model="robotiq")
-    try:
-        for width in (0.040, 0.0475):
-            obj, grasp = block_for(width, "two_finger")
-            b.setup(obj, grasp, CM, "pad")
-            for target in (20.0, 40.0):
-                b.reset()
-                b.set_grip_force(target)
-                b.advance(b.config.close_s + 0.3)
-                f = b.pad_forces()
-                assert np.all(np.abs(f - target) <= 0.02 * target), (width, target, f)
-                assert max(c.penetration_m for c in b.finger_contacts()) < 0.2e-3
-    finally:
-        b.close()
-
-
-def test_mingf_on_the_short_box_is_the_coulomb_limit_at_the_pads_during_the_hold(short_hand):
-    """The real linkage self-tightens: the object's weight pulls the pads along their closing arc, so the pad
-    normal force during the hold exceeds the squeeze at closing (+2.2 N for 9.81 N of weight, measured).
-    MinGF (the squeeze at closing) is therefore below the analytic 8.18 N (measured 6.2 N); the pads' normal
-    force in the hold at MinGF is the analytic one (8.18-8.66 N, the lift's acceleration included)."""
-    b = short_hand
-    r = min_grasp_force(b, "fast")
-    assert r.status == "ok" and 5.8 <= r.value <= 6.6, r
-    b.reset()
-    b.close_fingers(r.value)
-    closing = b.pad_forces()
-    assert np.allclose(closing, r.value, rtol=0.02)
-    b.set_gravity(True)
-    b.lift_and_hold()
-    assert not b.stopped
-    held = b.pad_forces()
-    assert np.all((held >= 8.18) & (held <= 8.66 * 1.02)), held
-
-
 def test_mingf_on_the_conformance_box_knuckles_share_the_squeeze(grippers_dir):
     """On the 60 mm tall box the inner knuckles (spring links) reach the box's top edge and take part of the
     actuator's effort: the pads get less than the calibrated force (measured 43 % of it at 8 N)."""
@@ -154,36 +115,10 @@ def test_mingf_on_the_conformance_box_knuckles_share_the_squeeze(grippers_dir):
     assert r.status == "ok" and 5.8 <= r.value <= 7.0, r
 
 
-def test_held_at_f_implies_held_at_2f(short_hand):
-    b = short_hand
-    outcomes = {f: run_trial(b, f, 1.0) for f in (3.0, 6.0, 6.5, 12.0, 13.0, 24.0, 26.0)}
-    for f, r in outcomes.items():
-        assert r.valid, (f, r.invalid_reasons)
-        if r.held and 2 * f in outcomes:
-            assert outcomes[2 * f].held, (f, outcomes[2 * f])
-    assert not outcomes[3.0].held and outcomes[6.5].held
-
-
 def test_maxlm_at_50_n(short_hand):
     """The self-tightening linkage lifts more than 2 mu F / g = 6.12 kg (measured 8.1 kg)."""
     r = max_liftable_mass(short_hand, "fast")
     assert r.status == "ok" and 7.6 <= r.value <= 8.6, r
-
-
-def test_snapshot_restore_replays_exactly(short_hand):
-    b = short_hand
-    d = Disturbance(force_n=(0.0, 40.0, -60.0))
-    _, snap = settled_hold(b, 30.0, 1.0)
-    first = run_disturbance(b, snap, d)
-    state_first = b._d.qpos.copy()
-    b.restore(snap)
-    b.apply_pulse(np.array(d.force_n))
-    b.settle()
-    assert np.array_equal(b._d.qpos, state_first)
-    second = run_disturbance(b, snap, d)
-    assert second.displacement_m == first.displacement_m and second.rotation_deg == first.rotation_deg
-    fresh = run_trial(b, 30.0, 1.0, d)
-    assert fresh.displacement_m == first.displacement_m and np.array_equal(b._d.qpos, state_first)
 
 
 def test_bad_simulations_are_invalid_not_slips(short_hand):

@@ -1,4 +1,5 @@
-"""The articulated Robotiq 2F-85 in PyBullet: model, linkage closure, calibration, and the conformance claims.
+"""The articulated Robotiq hands in PyBullet: model, gear closure, calibration ratio, resets, palm; the shared
+conformance claims are tests/robotiq/test_conformance.py.
 
 Reference case: the conformance box (1 kg, 0.06 x 0.10 x 0.06 m), mu 0.6, gamma 0.3 m, pads across its 6 cm
 side from above. The default grasp puts the pads' centres at the box's mid-height, 30 mm from its top face:
@@ -98,20 +99,6 @@ def test_mimic_gears_hold_the_linkage_under_the_largest_command(grippers_dir):
     assert all(v == 0.0 for n, v in loads.items() if not n.endswith("_pad")), loads
 
 
-def test_calibration_reads_back_20_and_40_newtons(grippers_dir):
-    """The shipped calibration: a requested 20 N and 40 N are read back at both pads within 1 % (measured:
-    0.41 % at worst over 15-75 mm widths) at a width between the calibration's blocks."""
-    from advgrasp_xsim.backends.robotiq.calibration import block_for
-
-    obj, grasp = block_for(0.047, "two_finger")
-    with _hand(obj, grasp) as b:
-        assert b.command_for_force(20.0) == pytest.approx(20.0 / 9.3, rel=0.05)  # gain ~9.3 N per N m at 47 mm
-        for force in (20.0, 40.0):
-            b.reset()
-            b.close_fingers(force)
-            assert b.pad_forces() == pytest.approx([force, force], rel=0.01)
-
-
 def test_shipped_calibration_is_the_linkage_ratio(grippers_dir):
     """The shipped curve's gain per width equals the ideal linkage's 1 / (2 dx/dq) (virtual work, pad face
     speed per driver radian from the URDF kinematics) within 1 % (measured 0.39 % at worst), with offsets
@@ -167,48 +154,6 @@ def test_mingf_is_the_pads_friction_limit_through_the_linkage(grippers_dir):
         hold = run_trial(b, res.value, 1.0)
         assert hold.held
         assert 8.18 * 0.97 <= float(b.pad_forces().mean()) <= 8.66 * 1.05
-
-
-def test_monotone_held_at_f_implies_held_at_2f(grippers_dir):
-    """Over a doubling ladder from below MinGF: once held, held at every larger force (and slipped below)."""
-    outcomes = []
-    with _hand() as b:
-        for force in (2.5, 5.0, 10.0, 20.0, 40.0, 80.0):
-            r = run_trial(b, force, 1.0)
-            assert r.valid, r.invalid_reasons
-            outcomes.append(r.held)
-    assert outcomes[0] is False and outcomes[-1] is True
-    first = outcomes.index(True)
-    assert all(outcomes[first:]), outcomes
-
-
-def test_snapshot_restore_reproduces_a_trial_exactly(grippers_dir):
-    d = Disturbance(force_n=(0.0, 60.0, -120.0))
-    with _hand() as b:
-        _, snap = settled_hold(b, 50.0, 1.0)
-        a = run_disturbance(b, snap, d)
-        pose_a = b.object_pose_in_hand()
-        joints_a = b.joint_positions()
-        b.reset()
-        run_trial(b, 12.0, 2.0)  # unrelated work in between
-        with pytest.raises(ValueError):
-            b.restore(snap)
-    with _hand() as b:
-        _, snap = settled_hold(b, 50.0, 1.0)
-        a2 = run_disturbance(b, snap, d)
-        pose_a2 = b.object_pose_in_hand()
-        b.restore(snap)
-        b.apply_pulse(np.array(d.force_n))
-        b.settle()
-        pose_b = b.object_pose_in_hand()
-        joints_b = b.joint_positions()
-        fresh = run_trial(b, 50.0, 1.0, d)
-        pose_fresh = b.object_pose_in_hand()
-    assert a.valid and a2.valid
-    assert np.array_equal(pose_a.position, pose_a2.position) and np.array_equal(pose_a2.position, pose_b.position)
-    assert np.array_equal(pose_a2.quaternion, pose_b.quaternion) and joints_a == joints_b
-    assert np.array_equal(pose_fresh.position, pose_a2.position)
-    assert fresh.displacement_m == a2.displacement_m and fresh.rotation_deg == a2.rotation_deg
 
 
 def test_reset_by_restore_equals_reset_by_rebuild(grippers_dir):
@@ -290,20 +235,3 @@ def test_three_finger_model_preshape_and_balanced_squeeze(grippers_dir):
         drift = max(abs(q[n] - b.placement.joints_start[n]) for n in q if not n.endswith("joint_1"))
     assert drift < 1e-3
 
-
-def test_three_finger_holds_and_restores_exactly(grippers_dir):
-    d = Disturbance(force_n=(0.0, 40.0, -80.0))
-    with _three_finger() as b:
-        hold, snap = settled_hold(b, 50.0, 1.0)
-        assert hold.held and snap is not None
-        a = run_disturbance(b, snap, d)
-        pose_a = b.object_pose_in_hand()
-        b.restore(snap)
-        b.apply_pulse(np.array(d.force_n))
-        b.settle()
-        pose_b = b.object_pose_in_hand()
-        fresh = run_trial(b, 50.0, 1.0, d)
-        pose_fresh = b.object_pose_in_hand()
-    assert a.valid and a.held
-    assert np.array_equal(pose_a.position, pose_b.position) and np.array_equal(pose_a.quaternion, pose_b.quaternion)
-    assert np.array_equal(pose_fresh.position, pose_a.position) and fresh.displacement_m == a.displacement_m

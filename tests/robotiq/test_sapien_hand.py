@@ -1,4 +1,5 @@
-"""The articulated Robotiq 2F-85 in SAPIEN: placement, linkage, calibration, and the conformance claims that apply.
+"""The articulated Robotiq hands in SAPIEN: what is particular to this engine (mimic closure, knuckle contact,
+closing speed, the linkage-corrected MinGF); the shared claims are tests/robotiq/test_conformance.py.
 
 Tolerances are the measured ones (docs/robotiq/sapien.md). The conformance box is the 1 kg box 0.06 x 0.10 x
 0.06 m of tests/conformance; with the URDF's geometry the inner knuckles meet its top edges before the pads
@@ -10,12 +11,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from advgrasp_xsim.backends.base import Disturbance
 from advgrasp_xsim.backends.registry import get_backend, is_installed
 from advgrasp_xsim.grasps import default_grasp
 from advgrasp_xsim.models import ContactModel, ObjectSpec
 from advgrasp_xsim.objects import load_object
-from advgrasp_xsim.protocols import min_grasp_force, run_disturbance, run_trial, settled_hold
+from advgrasp_xsim.protocols import min_grasp_force, run_trial
 
 pytestmark = [pytest.mark.engine,
               pytest.mark.skipif(not is_installed("sapien"), reason="sapien is not installed")]
@@ -31,12 +31,6 @@ def _hand(source: str = PAD_BOX):
     return b
 
 
-def test_pads_start_where_the_placement_puts_them(grippers_dir):
-    with _hand() as b:
-        assert np.allclose(b._engine_fingertips(), b.placement.pad_centres_m, atol=1e-6)
-        assert b.driver_angle() == pytest.approx(b.placement.joints_start["finger_joint"], abs=1e-6)
-
-
 def test_linkage_stays_closed_and_pads_parallel_while_squeezing(grippers_dir):
     """The four-bars (D6 pins) and the knuckle tendon hold the URDF's mimic relations under a 10 N m squeeze."""
     with _hand() as b:
@@ -48,16 +42,6 @@ def test_linkage_stays_closed_and_pads_parallel_while_squeezing(grippers_dir):
             assert q[joint] == pytest.approx(mult * q[driver] + offset, abs=2e-3), joint  # measured < 5e-4 rad
         assert q["finger_joint"] == pytest.approx(b.placement.joints_contact["finger_joint"], abs=5e-3)
         assert not b.health()
-
-
-@pytest.mark.parametrize("force_n", [20.0, 40.0])
-def test_calibration_reads_back_at_the_pads(grippers_dir, force_n):
-    """A requested pad force reaches each pad within 1.5 % (measured -0.3 to -0.4 % at 20-100 N on the 60 mm box)."""
-    with _hand() as b:
-        b.set_grip_force(force_n)
-        b.advance(b.config.close_s + 0.2)
-        pads = b.pad_forces()
-    assert np.all(np.abs(pads - force_n) <= 0.015 * force_n), pads
 
 
 def test_conformance_box_is_squeezed_by_the_inner_knuckles_not_the_pads(grippers_dir):
@@ -97,33 +81,6 @@ def test_mingf_in_the_linkage_band_and_monotone(grippers_dir):
     assert below.valid and below.slipped
 
 
-def test_snapshot_restore_reproduces_a_trial_exactly(grippers_dir):
-    d = Disturbance(force_n=(0.0, 30.0, -60.0))
-    with _hand() as b:
-        _, snap = settled_hold(b, 30.0, 1.0)
-        assert snap is not None
-        a = run_disturbance(b, snap, d)
-        pose_a = b.object_pose_in_hand()
-        b.restore(snap)
-        b.apply_pulse(np.array(d.force_n))
-        b.settle()
-        pose_b = b.object_pose_in_hand()
-        fresh = run_trial(b, 30.0, 1.0, d)
-        pose_fresh = b.object_pose_in_hand()
-    assert np.array_equal(pose_a.position, pose_b.position) and np.array_equal(pose_a.quaternion, pose_b.quaternion)
-    assert np.array_equal(pose_fresh.position, pose_a.position)
-    assert fresh.displacement_m == a.displacement_m and fresh.rotation_deg == a.rotation_deg
-
-
-def test_non_finite_simulation_is_invalid_not_a_slip(grippers_dir):
-    """A NaN pulse poisons the state: the run is invalid with the reason, never a slip. (A 100 kN pulse is not a
-    test of this: the health check allows the speed its impulse explains, so the box flying out is a release.)"""
-    with _hand() as b:
-        _, snap = settled_hold(b, 30.0, 1.0)
-        r = run_disturbance(b, snap, Disturbance(force_n=(float("nan"), 0.0, 0.0)))
-    assert not r.valid and r.slipped is None and any("non-finite" in x for x in r.invalid_reasons), r
-
-
 def test_pads_close_no_faster_than_the_speed_limit(grippers_dir):
     """The driver turns at the limit over the largest pad speed per radian of the stroke (0.0571 m/rad), so the
     pads never exceed the limit; near the open end they are slower (measured 0.079-0.085 m/s at 0.1 m/s)."""
@@ -150,43 +107,3 @@ def _hand_3f():
     b.setup(obj, side_by_side_three_finger_grasp(obj), CM, "pad")
     return b
 
-
-def test_3f_pads_start_on_the_placement_and_squeeze_in_balance(grippers_dir):
-    """Fingers 1 and 2 side by side against the middle finger: torque shares give pad forces 1 : 1 : 2 (measured
-    4.45 / 4.34 / 8.70 N at 1 N m), so the block stays put (measured < 1 mm; equal torques pushed it 5 cm)."""
-    with _hand_3f() as b:
-        p = b.placement
-        model_order = b._engine_fingertips()[np.asarray(p.grasp_finger)]
-        assert np.allclose(model_order, p.pad_centres_m, atol=1e-6)
-        b.set_command(2.0)
-        b.advance(0.6)
-        pads = b.pad_forces()[np.asarray(p.grasp_finger)]  # model order: finger_1, finger_2, finger_middle
-        moved = float(np.linalg.norm(b.object_pose().position))
-        assert not b.health()
-    assert pads[2] == pytest.approx(pads[0] + pads[1], rel=0.05), pads
-    assert pads[0] == pytest.approx(pads[1], rel=0.05), pads
-    assert moved < 0.002, moved
-
-
-def test_3f_calibration_reads_back_the_most_loaded_pad_force(grippers_dir):
-    """The calibration's force is the most loaded pad's (the lone middle finger's; the pair pushes half each):
-    20 N asked reads back within 3 % (measured +2.3 % on this box: the fit's residuals at 70 mm reach 3.5 N)."""
-    with _hand_3f() as b:
-        b.set_grip_force(20.0)
-        b.advance(b.config.close_s + 0.2)
-        pads = b.pad_forces()
-    assert abs(pads.max() - 20.0) <= 0.03 * 20.0, pads  # measured +2.3 %: the 3-Finger's curve scatters (docs)
-    assert pads.min() == pytest.approx(10.0, rel=0.05), pads
-
-
-def test_3f_mingf_holds_and_is_monotone(grippers_dir):
-    """The grip force is the lone finger's pad force; the pair pushes half each, so each side of the box carries
-    F: m g / (2 mu) = 8.18 N without torsion or the lift's acceleration, as the 2F-85 on the same box.
-    Held at MinGF implies held at 2 MinGF; half of it slips."""
-    with _hand_3f() as b:
-        r = min_grasp_force(b, "fast")
-        assert r.status == "ok" and r.held_at_start
-        assert 9.81 / (2 * 0.6) <= r.value <= 1.5 * 9.81 / (2 * 0.6), r.value
-        held, double, below = (run_trial(b, k * r.value, 1.0) for k in (1.0, 2.0, 0.5))
-    assert held.held and double.held
-    assert below.valid and below.slipped
