@@ -1,6 +1,6 @@
 """The Robotiq 2F-85 (from its MJCF, mujoco_menagerie) and 3-Finger (from its URDF) in MuJoCo, on the hand's
-three position-driven slides. The 3-Finger (`_mount_3f`) builds and places but is partial: see
-docs/robotiq/mujoco.md ("Phase 2") for why equal joint_1 torques do not balance its grasps.
+three position-driven slides. The 3-Finger (`_mount_3f`): each joint_1 servo's force range is scaled by
+`hand.driver_torque_shares` so its pads balance (equal torques do not: docs/robotiq/mujoco.md, "Phase 2").
 
 Scene: the parametric MuJoCo backend's own scene (the object exactly as it builds it, the hand body on the
 x, y, z slides under stiff position servos) with its prismatic fingers, their pairs, couplings and servos
