@@ -232,6 +232,22 @@ class SapienBackend(Backend):
         self._scene.add_entity(entity)
         self._body = body
 
+    def _add_articulation(self, entities: list[Any], root: Any, slides: list[Any]) -> Any:
+        """Add the hand's entities to the scene and set up its articulation: solver iterations, no sleeping,
+        the slides' stiff drives at offset 0 (shared with the articulated Robotiq hand)."""
+        s = self.settings
+        for e in entities:
+            self._scene.add_entity(e)
+        art = root.articulation
+        art.set_solver_position_iterations(s.position_iterations)
+        art.set_solver_velocity_iterations(s.velocity_iterations)
+        art.set_sleep_threshold(0.0)
+        for link in slides:
+            link.joint.set_drive_properties(s.hand_stiffness_n_m, s.hand_damping_n_s_m, 1e9, "force")
+            link.joint.set_drive_target(0.0)
+            link.joint.set_drive_velocity_target(0.0)
+        return art
+
     def _build_hand(self) -> None:
         s, g, cm = self.settings, self._gripper, self._cm
         root = physx.PhysxArticulationLinkComponent(None)
@@ -293,16 +309,7 @@ class SapienBackend(Backend):
             link.joint.pose_in_parent = sapien.Pose(f.tip_start_m.tolist(), _wxyz(f.rotation()))
             link.joint.pose_in_child = sapien.Pose()
             link.joint.limit = [[-_JOINT_RANGE_M, _JOINT_RANGE_M]]
-        for e in entities:
-            self._scene.add_entity(e)
-        art = root.articulation
-        art.set_solver_position_iterations(s.position_iterations)
-        art.set_solver_velocity_iterations(s.velocity_iterations)
-        art.set_sleep_threshold(0.0)
-        for link in slides:
-            link.joint.set_drive_properties(s.hand_stiffness_n_m, s.hand_damping_n_s_m, 1e9, "force")
-            link.joint.set_drive_target(0.0)
-            link.joint.set_drive_velocity_target(0.0)
+        art = self._add_articulation(entities, root, slides)
         self._art, self._links, self._slides, self._fingers = art, links, slides, fingers
         self._slide_joints = [link.joint for link in slides]
         for k, link in enumerate(links):

@@ -14,7 +14,6 @@ offset interpolated linearly in the width (held constant beyond the measured wid
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Callable
 

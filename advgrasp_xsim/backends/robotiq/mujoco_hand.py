@@ -97,6 +97,16 @@ class MuJoCoRobotiqSettings(MuJoCoSettings):
 
 
 # ------------------------------------------------------------------------------------------- the gripper spec
+
+def _pairs_only_weightless(spec: mujoco.MjSpec) -> None:
+    """A gripper model's geoms collide through explicit pairs only (contype = conaffinity = 0), and its bodies'
+    weight is compensated (the slides' servo carries the hand; only the object's weight loads the grasp)."""
+    for g in spec.geoms:
+        g.contype = 0
+        g.conaffinity = 0
+    for body in spec.bodies:
+        body.gravcomp = 1.0
+
 def _gripper_spec(mjcf: Path) -> mujoco.MjSpec:
     """The MJCF with its actuator and visual geoms removed and every geom out of dynamic collision."""
     spec = mujoco.MjSpec.from_file(str(mjcf))
@@ -106,11 +116,7 @@ def _gripper_spec(mjcf: Path) -> mujoco.MjSpec:
         for g in list(body.geoms):
             if g.contype == 0 and g.conaffinity == 0:  # the MJCF's visual class
                 spec.delete(g)
-    for g in spec.geoms:
-        g.contype = 0
-        g.conaffinity = 0
-    for body in spec.bodies:
-        body.gravcomp = 1.0
+    _pairs_only_weightless(spec)
     # Name the collision geoms after their body (the MJCF leaves the links' meshes unnamed).
     for body in spec.bodies:
         for k, g in enumerate(body.geoms):
@@ -415,11 +421,7 @@ class MuJoCoRobotiqBackend(RobotiqHand, MuJoCoBackend):
         gs.compiler.balanceinertia = True  # some finger inertias break the triangle inequality
         gs.compiler.discardvisual = True
         gs.compiler.fusestatic = False  # keep the palm and every link_0 as bodies
-        for g in gs.geoms:
-            g.contype = 0
-            g.conaffinity = 0
-        for body in gs.bodies:
-            body.gravcomp = 1.0
+        _pairs_only_weightless(gs)
         for j in gs.joints:
             j.armature = s.finger3f_armature_kg_m2
         pose = placement.base_pose

@@ -87,8 +87,7 @@ def first_contacts(gripper: GripperGeometry) -> np.ndarray:
     return np.array([f.tip_start_m + gripper.clearance_m * f.closing for f in gripper.fingers])
 
 
-def place_two_finger(obj: RigidObject, grasp: Grasp, gripper: GripperGeometry, model: RobotiqModel,
-                     check_collision: bool = True) -> HandPlacement:
+def place_two_finger(obj: RigidObject, grasp: Grasp, gripper: GripperGeometry, model: RobotiqModel) -> HandPlacement:
     kin = UrdfKinematics(model)
     driver = model.actuated[0]
     first = first_contacts(gripper)
@@ -115,11 +114,6 @@ def place_two_finger(obj: RigidObject, grasp: Grasp, gripper: GripperGeometry, m
         model=model, base_pose=base, approach=z, joints_start=kin.configure({driver: q_start}),
         joints_contact=kin.configure({driver: q_contact}), pad_centres_m=base.apply(faces_start.centres_m),
         closing=closing, width_m=width, clearance_m=float(clearance))
-    if check_collision:
-        hits = colliding_links(obj, placement, kin)
-        if hits:
-            raise UserError(f"{obj.name}: the Robotiq 2F-85 at its start opening ({(width + 2 * clearance) * 1000:.1f} mm) "
-                            f"collides with the object: {', '.join(hits)}")
     return placement
 
 
@@ -171,9 +165,15 @@ def place_hand(obj: RigidObject, grasp: Grasp, gripper: GripperGeometry, model: 
     if model.gripper != grasp.gripper:
         raise UserError(f"the {model.key} model executes {model.gripper} grasps, not {grasp.gripper}")
     if grasp.gripper == "two_finger":
-        p = place_two_finger(obj, grasp, gripper, model, check_collision)
+        p = place_two_finger(obj, grasp, gripper, model)
+        name = f"Robotiq 2F-85 at its start opening ({(p.width_m + 2 * p.clearance_m) * 1000:.1f} mm)"
     else:
-        p = place_three_finger(obj, grasp, gripper, model, check_collision)
+        p = place_three_finger(obj, grasp, gripper, model)
+        name = "Robotiq 3-Finger at its start opening"
+    if check_collision:
+        hits = colliding_links(obj, p)
+        if hits:
+            raise UserError(f"{obj.name}: the {name} collides with the object: {', '.join(hits)}")
     touching = links_at_contact(obj, p)
     if touching:
         p = dataclasses.replace(p, links_at_contact=tuple(touching), notes=p.notes + (
@@ -219,8 +219,7 @@ def _assign_three_fingers(c: np.ndarray, points: np.ndarray, approach: np.ndarra
     return (i, j, k) if float(points[i] @ z) >= float(points[j] @ z) else (j, i, k)
 
 
-def place_three_finger(obj: RigidObject, grasp: Grasp, gripper: GripperGeometry, model: RobotiqModel,
-                       check_collision: bool = True) -> HandPlacement:
+def place_three_finger(obj: RigidObject, grasp: Grasp, gripper: GripperGeometry, model: RobotiqModel) -> HandPlacement:
     """The Robotiq 3-Finger (URDF) for a three-finger grasp.
 
     Its fingers 1 and 2 close side by side, nearly parallel, against the middle finger (measured from the
@@ -311,11 +310,6 @@ def place_three_finger(obj: RigidObject, grasp: Grasp, gripper: GripperGeometry,
         width_m=float(np.mean([np.linalg.norm(first[g] - first.mean(axis=0)) for g in order]) * 2),
         clearance_m=float(min(clearances)), grasp_finger=order,
         notes=(f"pads within {err_m * 1000:.2f} mm / {err_deg:.2f} degrees of the contacts",))
-    if check_collision:
-        hits = colliding_links(obj, placement, kin)
-        if hits:
-            raise UserError(f"{obj.name}: the Robotiq 3-Finger at its start opening collides with the object: "
-                            f"{', '.join(hits)}")
     return placement
 
 

@@ -346,16 +346,7 @@ class SapienRobotiqBackend(RobotiqHand, SapienBackend):
                 link.joint.limit = [[float(j.limit.lower), float(j.limit.upper)]]
             link.joint.set_armature([s.armature_kg_m2])
             link.joint.set_name(j.name)
-        for e in entities:
-            self._scene.add_entity(e)
-        art = root.articulation
-        art.set_solver_position_iterations(s.position_iterations)
-        art.set_solver_velocity_iterations(s.velocity_iterations)
-        art.set_sleep_threshold(0.0)
-        for link in slides:
-            link.joint.set_drive_properties(s.hand_stiffness_n_m, s.hand_damping_n_s_m, 1e9, "force")
-            link.joint.set_drive_target(0.0)
-            link.joint.set_drive_velocity_target(0.0)
+        art = self._add_articulation(entities, root, slides)
 
         if model.key == "robotiq_2f85":
             self._couple_2f85(urdf, model, comps, art)
