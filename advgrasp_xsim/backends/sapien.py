@@ -232,11 +232,16 @@ class SapienBackend(Backend):
         self._scene.add_entity(entity)
         self._body = body
 
-    def _add_articulation(self, entities: list[Any], root: Any, slides: list[Any]) -> Any:
-        """Add the hand's entities to the scene and set up its articulation: solver iterations, no sleeping,
-        the slides' stiff drives at offset 0 (shared with the articulated Robotiq hand)."""
+    def _add_articulation(self, links: list[Any], root: Any, slides: list[Any]) -> Any:
+        """Add the hand's links (undamped, one entity each) to the scene and set up its articulation: solver
+        iterations, no sleeping, the slides' stiff drives at offset 0 (shared with the articulated Robotiq hand)."""
         s = self.settings
-        for e in entities:
+        for k, link in enumerate(links):
+            link.set_linear_damping(0.0)
+            link.set_angular_damping(0.0)
+            e = sapien.Entity()
+            e.name = f"hand_{k}"
+            e.add_component(link)
             self._scene.add_entity(e)
         art = root.articulation
         art.set_solver_position_iterations(s.position_iterations)
@@ -288,14 +293,6 @@ class SapienBackend(Backend):
             link.set_inertia(_box_inertia(g.finger_mass_kg, (t, w, length)))
             links.append(link)
             fingers.append(link)
-        entities = []
-        for k, link in enumerate(links):
-            link.set_linear_damping(0.0)
-            link.set_angular_damping(0.0)
-            e = sapien.Entity()
-            e.name = f"hand_{k}"
-            e.add_component(link)
-            entities.append(e)
         root.joint.type = "fixed"
         for link, rot in zip(slides, _SLIDE_ROTATIONS):
             q = _wxyz(rot)
@@ -309,7 +306,7 @@ class SapienBackend(Backend):
             link.joint.pose_in_parent = sapien.Pose(f.tip_start_m.tolist(), _wxyz(f.rotation()))
             link.joint.pose_in_child = sapien.Pose()
             link.joint.limit = [[-_JOINT_RANGE_M, _JOINT_RANGE_M]]
-        art = self._add_articulation(entities, root, slides)
+        art = self._add_articulation(links, root, slides)
         self._art, self._links, self._slides, self._fingers = art, links, slides, fingers
         self._slide_joints = [link.joint for link in slides]
         for k, link in enumerate(links):

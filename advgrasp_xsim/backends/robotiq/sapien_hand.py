@@ -311,14 +311,6 @@ class SapienRobotiqBackend(RobotiqHand, SapienBackend):
             comps[b] = link
 
         links = [root, *slides, *[comps[b] for b in bodies]]
-        entities = []
-        for k, link in enumerate(links):
-            link.set_linear_damping(0.0)
-            link.set_angular_damping(0.0)
-            e = sapien.Entity()
-            e.name = f"hand_{k}"
-            e.add_component(link)
-            entities.append(e)
         root.joint.type = "fixed"
         for k, (link, rot) in enumerate(zip(slides, _SLIDE_ROTATIONS)):
             q = _wxyz(rot)
@@ -346,7 +338,7 @@ class SapienRobotiqBackend(RobotiqHand, SapienBackend):
                 link.joint.limit = [[float(j.limit.lower), float(j.limit.upper)]]
             link.joint.set_armature([s.armature_kg_m2])
             link.joint.set_name(j.name)
-        art = self._add_articulation(entities, root, slides)
+        art = self._add_articulation(links, root, slides)
 
         if model.key == "robotiq_2f85":
             self._couple_2f85(urdf, model, comps, art)
