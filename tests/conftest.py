@@ -34,6 +34,18 @@ def objects_dir() -> Path:
     return d
 
 
+@pytest.fixture(scope="session")
+def grippers_dir() -> Path:
+    """The Robotiq models (shared/grippers, read in place, never copied into the repository)."""
+    from advgrasp_xsim.backends.robotiq.models import grippers_dir as find
+    from advgrasp_xsim.errors import UserError
+
+    try:
+        return find()
+    except UserError as err:
+        pytest.skip(f"Robotiq models absent: {err}")
+
+
 @pytest.fixture(autouse=True, scope="session")
 def _isolated_cache(tmp_path_factory: pytest.TempPathFactory) -> None:
     """Keep test decompositions out of the user's cache unless ADVGRASP_CACHE is set explicitly."""

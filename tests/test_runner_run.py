@@ -238,3 +238,27 @@ def test_ray_executor_gives_the_same_rows_as_local(tiny, tmp_path):
         ray.shutdown()
     assert summary["by_status"] == {"done": 14}
     assert _rows(store) == _rows(base)
+
+
+def test_the_robotiq_hand_adds_only_its_own_measurements(tiny, tmp_path, grippers_dir):
+    """`--gripper-model robotiq` on a store run with the parametric hand: the attacks, classifier jobs and
+    parametric measurements are found done (their keys do not change), only the robotiq measurements run, and
+    their records say which hand measured them."""
+    suite, base = tiny
+    store = tmp_path / "hands.sqlite"
+    shutil.copy(base, store)
+    shutil.copytree(base.with_name(base.name + ".meshes"), store.with_name(store.name + ".meshes"))
+    before = {m.key for m in load_benchmark_data(store).measurements}
+    con = sqlite3.connect(store)
+    stamps = dict(con.execute("SELECT key, finished_at FROM results").fetchall())
+    con.close()
+    _run(suite, store, "--gripper-model", "robotiq", "--fingertip", "pad")
+    data = load_benchmark_data(store)
+    new = [m for m in data.measurements if m.key not in before]
+    assert len(new) == len(before) and {m.gripper_model for m in new} == {"robotiq"}
+    assert {m.gripper_model for m in data.measurements if m.key in before} == {"parametric"}
+    con = sqlite3.connect(store)
+    after = dict(con.execute("SELECT key, finished_at FROM results").fetchall())
+    con.close()
+    assert all(after[k] == t for k, t in stamps.items())  # nothing measured before ran again
+    assert all(m.status in ("done", "invalid", "failed") and (m.status == "done" or m.reason) for m in new)

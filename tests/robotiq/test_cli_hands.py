@@ -1,0 +1,65 @@
+"""`--gripper-model robotiq` through the commands: trial, xsim, and the suite's lift filter; its user errors."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from advgrasp_xsim.cli import run
+
+pytestmark = pytest.mark.engine
+pytest.importorskip("pybullet")
+
+PAD_BOX = "builtin:box?size=0.06,0.1,0.05"
+
+
+def test_trial_with_the_robotiq_hand_records_it(grippers_dir, capsys):
+    assert run(["trial", "--object", PAD_BOX, "--metric", "mingf", "--gripper-model", "robotiq", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["status"] == "ok" and r["gripper_model"] == "robotiq"
+    assert r["hand"]["model"] == "robotiq_2f85" and r["hand"]["links_at_contact"] == []
+    assert "pybullet" in r["hand"]["calibration"]
+    assert run(["trial", "--object", PAD_BOX, "--metric", "mingf", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["gripper_model"] == "parametric"
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--fingertip", "point"], "touches with its own pads"),
+    (["--gripper", "three_finger"], "no placement of the real hand executes it"),
+    (["--object", "builtin:box?size=0.06,0.06,0.40"], "collides with the object"),
+])
+def test_trial_user_errors_are_one_line(grippers_dir, capsys, args, words):
+    base = ["trial", "--object", PAD_BOX, "--metric", "mingf", "--gripper-model", "robotiq"]
+    assert run(base + args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error:") and words in err[0], err
+
+
+def test_xsim_runs_every_engine_with_the_robotiq_hand(grippers_dir, capsys):
+    assert run(["xsim", "--object", PAD_BOX, "--metrics", "mingf", "--engines", "pybullet,mujoco,sapien",
+                "--gripper-model", "robotiq", "--workers", "1", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["gripper_model"] == "robotiq"
+    for e in ("pybullet", "mujoco", "sapien"):
+        cell = data["metrics"]["mingf"]["engines"][e]
+        assert cell["error"] is None and cell["result"]["gripper_model"] == "robotiq", cell
+
+
+def test_the_suite_lift_filter_with_the_real_hand(grippers_dir):
+    """A grasp the real hand cannot reach is not kept (an invalid verdict with the placement's reason); one it
+    reaches is lifted by it."""
+    from advgrasp_xsim.backends.registry import get_backend
+    from advgrasp_xsim.grasps import default_grasp
+    from advgrasp_xsim.models import ObjectSpec
+    from advgrasp_xsim.objects import load_object
+    from advgrasp_xsim.suite.build import _verdict
+    from advgrasp_xsim.suite.settings import LiftSettings, SuiteSettings
+
+    s = SuiteSettings(lift=LiftSettings(gripper_model="robotiq"))
+    with get_backend("pybullet", gripper_model=s.lift.gripper_model) as b:
+        tall = load_object(ObjectSpec(source="builtin:box?size=0.06,0.06,0.40"))
+        v = _verdict(b, tall, default_grasp(tall), s)
+        assert v.status == "invalid" and "collides with the object" in (v.reason or "")
+        box = load_object(ObjectSpec(source=PAD_BOX))
+        assert _verdict(b, box, default_grasp(box), s).status == "held"
