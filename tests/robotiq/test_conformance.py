@@ -115,9 +115,10 @@ def test_a_nan_is_invalid_not_a_slip(hand):
     assert not r.valid and r.slipped is None and any("non-finite" in x for x in r.invalid_reasons), r
 
 
+@pytest.mark.parametrize("hand", [(e, "three_finger") for e in ENGINES], indirect=True,
+                         ids=lambda p: f"{p[0]}-{p[1]}")
 def test_three_finger_pads_balance_and_the_block_stays(hand):
-    if hand.placement.model.gripper != "three_finger":
-        pytest.skip("the 2F-85's two pads balance by symmetry (one actuator)")
+    """(The 2F-85's two pads balance by symmetry: one actuator drives both.)"""
     hand.set_grip_force(20.0)
     hand.advance(hand.config.close_s + 0.2)
     pads = hand.pad_forces()[np.asarray(hand.placement.grasp_finger)]  # model order: finger_1, finger_2, middle
