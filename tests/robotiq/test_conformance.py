@@ -7,7 +7,7 @@ the same box 3 cm tall (0.06 m tall, the medial phalanges touch it). mu 0.6, gam
 - The calibration reads back: a requested 20 N and 40 N at the most loaded pad (measured on 2-3 boxes per
   model: 2F-85 within 1.2 %, 3-Finger within 6.2 %; its curve scatters, docs/ENGINES.md).
 - MinGF is the pads' Coulomb limit: the hand's linkage changes the pad force between closing and the hold
-  (the 2F-85's pads ride away from the palm, so the load tightens them: MinGF 5.4-6.2 N at closing), but at
+  (the 2F-85's pads ride away from the palm, so the load tightens them: MinGF 5.4-6.0 N at closing), but at
   MinGF the most loaded pad's force during the hold is m g / (2 mu) = 8.18 N up to the lift's acceleration
   (8.66 N): measured 8.23-8.71 N over the six cases, checked within 2 % of that band.
 - Monotone: held at MinGF implies held at 2 MinGF; half of MinGF slips.

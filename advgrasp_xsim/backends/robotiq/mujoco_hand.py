@@ -29,9 +29,9 @@ equality, and its fixed tendon `split` sharing the actuator's effort between the
   the ContactModel's friction (mu, mu, gamma), condim 4 and the backend's contact solref/solimp. The hand's
   links never collide with each other (the MJCF's own excludes only removed some of those pairs). MuJoCo
   collides a mesh geom as its convex hull: the link meshes' hulls (the MJCF's collision geometry) are used.
-- Visual geoms are dropped (nothing renders); every gripper body is gravity-compensated (the arm carries
-  the hand, as in the parametric backend); the hand body the slides move keeps no mass of its own (the
-  gripper's bodies are its mass), and the slide servos' damping is critical for that load.
+- Visual geoms are dropped (nothing renders); the gripper's links feel gravity (`gripper_gravcomp` 0: their
+  weight acts on the linkage, as in PyBullet and SAPIEN); the hand body the slides move keeps no mass of its
+  own (the gripper's bodies are its mass), and the slide servos' damping is critical for that load.
 
 Kinematics (placement, fingertips) are MuJoCo's own: the passive joints at a driver angle come from closing
 the MJCF's loop constraints with `mj_kinematics` (coupler on its stop, as the spring holds it with no
@@ -94,20 +94,24 @@ class MuJoCoRobotiqSettings(MuJoCoSettings):
                                                                        "3 and the scissor joints at the start")
     lock_solimp: tuple[float, float, float, float, float] = Field((0.95, 0.99, 0.001, 0.5, 2.0),
                                                                   description="3-Finger: as lock_solref")
+    gripper_gravcomp: float = Field(0.0, ge=0.0, le=1.0, description="gravity compensation of the gripper's bodies: "
+                                                                     "0, the links' weight acts on the linkage, as "
+                                                                     "in PyBullet and SAPIEN (1 changed MinGF by "
+                                                                     "one 0.2 N step on the conformance boxes)")
 
 
 # ------------------------------------------------------------------------------------------- the gripper spec
 
-def _pairs_only_weightless(spec: mujoco.MjSpec) -> None:
-    """A gripper model's geoms collide through explicit pairs only (contype = conaffinity = 0), and its bodies'
-    weight is compensated (the slides' servo carries the hand; only the object's weight loads the grasp)."""
+def _pairs_only(spec: mujoco.MjSpec, gravcomp: float) -> None:
+    """A gripper model's geoms collide through explicit pairs only (contype = conaffinity = 0); its bodies'
+    gravity compensation is `gravcomp` (0: the links' weight acts on the linkage, as in PyBullet and SAPIEN)."""
     for g in spec.geoms:
         g.contype = 0
         g.conaffinity = 0
     for body in spec.bodies:
-        body.gravcomp = 1.0
+        body.gravcomp = gravcomp
 
-def _gripper_spec(mjcf: Path) -> mujoco.MjSpec:
+def _gripper_spec(mjcf: Path, gravcomp: float = 0.0) -> mujoco.MjSpec:
     """The MJCF with its actuator and visual geoms removed and every geom out of dynamic collision."""
     spec = mujoco.MjSpec.from_file(str(mjcf))
     for a in list(spec.actuators):
@@ -116,7 +120,7 @@ def _gripper_spec(mjcf: Path) -> mujoco.MjSpec:
         for g in list(body.geoms):
             if g.contype == 0 and g.conaffinity == 0:  # the MJCF's visual class
                 spec.delete(g)
-    _pairs_only_weightless(spec)
+    _pairs_only(spec, gravcomp)
     # Name the collision geoms after their body (the MJCF leaves the links' meshes unnamed).
     for body in spec.bodies:
         for k, g in enumerate(body.geoms):
@@ -387,7 +391,7 @@ class MuJoCoRobotiqBackend(RobotiqHand, MuJoCoBackend):
         hand = spec.body("hand")
         hand.mass = 0.0  # the gripper's own bodies carry its mass
         hand.inertia = [0.0, 0.0, 0.0]
-        gs = _gripper_spec(placement.model.mjcf)
+        gs = _gripper_spec(placement.model.mjcf, s.gripper_gravcomp)
         for e in gs.equalities:
             e.solref = list(s.linkage_solref)
             e.solimp = list(s.linkage_solimp)
@@ -421,7 +425,7 @@ class MuJoCoRobotiqBackend(RobotiqHand, MuJoCoBackend):
         gs.compiler.balanceinertia = True  # some finger inertias break the triangle inequality
         gs.compiler.discardvisual = True
         gs.compiler.fusestatic = False  # keep the palm and every link_0 as bodies
-        _pairs_only_weightless(gs)
+        _pairs_only(gs, s.gripper_gravcomp)
         for j in gs.joints:
             j.armature = s.finger3f_armature_kg_m2
         pose = placement.base_pose
