@@ -63,9 +63,10 @@ class UrdfKinematics:
         return cfg
 
     def transforms(self, joints: dict[str, float], links: list[str] | tuple[str, ...]) -> dict[str, np.ndarray]:
-        """4x4 transforms base link <- each link at `joints`."""
-        actuated = {n: np.float64(v) for n, v in joints.items() if n in self._urdf.actuated_joint_names}
-        self._urdf.update_cfg(actuated)
+        """4x4 transforms base link <- each link at `joints` (actuated joints not named are at 0)."""
+        # every actuated joint is set (unnamed ones to 0): the parsed model is shared, so no earlier call's
+        # configuration may leak into this one
+        self._urdf.update_cfg({n: np.float64(joints.get(n, 0.0)) for n in self._urdf.actuated_joint_names})
         return {l: np.asarray(self._urdf.get_transform(l, self.model.base_link), dtype=float) for l in links}
 
     def pad_faces(self, joints: dict[str, float]) -> PadFaces:
