@@ -6,3 +6,9 @@ The CLI turns a UserError into a one-line message and a non-zero exit; anything 
 
 class UserError(Exception):
     """An input problem with a message meant for the user, one line, no traceback."""
+
+
+class HandUnreachable(UserError):
+    """The real (articulated) hand cannot execute this grasp: outside its stroke, its fingers cannot take the
+    closing directions, or a link would start inside the object. A verdict about the hand, not a failure: the
+    benchmark records it as `unreachable`."""

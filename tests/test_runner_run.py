@@ -261,4 +261,4 @@ def test_the_robotiq_hand_adds_only_its_own_measurements(tiny, tmp_path, gripper
     after = dict(con.execute("SELECT key, finished_at FROM results").fetchall())
     con.close()
     assert all(after[k] == t for k, t in stamps.items())  # nothing measured before ran again
-    assert all(m.status in ("done", "invalid", "failed") and (m.status == "done" or m.reason) for m in new)
+    assert all(m.status in ("done", "invalid", "unreachable") and (m.status == "done" or m.reason) for m in new)

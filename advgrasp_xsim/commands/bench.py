@@ -184,7 +184,7 @@ def status_data(store: Path, reasons: int = 20) -> dict[str, Any]:
         rows = con.execute("SELECT kind, coalesce(engine, '-'), coalesce(variant, '-'), status, count(*) FROM jobs "
                            "GROUP BY 1, 2, 3, 4 ORDER BY 1, 2, 3, 4").fetchall()
         fails = con.execute("SELECT kind, reason, count(*), min(label) FROM jobs WHERE status IN ('failed', "
-                            "'invalid') GROUP BY kind, reason ORDER BY 3 DESC LIMIT ?", (reasons,)).fetchall()
+                            "'invalid', 'unreachable') GROUP BY kind, reason ORDER BY 3 DESC LIMIT ?", (reasons,)).fetchall()
     except sqlite3.DatabaseError as err:
         raise UserError(f"{store}: cannot read the store ({err})") from None
     finally:
@@ -199,12 +199,12 @@ def status_data(store: Path, reasons: int = 20) -> dict[str, Any]:
 @app.command("status")
 def status(store: Path = typer.Option(..., "--store", help="results store (an existing SQLite file)"),
            json_out: bool = typer.Option(False, "--json", help="print JSON")) -> None:
-    """Jobs by state (pending, running, done, failed, invalid) per kind, engine and method; failure reasons."""
+    """Jobs by state (pending, running, done, failed, invalid, unreachable) per kind, engine and method; reasons."""
     data = status_data(options.check_store_file(store, "--store", must_exist=True))
     if json_out:
         common.print_json(data)
         return
-    states = ("pending", "running", "done", "failed", "invalid")
+    states = ("pending", "running", "done", "failed", "invalid", "unreachable")
     t = Table(title=f"bench store {store}")
     for c in ("kind", "engine", "variant", *states):
         t.add_column(c, justify="right" if c in states else "left")

@@ -23,10 +23,7 @@ def cell(m: MeasurementRecord | None) -> dict[str, Any]:
     if m is None:
         return {"text": "—", "value": None, "status": "absent"}
     if m.status != "done":
-        reason = (m.reason or "").split(": ", 1)[-1]
-        unreachable = "no placement of the real hand" in reason or "collides with the object" in reason
-        return {"text": "unreachable" if unreachable else m.status, "value": None,
-                "status": "unreachable" if unreachable else m.status, "reason": m.reason}
+        return {"text": m.status, "value": None, "status": m.status, "reason": m.reason}
     if m.metric == "hold":
         return {"text": "held" if m.held else "slipped", "value": m.held, "status": "done"}
     if m.value is not None and m.bound in (None, "="):

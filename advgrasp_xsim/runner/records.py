@@ -22,7 +22,7 @@ ATTACK_METHODS: tuple[str, ...] = ("alc", "ags", "advgrasp")
 #: mingf / maxlm / maxed are the protocols; `hold` is the DNN-vs-physics verdict (50 N, 1 kg, bad beyond
 #: 0.03 m or 10 degrees).
 MeasureKind = Literal["mingf", "maxlm", "maxed", "hold"]
-JobStatus = Literal["pending", "running", "done", "failed", "invalid"]
+JobStatus = Literal["pending", "running", "done", "failed", "invalid", "unreachable"]
 
 
 class GraspRef(BaseModel):
@@ -82,7 +82,8 @@ class MeasurementRecord(BaseModel):
     settings_hash: str
     seed: int
     status: JobStatus = Field(..., description="done: a valid result; invalid: the simulation went bad; failed: "
-                                               "the job raised, crashed its worker or timed out")
+                                               "the job raised, crashed its worker or timed out; unreachable: "
+                                               "the articulated hand cannot execute the grasp (the reason says why)")
     reason: str | None = None
     value: float | None = Field(None, description="the measured value (unit), None when only a bound is known")
     bound: str | None = Field(None, description="'=', '>', '<', ... as ProtocolResult.bound")

@@ -36,7 +36,7 @@ from advgrasp_xsim.runner.jobs import JobSpec, canonical_json
 from advgrasp_xsim.runner.records import AttackRecord, BenchmarkData, ClassifierRecord, MeasurementRecord
 
 SCHEMA_VERSION = 1
-FINISHED = ("done", "invalid")  # a resumed run skips these; failed and interrupted jobs run again
+FINISHED = ("done", "invalid", "unreachable")  # a resumed run skips these; failed and interrupted jobs run again
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS schema_version (version INTEGER NOT NULL);

@@ -3,7 +3,8 @@
 `execute(payload, meshes)` returns plain JSON data: {"status", "reason", "record": fields for the result
 record, "mesh_obj": the adversarial OBJ text (attacks)}. It never writes the store (the driver does) and
 never raises for a job's own failure: an exception becomes status "failed" with a one-line reason; a
-simulation that goes bad becomes "invalid". Meshes come by sha256 from `meshes` (a callable returning a
+simulation that goes bad becomes "invalid"; a grasp the articulated hand cannot execute becomes
+"unreachable" (a verdict about the hand, kept like a result). Meshes come by sha256 from `meshes` (a callable returning a
 path), so the same code runs against the store's mesh directory or against texts shipped to a cluster.
 
 A worker keeps its last set-up engine scene per engine (`SceneCache`): consecutive measurements of the same
@@ -27,7 +28,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from advgrasp_xsim import __version__ as PACKAGE_VERSION
-from advgrasp_xsim.errors import UserError
+from advgrasp_xsim.errors import HandUnreachable, UserError
 from advgrasp_xsim.models import ContactModel, Grasp
 from advgrasp_xsim.objects import RigidObject, from_mesh, read_mesh_file
 
@@ -122,6 +123,8 @@ def execute(payload: dict[str, Any], meshes: MeshPath) -> dict[str, Any]:
             out = _classify(spec, payload["meshes"], meshes)
         else:
             raise ValueError(f"unknown job kind {kind!r}")
+    except HandUnreachable as err:
+        out = {"status": "unreachable", "reason": str(err), "record": {}}
     except UserError as err:
         out = {"status": "failed", "reason": str(err), "record": {}}
     except Exception as err:  # noqa: BLE001 - a job's failure is recorded with its reason; the run goes on

@@ -27,9 +27,9 @@ def test_side_by_side_rows_and_hold_agreement():
         if m.metric == "hold" and i % 2 == 0:
             upd["held"] = not m.held
         robotiq.append(m.model_copy(update=upd))
-    unreachable = base[0].model_copy(update={"gripper_model": "robotiq", "key": "u", "status": "invalid",
-                                             "value": None, "reason": "UserError: the Robotiq 3-Finger closes fingers "
-                                             "1 and 2 ...; so no placement of the real hand executes it"})
+    unreachable = base[0].model_copy(update={"gripper_model": "robotiq", "key": "u", "status": "unreachable",
+                                             "value": None, "reason": "the Robotiq 3-Finger closes fingers 1 and 2 "
+                                             "...; so no placement of the real hand executes it"})
     res = compare_hands(data.model_copy(update={"measurements": base + robotiq[1:] + [unreachable]}))
     rows = {(r["object"], r["family"], r["rank"], r["variant"], r["engine"]): r for r in res["rows"]}
     first = base[0]

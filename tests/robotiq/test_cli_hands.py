@@ -63,3 +63,19 @@ def test_the_suite_lift_filter_with_the_real_hand(grippers_dir):
         assert v.status == "invalid" and "collides with the object" in (v.reason or "")
         box = load_object(ObjectSpec(source=PAD_BOX))
         assert _verdict(b, box, default_grasp(box), s).status == "held"
+
+
+def test_an_unreachable_grasp_is_a_verdict_the_runner_keeps(grippers_dir, monkeypatch):
+    """A placement refusal becomes status `unreachable` with its reason (not `failed`), and a resumed run does not
+    repeat it."""
+    from advgrasp_xsim.errors import HandUnreachable
+    from advgrasp_xsim.runner import work
+    from advgrasp_xsim.runner.store import FINISHED
+
+    def refuse(*_args, **_kwargs):
+        raise HandUnreachable("the Robotiq 3-Finger closes fingers 1 and 2 within 2.4 degrees of parallel")
+
+    monkeypatch.setattr(work, "_measure", refuse)
+    out = work.execute({"kind": "measure", "spec": {}, "meshes": {}, "label": "measure x"}, lambda sha: None)
+    assert out["status"] == "unreachable" and "2.4 degrees" in out["reason"]
+    assert "unreachable" in FINISHED and "failed" not in FINISHED

@@ -16,7 +16,7 @@ import numpy as np
 from advgrasp_xsim.backends.robotiq.calibration import TransmissionCurve, load_transmission
 from advgrasp_xsim.backends.robotiq.models import robotiq_model
 from advgrasp_xsim.backends.robotiq.placement import HandPlacement, place_hand
-from advgrasp_xsim.errors import UserError
+from advgrasp_xsim.errors import HandUnreachable, UserError
 from advgrasp_xsim.models import ContactModel, Grasp
 from advgrasp_xsim.objects import RigidObject
 
@@ -109,7 +109,7 @@ def pad_force_shares(placement: HandPlacement) -> np.ndarray:
     ones = np.ones(n)
     w = ones - C @ (np.linalg.pinv(C, rcond=1e-6) @ ones)
     if np.min(w) <= 1e-6 * np.max(np.abs(w)):
-        raise UserError("the Robotiq 3-Finger's pads cannot balance on this grasp with pushing forces only")
+        raise HandUnreachable("the Robotiq 3-Finger's pads cannot balance on this grasp with pushing forces only")
     return w / np.max(w)
 
 

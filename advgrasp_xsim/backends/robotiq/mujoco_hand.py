@@ -57,7 +57,7 @@ from advgrasp_xsim.backends.grippers import GripperGeometry
 from advgrasp_xsim.backends.mujoco import MuJoCoBackend, MuJoCoSettings, _quat_wxyz
 from advgrasp_xsim.backends.robotiq.hand import RobotiqHand, driver_torque_shares
 from advgrasp_xsim.backends.robotiq.placement import HandPlacement
-from advgrasp_xsim.errors import UserError
+from advgrasp_xsim.errors import HandUnreachable, UserError
 from advgrasp_xsim.models import ContactModel
 from advgrasp_xsim.objects import RigidObject
 
@@ -486,7 +486,7 @@ class MuJoCoRobotiqBackend(RobotiqHand, MuJoCoBackend):
                     if body not in hits:
                         hits.append(body)
         if hits:
-            raise UserError(f"{obj.name}: the {self.placement.model.key} hand at its start opening collides with "
+            raise HandUnreachable(f"{obj.name}: the {self.placement.model.key} hand at its start opening collides with "
                             f"the object in MuJoCo: {', '.join(hits)}")
 
     def _engine_reset(self) -> None:

@@ -20,7 +20,7 @@ from advgrasp_xsim.backends.base import Pose
 from advgrasp_xsim.backends.grippers import GripperGeometry
 from advgrasp_xsim.backends.robotiq.kinematics import UrdfKinematics
 from advgrasp_xsim.backends.robotiq.models import RobotiqModel
-from advgrasp_xsim.errors import UserError
+from advgrasp_xsim.errors import HandUnreachable, UserError
 from advgrasp_xsim.models import Grasp
 from advgrasp_xsim.objects import RigidObject
 from scipy.spatial.transform import Rotation
@@ -64,12 +64,12 @@ def _separation(kin: UrdfKinematics, driver: str, q: float) -> float:
 
 def driver_for_separation(kin: UrdfKinematics, separation_m: float) -> float:
     """The 2F-85 driver angle (rad) at which the pads' front faces are `separation_m` apart (bisection: the
-    separation falls monotonically over the joint range); UserError outside the stroke."""
+    separation falls monotonically over the joint range); HandUnreachable outside the stroke."""
     driver = kin.model.actuated[0]
     lo, hi = kin.joint_limits[driver]
     s_lo, s_hi = _separation(kin, driver, lo), _separation(kin, driver, hi)
     if not (s_hi - SEPARATION_TOL_M <= separation_m <= s_lo + SEPARATION_TOL_M):
-        raise UserError(f"the Robotiq 2F-85 pads open {s_hi * 1000:.1f}-{s_lo * 1000:.1f} mm; the grasp needs "
+        raise HandUnreachable(f"the Robotiq 2F-85 pads open {s_hi * 1000:.1f}-{s_lo * 1000:.1f} mm; the grasp needs "
                         f"{separation_m * 1000:.1f} mm")
     for _ in range(60):
         mid = 0.5 * (lo + hi)
@@ -103,7 +103,7 @@ def place_two_finger(obj: RigidObject, grasp: Grasp, gripper: GripperGeometry, m
     y = closing[0]
     z = approach - y * float(approach @ y)
     if np.linalg.norm(z) < 1e-6:
-        raise UserError("the approach direction is along the closing line; a parallel jaw cannot approach that way")
+        raise HandUnreachable("the approach direction is along the closing line; a parallel jaw cannot approach that way")
     z /= np.linalg.norm(z)
     R = np.column_stack([np.cross(y, z), y, z])
     faces_contact = kin.pad_faces(kin.configure({driver: q_contact}))
@@ -160,7 +160,7 @@ def _bvh(coal, vertices: np.ndarray, faces: np.ndarray):  # noqa: ANN001, ANN202
 
 def place_hand(obj: RigidObject, grasp: Grasp, gripper: GripperGeometry, model: RobotiqModel,
                check_collision: bool = True) -> HandPlacement:
-    """The start pose and opening of `model` for `grasp` (UserError: out of reach, or colliding); its notes say
+    """The start pose and opening of `model` for `grasp` (HandUnreachable: out of reach, or colliding); its notes say
     which links other than the pads will touch the object at the contact opening."""
     if model.gripper != grasp.gripper:
         raise UserError(f"the {model.key} model executes {model.gripper} grasps, not {grasp.gripper}")
@@ -173,7 +173,7 @@ def place_hand(obj: RigidObject, grasp: Grasp, gripper: GripperGeometry, model: 
     if check_collision:
         hits = colliding_links(obj, p)
         if hits:
-            raise UserError(f"{obj.name}: the {name} collides with the object: {', '.join(hits)}")
+            raise HandUnreachable(f"{obj.name}: the {name} collides with the object: {', '.join(hits)}")
     touching = links_at_contact(obj, p)
     if touching:
         p = dataclasses.replace(p, links_at_contact=tuple(touching), notes=p.notes + (
@@ -242,7 +242,7 @@ def place_three_finger(obj: RigidObject, grasp: Grasp, gripper: GripperGeometry,
     pairs = [float(np.degrees(np.arccos(np.clip(cp[i] @ cp[j], -1, 1)))) for i, j in ((0, 1), (0, 2), (1, 2))]
     closest = min(pairs)
     if closest > spread + 1.0:
-        raise UserError(f"the Robotiq 3-Finger closes fingers 1 and 2 within {spread:.1f} degrees of parallel, "
+        raise HandUnreachable(f"the Robotiq 3-Finger closes fingers 1 and 2 within {spread:.1f} degrees of parallel, "
                         f"against its middle finger; this grasp's closest two closing directions are {closest:.1f} "
                         "degrees apart, so no placement of the real hand executes it")
     first = first_contacts(gripper)
@@ -276,7 +276,7 @@ def place_three_finger(obj: RigidObject, grasp: Grasp, gripper: GripperGeometry,
     err_m = max(float(np.linalg.norm(faces.centres_m[k] + sol.x[11:] - targets[k])) for k in range(3))
     err_deg = max(float(np.degrees(np.arccos(np.clip(faces.normals[k] @ normals[k], -1, 1)))) for k in range(3))
     if err_m > IK_TOL_M or err_deg > IK_TOL_DEG:
-        raise UserError(f"the Robotiq 3-Finger cannot put its pads on this grasp's contacts: best placement "
+        raise HandUnreachable(f"the Robotiq 3-Finger cannot put its pads on this grasp's contacts: best placement "
                         f"{err_m * 1000:.1f} mm / {err_deg:.1f} degrees off (tolerance {IK_TOL_M * 1000:.0f} mm / "
                         f"{IK_TOL_DEG:.0f} degrees)")
     contact = joints(sol.x)

@@ -69,13 +69,16 @@ def _status_block(idx: BenchmarkIndex) -> list[Block]:
     d = idx.data
     m_status = Counter(m.status for m in d.measurements)
     a_status = Counter(a.status for a in d.attacks)
+    # "unreachable" (the articulated hand cannot execute the grasp) only has a column where it occurs
+    status_columns = ("done", "invalid", "failed") + (
+        ("unreachable",) if m_status.get("unreachable") or d.jobs_by_status.get("unreachable") else ())
     rows: list[list[object]] = []
     for kind, counts in (("attacks", a_status), ("measurements", m_status),
                          ("classifications", Counter(c.status for c in d.classifications))):
-        rows.append([kind] + [counts.get(s, 0) for s in ("done", "invalid", "failed")])
+        rows.append([kind] + [counts.get(s, 0) for s in status_columns])
     if d.jobs_by_status:
-        rows.append(["all jobs (store)"] + [d.jobs_by_status.get(s, 0) for s in ("done", "invalid", "failed")])
-    header = ["records", "done", "invalid", "failed"]
+        rows.append(["all jobs (store)"] + [d.jobs_by_status.get(s, 0) for s in status_columns])
+    header = ["records", *status_columns]
     if d.jobs_by_status:
         header.append("pending / running")
         for r in rows:
@@ -104,7 +107,8 @@ def _status_block(idx: BenchmarkIndex) -> list[Block]:
     blocks += [ListBlock(prov),
                Table("status", "What the store holds", header, rows,
                      "Counts of records by status; invalid: the simulation went bad (never counted as a result); "
-                     "failed: the job raised, crashed or timed out. " + provenance_note(idx, "counts of records"))]
+                     "failed: the job raised, crashed or timed out; unreachable (robotiq hand): the real hand cannot "
+                     "execute the grasp. " + provenance_note(idx, "counts of records"))]
     reasons = idx.failure_reasons()
     if reasons:
         blocks += [Paragraph("Why records failed or are invalid:"), ListBlock(reasons)]

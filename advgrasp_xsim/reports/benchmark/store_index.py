@@ -126,7 +126,7 @@ class BenchmarkIndex:
         statuses = Counter(m.status for m in self.data.measurements)
         a_statuses = Counter(a.status for a in self.data.attacks)
         for what, counts in (("measurements", statuses), ("attacks", a_statuses)):
-            bad = {k: counts[k] for k in ("failed", "invalid") if counts.get(k)}
+            bad = {k: counts[k] for k in ("failed", "invalid", "unreachable") if counts.get(k)}
             if bad:
                 out.append(f"{what} not usable: " + ", ".join(f"{v} {k}" for k, v in bad.items()))
         asked = set(self.expected("engines", ()))
@@ -147,13 +147,13 @@ class BenchmarkIndex:
         return out
 
     def failure_reasons(self, limit: int = 12) -> list[str]:
-        """The most frequent reasons of failed and invalid records: 'kind status (engine): reason xN'."""
+        """The most frequent reasons of failed, invalid and unreachable records: 'kind status (engine): reason xN'."""
         counts: Counter[str] = Counter()
         for a in self.data.attacks:
             if a.status in ("failed", "invalid"):
                 counts[f"attack {a.method} {a.status}: {a.reason or 'no reason recorded'}"] += 1
         for m in self.data.measurements:
-            if m.status in ("failed", "invalid"):
+            if m.status in ("failed", "invalid", "unreachable"):
                 counts[f"{m.metric} {m.status} ({m.engine}): {m.reason or 'no reason recorded'}"] += 1
         for c in self.data.classifications:
             if c.status in ("failed", "invalid"):
