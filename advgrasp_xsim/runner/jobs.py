@@ -160,6 +160,14 @@ class Selection:
 TWO_FINGER_CLASSIFIERS = ("pointnetgpd",)
 
 
+def _calibration_sha(engine: str, gripper: str) -> str | None:
+    """sha256 of the shipped Robotiq calibration for this engine and grasp kind (None when none is shipped)."""
+    from advgrasp_xsim.backends.robotiq.calibration import curve_path
+
+    path = curve_path(engine, "robotiq_2f85" if gripper == "two_finger" else "robotiq_3f")
+    return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
+
+
 def plan(suite: Suite, sel: Selection, st: Settings) -> list[JobSpec]:
     """Every job of a run, attacks before the measurements that wait on them."""
     cm = st.contact_model().model_dump(mode="json")
@@ -196,6 +204,8 @@ def plan(suite: Suite, sel: Selection, st: Settings) -> list[JobSpec]:
                                      "distance_m": HOLD_DISTANCE_M, "rotation_deg": HOLD_ROTATION_DEG}}
                             if st.gripper_model != "parametric":
                                 spec["gripper_model"] = st.gripper_model
+                                # the shipped pad-force calibration is an input: a re-measured curve reruns
+                                spec["hand_calibration_sha256"] = _calibration_sha(engine, g.grasp.gripper)
                             jobs.append(make_job("measure", spec, attack_key))
                     if st.classifier is not None and (st.classifier not in TWO_FINGER_CLASSIFIERS
                                                       or g.grasp.gripper == "two_finger"):

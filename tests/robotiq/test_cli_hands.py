@@ -79,3 +79,26 @@ def test_an_unreachable_grasp_is_a_verdict_the_runner_keeps(grippers_dir, monkey
     out = work.execute({"kind": "measure", "spec": {}, "meshes": {}, "label": "measure x"}, lambda sha: None)
     assert out["status"] == "unreachable" and "2.4 degrees" in out["reason"]
     assert "unreachable" in FINISHED and "failed" not in FINISHED
+
+
+def test_measurement_keys_hash_the_hand_and_its_calibration(tmp_path, monkeypatch):
+    """The parametric keys carry no hand field (earlier stores keep their meaning); a robotiq measurement's key
+    holds the hand and its calibration file's sha256, so a re-measured curve reruns it."""
+    from pathlib import Path
+
+    from advgrasp_xsim.backends.robotiq import calibration
+    from advgrasp_xsim.runner.jobs import Selection, Settings, plan
+    from advgrasp_xsim.suite.model import load_suite
+
+    suite = load_suite(Path(__file__).resolve().parents[2] / "suites" / "advgrasp20.json")
+    sel = Selection(objects=["banana"], families=["dexnet"], ranks=[1], methods=["origin"], engines=["pybullet"],
+                    metrics=["mingf"])
+    (param,) = plan(suite, sel, Settings())
+    (hand,) = plan(suite, sel, Settings(gripper_model="robotiq"))
+    assert "gripper_model" not in param.spec and hand.spec["gripper_model"] == "robotiq"
+    assert hand.spec["hand_calibration_sha256"] is not None and hand.key != param.key
+    shipped = calibration.curve_path("pybullet", "robotiq_2f85")
+    (tmp_path / shipped.name).write_text(shipped.read_text().replace('"gain_n_per_unit"', '"gain_n_per_unit" ', 1))
+    monkeypatch.setattr(calibration, "CALIBRATION_DIR", tmp_path)
+    (again,) = plan(suite, sel, Settings(gripper_model="robotiq"))
+    assert again.key != hand.key
