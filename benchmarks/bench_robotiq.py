@@ -27,9 +27,7 @@ sys.path.insert(0, str(REPO))
 
 from advgrasp_xsim.backends.registry import available_engines, get_backend, is_installed  # noqa: E402
 from advgrasp_xsim.errors import UserError  # noqa: E402
-from advgrasp_xsim.grasps import default_grasp  # noqa: E402
-from advgrasp_xsim.models import ContactModel, ObjectSpec  # noqa: E402
-from advgrasp_xsim.objects import load_object  # noqa: E402
+from advgrasp_xsim.models import ContactModel  # noqa: E402
 from advgrasp_xsim.protocols.trial import run_trial  # noqa: E402
 
 
@@ -44,14 +42,10 @@ docs/ENGINES.md, "The AdvGrasp-20 quick subset with both hands".
 
 """
 
-CASES = {"two_finger": "builtin:box?size=0.06,0.1,0.05", "three_finger": "builtin:box?size=0.06,0.1,0.03"}
-
-
 def speed(engine: str, hand: str, gripper: str, repeats: int) -> dict[str, Any]:
-    from advgrasp_xsim.backends.robotiq.placement import side_by_side_three_finger_grasp
+    from advgrasp_xsim.backends.robotiq.placement import pads_only_box_case
 
-    obj = load_object(ObjectSpec(source=CASES[gripper]))
-    grasp = default_grasp(obj) if gripper == "two_finger" else side_by_side_three_finger_grasp(obj)
+    obj, grasp = pads_only_box_case(gripper)
     t0 = time.perf_counter()
     b = get_backend(engine, gripper_model=hand)
     with b:
@@ -89,7 +83,7 @@ def main() -> int:
             if not is_installed(e):
                 rows.append({"engine": e, "error": "not installed"})
                 continue
-            for gripper in CASES:
+            for gripper in ("two_finger", "three_finger"):
                 for hand in ("parametric", "robotiq"):
                     try:
                         rows.append(speed(e, hand, gripper, a.repeats))

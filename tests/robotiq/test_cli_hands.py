@@ -6,12 +6,13 @@ import json
 
 import pytest
 
+from advgrasp_xsim.backends.robotiq.placement import PADS_ONLY_BOX
 from advgrasp_xsim.cli import run
 
 pytestmark = pytest.mark.engine
 pytest.importorskip("pybullet")
 
-PAD_BOX = "builtin:box?size=0.06,0.1,0.05"
+PAD_BOX = PADS_ONLY_BOX["two_finger"]  # the conformance box, 5 cm tall: only the pads touch it
 
 
 def test_trial_with_the_robotiq_hand_records_it(grippers_dir, capsys):

@@ -25,9 +25,7 @@ import pytest
 
 from advgrasp_xsim.backends.base import Disturbance
 from advgrasp_xsim.backends.registry import get_backend, is_installed
-from advgrasp_xsim.grasps import default_grasp
-from advgrasp_xsim.models import ContactModel, ObjectSpec
-from advgrasp_xsim.objects import load_object
+from advgrasp_xsim.models import ContactModel
 from advgrasp_xsim.protocols import min_grasp_force, run_disturbance, run_trial, settled_hold
 
 pytestmark = pytest.mark.engine
@@ -35,7 +33,6 @@ pytestmark = pytest.mark.engine
 ENGINES = ("pybullet", "mujoco", "sapien")
 MODELS = ("two_finger", "three_finger")
 CM = ContactModel()
-BOX = {"two_finger": "builtin:box?size=0.06,0.1,0.05", "three_finger": "builtin:box?size=0.06,0.1,0.03"}
 #: read-back tolerance of the calibration (relative), from the measured worst case of each model
 READBACK_TOL = {"two_finger": 0.02, "three_finger": 0.07}
 ANALYTIC_BAND_N = (9.81 / (2 * 0.6), 9.81 * (1 + 0.058) / (2 * 0.6))  # the lift's peak acceleration: 0.58 m/s^2
@@ -47,10 +44,9 @@ def hand(request, grippers_dir):
     engine, model = request.param
     if not is_installed(engine):
         pytest.skip(f"{engine} is not installed")
-    from advgrasp_xsim.backends.robotiq.placement import side_by_side_three_finger_grasp
+    from advgrasp_xsim.backends.robotiq.placement import pads_only_box_case
 
-    obj = load_object(ObjectSpec(source=BOX[model], mass=1.0))
-    grasp = default_grasp(obj) if model == "two_finger" else side_by_side_three_finger_grasp(obj)
+    obj, grasp = pads_only_box_case(model)
     b = get_backend(engine, gripper_model="robotiq")
     b.setup(obj, grasp, CM, "pad")
     yield b

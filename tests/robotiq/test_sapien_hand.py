@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from advgrasp_xsim.backends.registry import get_backend, is_installed
+from advgrasp_xsim.backends.robotiq.placement import PADS_ONLY_BOX
 from advgrasp_xsim.grasps import default_grasp
 from advgrasp_xsim.models import ContactModel, ObjectSpec
 from advgrasp_xsim.objects import load_object
@@ -21,7 +22,7 @@ pytestmark = [pytest.mark.engine,
               pytest.mark.skipif(not is_installed("sapien"), reason="sapien is not installed")]
 
 CM = ContactModel()
-PAD_BOX = "builtin:box?size=0.06,0.1,0.05"  # the conformance box, 5 cm tall: only the pads touch it
+PAD_BOX = PADS_ONLY_BOX["two_finger"]  # the conformance box, 5 cm tall: only the pads touch it
 
 
 def _hand(source: str = PAD_BOX):

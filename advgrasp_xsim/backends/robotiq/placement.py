@@ -13,8 +13,10 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from advgrasp_xsim.backends.base import Pose
 from advgrasp_xsim.backends.grippers import GripperGeometry
@@ -23,7 +25,6 @@ from advgrasp_xsim.backends.robotiq.models import RobotiqModel
 from advgrasp_xsim.errors import HandUnreachable, UserError
 from advgrasp_xsim.models import Grasp
 from advgrasp_xsim.objects import RigidObject
-from scipy.spatial.transform import Rotation
 
 #: Placement solves the driver angle to this tolerance in pad separation (m).
 SEPARATION_TOL_M = 1e-6
@@ -117,24 +118,34 @@ def place_two_finger(obj: RigidObject, grasp: Grasp, gripper: GripperGeometry, m
     return placement
 
 
-def links_at_contact(obj: RigidObject, placement: HandPlacement, kin: UrdfKinematics | None = None) -> list[str]:
+def links_at_contact(obj: RigidObject, placement: HandPlacement, kin: UrdfKinematics | None = None,
+                     obj_bvh: Any = None) -> list[str]:
     """Links other than the pads that touch the object when the pads reach the contacts: there the linkage
     (the 2F-85's inner knuckles, the 3-Finger's medial phalanges) takes part of the squeeze, as on the real hand,
     and the pads carry less than the grip force (measured: nothing at all on the conformance box)."""
-    at_contact = dataclasses.replace(placement, joints_start=placement.joints_contact)
-    return [l for l in colliding_links(obj, at_contact, kin) if l not in placement.model.pad_links]
+    hits = colliding_links(obj, placement, kin, joints=placement.joints_contact, obj_bvh=obj_bvh)
+    return [link for link in hits if link not in placement.model.pad_links]
 
 
-def colliding_links(obj: RigidObject, placement: HandPlacement, kin: UrdfKinematics | None = None) -> list[str]:
-    """Links of the hand at its start opening that touch or lie inside the object mesh (coal BVH queries)."""
+def object_bvh(obj: RigidObject) -> Any:
+    """The object mesh as a coal BVH, built once for the collision queries of one placement."""
+    import coal
+
+    return _bvh(coal, obj.mesh.vertices, obj.mesh.faces)
+
+
+def colliding_links(obj: RigidObject, placement: HandPlacement, kin: UrdfKinematics | None = None,
+                    joints: dict[str, float] | None = None, obj_bvh: Any = None) -> list[str]:
+    """Links of the hand at `joints` (default: its start opening) that touch or lie inside the object mesh
+    (coal BVH queries; `obj_bvh` from `object_bvh`, built here when not given)."""
     import coal
 
     kin = kin if kin is not None else UrdfKinematics(placement.model)
-    obj_bvh = _bvh(coal, obj.mesh.vertices, obj.mesh.faces)
+    obj_bvh = obj_bvh if obj_bvh is not None else object_bvh(obj)
     identity = coal.Transform3s()
     T = placement.base_matrix()
     hits: list[str] = []
-    meshes = kin.collision_meshes(placement.joints_start)
+    meshes = kin.collision_meshes(placement.joints_start if joints is None else joints)
     for link, mesh in meshes:
         if link in hits:
             continue
@@ -170,11 +181,12 @@ def place_hand(obj: RigidObject, grasp: Grasp, gripper: GripperGeometry, model: 
     else:
         p = place_three_finger(obj, grasp, gripper, model)
         name = "Robotiq 3-Finger at its start opening"
+    kin, bvh = UrdfKinematics(model), object_bvh(obj)
     if check_collision:
-        hits = colliding_links(obj, p)
+        hits = colliding_links(obj, p, kin, obj_bvh=bvh)
         if hits:
             raise HandUnreachable(f"{obj.name}: the {name} collides with the object: {', '.join(hits)}")
-    touching = links_at_contact(obj, p)
+    touching = links_at_contact(obj, p, kin, obj_bvh=bvh)
     if touching:
         p = dataclasses.replace(p, links_at_contact=tuple(touching), notes=p.notes + (
             f"at the contact opening {', '.join(touching)} also touch the object: the pads share the squeeze",))
@@ -331,3 +343,19 @@ def side_by_side_three_finger_grasp(obj: RigidObject, spacing_m: float = 0.036) 
     far[axis] = hi[axis]
     return Grasp(gripper="three_finger", contacts=[tuple(near + s), tuple(near - s), tuple(far)],
                  closing=[tuple(e), tuple(e), tuple(-e)], approach=(0.0, 0.0, -1.0))
+
+
+#: The conformance box (1 kg, 0.06 x 0.10 m) made short enough along the approach that only the pads touch it:
+#: 5 cm for the 2F-85 (6 cm reaches its inner knuckles), 3 cm for the 3-Finger (6 cm reaches its medial phalanges).
+PADS_ONLY_BOX = {"two_finger": "builtin:box?size=0.06,0.1,0.05", "three_finger": "builtin:box?size=0.06,0.1,0.03"}
+
+
+def pads_only_box_case(gripper: str) -> tuple[RigidObject, Grasp]:
+    """The conformance case of the articulated hands: `PADS_ONLY_BOX` with the default two-finger grasp, or the
+    side-by-side three-finger one."""
+    from advgrasp_xsim.grasps import default_grasp
+    from advgrasp_xsim.models import ObjectSpec
+    from advgrasp_xsim.objects import load_object
+
+    obj = load_object(ObjectSpec(source=PADS_ONLY_BOX[gripper], mass=1.0))
+    return obj, default_grasp(obj) if gripper == "two_finger" else side_by_side_three_finger_grasp(obj)
