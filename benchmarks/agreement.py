@@ -5,7 +5,7 @@ engine (the same cases in all engines), until the property has its number of app
 share of the profile's max_examples, or `--examples`). Nothing stops at a failure: every example is counted.
 
 Figures per engine: examples; lift agreement (worst and mean relative error, share within tolerance) on the
-centred population the test uses and on any CoM (the issue's literal population); order agreement rates
+centred population the test uses and on any CoM (the literal population of the target); order agreement rates
 (MinGF; LC vs MaxLM); closure agreement counts (clear closure held at the analytic bound; GS = 0 failing to
 hold, by construction and by LC); attack agreement (examples, holds, largest MinGF drop).
 

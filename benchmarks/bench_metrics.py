@@ -99,7 +99,7 @@ def main() -> None:
         resolve_contacts(box.mesh, g)
     result["contact_resolution_ms"] = {"faces": len(box.mesh.faces),
                                        "ms": round((time.perf_counter() - t0) / 200 * 1e3, 4)}
-    # top-level keys the issue asks for: the two-finger case
+    # top-level keys: the two-finger case
     result.update({k: result["two_finger"][k] for k in ("ours_ms", "baseline_ms", "ratio")})
     if args.json:
         print(json.dumps(result, indent=2))

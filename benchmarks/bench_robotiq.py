@@ -1,22 +1,27 @@
-"""The articulated Robotiq hand against the parametric fingertips: speed per engine, and the quick-subset table.
+"""The articulated Robotiq hands against the parametric fingertips in every engine, and the quick-subset table.
 
-Speed: the conformance cases of tests/robotiq/test_conformance.py (1 kg, mu 0.6, gamma 0.3 m): the 2F-85 on the
-box 0.06 x 0.10 x 0.05 m (5 cm tall: only the pads touch it) with the default grasp, and the 3-Finger side by
-side on the box 3 cm tall; the parametric hand on the same grasp. One trial (close, lift 0.1 m, hold) at 50 N
-`--repeats` times per engine, hand and case: simulated steps per wall second and per CPU second (best of the
-repeats; set-up timed apart), and the outcome.
+Speed (`--speed`): per engine, hand (parametric, robotiq) and case, one trial (close, lift 0.1 m, hold) at
+50 N with 1 kg, run once to warm up and then `--repeats` times. One statistic: the median over the repeats of
+simulated steps per CPU second of the trial (set-up timed apart, reset included in the trial). Cases: the
+conformance cases of tests/robotiq/test_conformance.py (mu 0.6, gamma 0.3 m): the 2F-85 on the box
+0.06 x 0.10 x 0.05 m (5 cm tall: only the pads touch it) with the default grasp, and the 3-Finger side by side
+on the box 3 cm tall. `--searches` adds MinGF and MaxLM (fast mode) per row.
 
 Table (`--store`): a bench store holding both hands' measurements (run `bench run` once with each
 `--gripper-model` on the same store; the measurement keys differ), compared by `advgrasp_xsim.reports.hands`.
+`--figure PATH` draws PyBullet's shipped 2F-85 transmission curve (pad force per driver torque per width).
 
     nice -n 10 python benchmarks/bench_robotiq.py --speed --json
-    python benchmarks/bench_robotiq.py --store /work/r15/RUN.sqlite --markdown /tmp/hands.md --json
+    python benchmarks/bench_robotiq.py --store RUN.sqlite --markdown hands.md --json
+    python benchmarks/bench_robotiq.py --figure docs/robotiq/images/pybullet_transmission.png
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -28,6 +33,7 @@ sys.path.insert(0, str(REPO))
 from advgrasp_xsim.backends.registry import available_engines, get_backend, is_installed  # noqa: E402
 from advgrasp_xsim.errors import UserError  # noqa: E402
 from advgrasp_xsim.models import ContactModel  # noqa: E402
+from advgrasp_xsim.protocols import max_liftable_mass, min_grasp_force  # noqa: E402
 from advgrasp_xsim.protocols.trial import run_trial  # noqa: E402
 
 
@@ -42,41 +48,94 @@ docs/ENGINES.md, "The AdvGrasp-20 quick subset with both hands".
 
 """
 
-def speed(engine: str, hand: str, gripper: str, repeats: int) -> dict[str, Any]:
+def speed(engine: str, hand: str, gripper: str, repeats: int, searches: bool) -> dict[str, Any]:
+    """One row: the median steps per CPU second of `repeats` box trials after a warm-up."""
     from advgrasp_xsim.backends.robotiq.placement import pads_only_box_case
 
     obj, grasp = pads_only_box_case(gripper)
-    t0 = time.perf_counter()
-    b = get_backend(engine, gripper_model=hand)
-    with b:
+    with get_backend(engine, gripper_model=hand) as b:
+        c0 = time.process_time()
         b.setup(obj, grasp, ContactModel(), "pad")
-        setup_s = time.perf_counter() - t0
-        best = None
-        outcome = None
+        setup_cpu_s = time.process_time() - c0
+        run_trial(b, 50.0, 1.0)  # warm-up
+        rates, cpus, outcomes = [], [], set()
         for _ in range(repeats):
             c0 = time.process_time()
             r = run_trial(b, 50.0, 1.0)
             cpu = time.process_time() - c0
-            steps = r.sim_seconds / b.dt
-            if best is None or r.wall_seconds < best[1]:
-                best = (steps, r.wall_seconds, cpu)
-            outcome = r.outcome
-    assert best is not None
-    return {"engine": engine, "hand": hand, "gripper": gripper, "version": b.version, "dt_s": b.dt,
-            "setup_s": setup_s, "steps": best[0], "trial_s": best[1], "steps_per_s": best[0] / best[1],
-            "steps_per_cpu_s": best[0] / best[2], "outcome": outcome}
+            cpus.append(cpu)
+            rates.append(r.sim_seconds / b.dt / cpu)
+            outcomes.add(r.outcome)
+        row: dict[str, Any] = {"engine": engine, "hand": hand, "gripper": gripper, "version": b.version,
+                               "dt_s": b.dt, "setup_cpu_s": setup_cpu_s, "steps": round(r.sim_seconds / b.dt),
+                               "median_trial_cpu_s": statistics.median(cpus),
+                               "steps_per_cpu_s": statistics.median(rates), "outcomes": sorted(outcomes)}
+        if searches:
+            mingf, maxlm = min_grasp_force(b, "fast"), max_liftable_mass(b, "fast")
+            row.update(mingf_n=mingf.value, mingf_status=mingf.status, maxlm_kg=maxlm.value,
+                       maxlm_status=maxlm.status)
+    return row
+
+
+def ideal_gain(width_m: float) -> float:
+    """Pad force per driver torque of a frictionless ideal linkage (virtual work: tau = 2 F dx/dq), N per N m."""
+    from advgrasp_xsim.backends.robotiq.kinematics import UrdfKinematics
+    from advgrasp_xsim.backends.robotiq.models import robotiq_model
+    from advgrasp_xsim.backends.robotiq.placement import driver_for_separation
+
+    kin = UrdfKinematics(robotiq_model("two_finger"))
+    q, h = driver_for_separation(kin, width_m), 1e-5
+    a, b = (kin.pad_faces(kin.configure({"finger_joint": q + s})) for s in (-h, h))
+    return 1.0 / (2.0 * float((b.centres_m[0] - a.centres_m[0]) @ a.normals[0] / (2 * h)))
+
+
+def figure(path: Path) -> None:
+    """PyBullet's shipped 2F-85 transmission: pad force per command per block width, and the fitted gain."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from advgrasp_xsim.backends.robotiq.calibration import load_transmission
+
+    curve = load_transmission("pybullet", "robotiq_2f85")
+    fig, (a, g) = plt.subplots(1, 2, figsize=(10, 4))
+    cmds = np.array(curve.commands)
+    for w, row in zip(curve.widths_m, curve.pad_force_n):
+        a.plot(cmds, [np.nan if f is None else f for f in row], "o-", label=f"{w * 1000:.0f} mm")
+    a.set_xlabel("driver torque command (N m at finger_joint)")
+    a.set_ylabel("mean pad normal force (N)")
+    a.set_title("PyBullet 2F-85: pad force per command")
+    a.legend(title="block width", fontsize=8)
+    a.grid(alpha=0.3)
+    g.plot(np.array(curve.widths_m) * 1000, curve.gain_n_per_unit, "s", label="measured (fit per width)")
+    widths = np.linspace(min(curve.widths_m), max(curve.widths_m), 40)
+    g.plot(widths * 1000, [ideal_gain(w) for w in widths], "-", label="1 / (2 dx/dq), URDF kinematics")
+    g.legend(fontsize=8)
+    g.set_xlabel("block width (mm)")
+    g.set_ylabel("fitted gain (N per N m)")
+    g.set_title("gain over the stroke")
+    g.grid(alpha=0.3)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--speed", action="store_true", help="time one box trial per engine and hand")
+    ap.add_argument("--speed", action="store_true", help="time the box trials per engine, hand and case")
+    ap.add_argument("--searches", action="store_true", help="with --speed: also MinGF and MaxLM per row")
+    ap.add_argument("--figure", type=Path, help="draw PyBullet's 2F-85 transmission curve here (PNG)")
     ap.add_argument("--engines", default=",".join(available_engines()))
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--store", type=Path, help="bench store with both hands' measurements")
     ap.add_argument("--markdown", type=Path, help="write the comparison tables here")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     a = ap.parse_args()
-    out: dict[str, Any] = {}
+    out: dict[str, Any] = {"load_average_1min": round(os.getloadavg()[0], 2)}
+    if a.figure is not None:
+        figure(a.figure)
     if a.speed:
         rows = []
         for e in a.engines.split(","):
@@ -86,7 +145,7 @@ def main() -> int:
             for gripper in ("two_finger", "three_finger"):
                 for hand in ("parametric", "robotiq"):
                     try:
-                        rows.append(speed(e, hand, gripper, a.repeats))
+                        rows.append(speed(e, hand, gripper, a.repeats, a.searches))
                     except UserError as err:
                         rows.append({"engine": e, "hand": hand, "gripper": gripper, "error": str(err)})
         out["speed"] = rows

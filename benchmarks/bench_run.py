@@ -8,8 +8,8 @@ the store it takes each job's cost (the worker's CPU seconds and wall seconds, s
 the workers (2 here). CPU seconds are what the jobs cost on an idle core; wall seconds on this shared
 machine are pessimistic. `--json` prints one JSON object. Run from the repository root:
 
-    python benchmarks/bench_run.py --suite SUITE.json --store /tmp/bench_run.sqlite --json
-    python benchmarks/bench_run.py --from-store /work/quick/RUN.sqlite --json   # the --quick run's store
+    python benchmarks/bench_run.py --suite SUITE.json --store bench_run.sqlite --json
+    python benchmarks/bench_run.py --from-store RUN.sqlite --json   # the --quick run's store
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ import os
 import platform
 import statistics
 import sys
+import tempfile
 import time
 from collections import defaultdict
 from pathlib import Path
@@ -81,7 +82,7 @@ def extrapolate(groups: dict, workers: int) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--suite", help="suite file (to run a subset)")
-    ap.add_argument("--store", default="/tmp/bench_run.sqlite", help="store for the subset run")
+    ap.add_argument("--store", default=os.path.join(tempfile.gettempdir(), "bench_run.sqlite"), help="store for the subset run")
     ap.add_argument("--from-store", default=None, help="read the costs from an existing store instead")
     ap.add_argument("--objects", default=DEFAULT_OBJECTS, help="subset objects")
     ap.add_argument("--objects-dir", default=os.environ.get("ADVGRASP_OBJECTS",

@@ -20,7 +20,7 @@ Per variant and engine: the fraction of pairs made harder beyond two resolution 
 Bounds are turned into numbers: MinGF "> 50 N" = 50.2, "<= 0.2 N" = 0.2; MaxLM "< 1 kg" = 0.9, ">= 50 kg" = 50.
 A cell whose simulation went bad is left out of that engine's fractions (and counted).
 
-    nice -n 10 python benchmarks/bench_transfer.py --workers 2 --out /tmp/transfer --json
+    nice -n 10 python benchmarks/bench_transfer.py --workers 2 --out advgrasp_transfer --json
 
 Results per pair are written to `--out` as they finish, so an interrupted run resumes where it stopped.
 """
@@ -37,6 +37,7 @@ import json  # noqa: E402
 import multiprocessing as mp  # noqa: E402
 import statistics  # noqa: E402
 import sys  # noqa: E402
+import tempfile  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
@@ -265,7 +266,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--sim-engine", default="pybullet")
     ap.add_argument("--workers", type=int, default=1)
-    ap.add_argument("--out", default="/tmp/advgrasp_transfer")
+    ap.add_argument("--out", default=os.path.join(tempfile.gettempdir(), "advgrasp_transfer"))
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--summary-only", action="store_true", help="summarise the pairs already in --out, run nothing")
     a = ap.parse_args()

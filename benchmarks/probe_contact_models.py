@@ -7,15 +7,17 @@ its `--out` directory (no simulation is run here) and compares, per (pair, varia
 - on the collision geometry the engines use (CoACD pieces, from the decomposition cache): the angle between the
   point normal on the mesh and on the hulls, and how far the hulls stand in front of the mesh at the contact.
 
-    python benchmarks/probe_contact_models.py --out /tmp/advgrasp_transfer --json
+    python benchmarks/probe_contact_models.py --out advgrasp_transfer --json
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
+import tempfile
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -90,7 +92,7 @@ def _sign(x: float, tol: float) -> int:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default="/tmp/advgrasp_transfer")
+    ap.add_argument("--out", default=os.path.join(tempfile.gettempdir(), "advgrasp_transfer"))
     ap.add_argument("--objects-dir", default=None)
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()

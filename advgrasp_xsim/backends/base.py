@@ -152,10 +152,6 @@ class Disturbance(BaseModel):
     force_n: tuple[float, float, float]
     duration_s: float = 0.008
 
-    @property
-    def magnitude_n(self) -> float:
-        return float(np.linalg.norm(self.force_n))
-
 
 class TrialResult(BaseModel):
     """One executed grasp: how far the object moved and turned in the hand, and whether the run was valid.

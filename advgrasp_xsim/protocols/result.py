@@ -84,9 +84,6 @@ class Ledger:
             self.progress(self.trials, label)
         return r
 
-    def add_sim(self, seconds: float) -> None:
-        self.sim_seconds += seconds
-
     @property
     def wall_seconds(self) -> float:
         return time.perf_counter() - self.t0

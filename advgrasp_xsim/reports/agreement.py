@@ -18,7 +18,7 @@ import numpy as np
 
 from advgrasp_xsim.backends.base import TrialConfig
 from advgrasp_xsim.contacts import resolve_contacts
-from advgrasp_xsim.metrics.lift import lift_capability, min_grip_force
+from advgrasp_xsim.metrics.lift import min_grip_force
 from advgrasp_xsim.models import ContactModel, Grasp
 from advgrasp_xsim.objects import RigidObject
 
@@ -45,14 +45,6 @@ def analytic_min_force(obj: RigidObject, grasp: Grasp, cm: ContactModel, mass_kg
     f, _ = min_grip_force(c.points, c.normals, obj.com, mass_kg, np.array([0.0, 0.0, -gravity_m_s2]),
                           cm.mu, cm.gamma)
     return float(f)
-
-
-def analytic_lc(obj: RigidObject, grasp: Grasp, cm: ContactModel, gravity_m_s2: float = 9.81) -> float:
-    """LC of the grasp (dimensionless; independent of mass and of the gravity magnitude)."""
-    c = resolve_contacts(obj.mesh, grasp)
-    lc, _ = lift_capability(c.points, c.normals, obj.com, obj.mass, np.array([0.0, 0.0, -gravity_m_s2]),
-                            cm.mu, cm.gamma)
-    return float(lc)
 
 
 def lift_tolerance_n(analytic_n: float) -> float:

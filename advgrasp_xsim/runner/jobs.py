@@ -34,7 +34,7 @@ from advgrasp_xsim.protocols.measure import MetricOptions
 from advgrasp_xsim.suite.model import Suite, SuiteGrasp, SuiteObject
 
 KEY_VERSION = 1
-#: the `hold` verdict (issue 12): one trial at 50 N with 1 kg; bad beyond 0.03 m or 10 degrees in the hand
+#: the `hold` verdict: one trial at 50 N with 1 kg; bad beyond 0.03 m or 10 degrees in the hand
 HOLD_GRIP_N = 50.0
 HOLD_MASS_KG = 1.0
 HOLD_DISTANCE_M = 0.03

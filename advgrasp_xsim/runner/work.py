@@ -187,7 +187,7 @@ def _measure(spec: dict[str, Any], shas: dict[str, str], meshes: MeshPath, scene
 
 
 def _hold(backend: Any, spec: dict[str, Any]) -> dict[str, Any]:
-    """Issue 12's physics verdict: one fresh trial; held unless released or moved beyond the thresholds."""
+    """The hold verdict (physics): one fresh trial; held unless released or moved beyond the thresholds."""
     from advgrasp_xsim.protocols.trial import run_trial
 
     o = spec["options"]

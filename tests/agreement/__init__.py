@@ -1,1 +1,1 @@
-"""Property-based agreement between the analytic metrics and simulated slip (issue 6, docs/AGREEMENT.md)."""
+"""Property-based agreement between the analytic metrics and simulated slip (docs/AGREEMENT.md)."""

@@ -133,7 +133,7 @@ def test_bad_simulations_are_invalid_not_slips(short_hand):
 
 
 def test_three_finger_builds_on_its_placement_with_locked_joints(grippers_dir):
-    """Phase 2, partial (docs/robotiq/mujoco.md): the 3-Finger from its URDF starts on the placement's pad
+    """The 3-Finger from its URDF starts on the placement's pad
     centres, joints 2 and 3 and the scissor joints stay at the placement's values while joint_1 squeezes."""
     from advgrasp_xsim.backends.robotiq.mujoco_hand import MuJoCoRobotiqBackend
     from advgrasp_xsim.backends.robotiq.placement import side_by_side_three_finger_grasp

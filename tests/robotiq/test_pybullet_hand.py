@@ -197,7 +197,7 @@ def test_palm_penetration_is_invalid(grippers_dir):
     assert any("palm penetrates" in x for x in reasons), reasons
 
 
-# ---- the Robotiq 3-Finger (phase 2) ---------------------------------------------------------------------------
+# ---- the Robotiq 3-Finger ---------------------------------------------------------------------------
 def _three_finger():
     from advgrasp_xsim.backends.robotiq.placement import side_by_side_three_finger_grasp
 

@@ -1,42 +1,6 @@
-"""The Robotiq 2F-85 (from its MJCF, mujoco_menagerie) and 3-Finger (from its URDF) in MuJoCo, on the hand's
-three position-driven slides. The 3-Finger (`_mount_3f`): each joint_1 servo's force range is scaled by
-`hand.driver_torque_shares` so its pads balance (equal torques do not: docs/robotiq/mujoco.md, "Phase 2").
+"""The Robotiq 2F-85 (from its MJCF) and 3-Finger (from its URDF) in MuJoCo, on the parametric hand's slides.
 
-Scene: the parametric MuJoCo backend's own scene (the object exactly as it builds it, the hand body on the
-x, y, z slides under stiff position servos) with its prismatic fingers, their pairs, couplings and servos
-removed, and the MJCF gripper attached to the hand body (`MjSpec` attach) so that its pads' front-face centres
-at the start opening sit on `HandPlacement.pad_centres_m`, closing along the grasp's closing line and
-approaching along its approach.
-
-The linkage is the MJCF's own: per finger driver, coupler, spring link and follower (with the pad), each
-four-bar loop closed by the MJCF's `connect` equality (follower to coupler), the two drivers tied by its joint
-equality, and its fixed tendon `split` sharing the actuator's effort between them. What was changed, and why:
-
-- The MJCF's actuator (a position servo on `split`, ctrl 0-255, kp 100, force range +-5) is replaced by a
-  velocity servo on the same tendon, `grip`, whose force range is [-C, C]: C (N m on the tendon, i.e. the
-  sum of the two driver torques) is the command. It drives the tendon toward the rate that moves the pads at
-  the closing speed limit (the largest pad speed per driver rate over the stroke, so never faster) with gain
-  `grip_velocity_gain` x C / rate: it saturates at exactly C whenever the pads press, as the parametric
-  fingers saturate at F. Command 0: no actuator force.
-- The MJCF's spring on each spring link (stiffness 0.05 N m/rad, springref 2.62 rad) preloads the follower
-  against its stop (the fingers stay parallel until the knuckles meet something), and it also pushes the
-  fingers closed: about 2.3 N at each pad with no command at all. `spring_compensation` adds a second tendon
-  actuator `spring_comp` whose force is the tendon-equivalent of the two springs' torque (affine in the tendon
-  length, fitted over the stroke), so that command 0 means no squeeze while the springs keep their preload.
-- Every geom takes part only through explicit `<pair>`s (contype = conaffinity = 0), as in the parametric
-  backend: each collision geom of the gripper (the two pad boxes per finger, the driver, coupler, spring link
-  and follower of each finger, the base and the base mount) against every convex piece of the object, with
-  the ContactModel's friction (mu, mu, gamma), condim 4 and the backend's contact solref/solimp. The hand's
-  links never collide with each other (the MJCF's own excludes only removed some of those pairs). MuJoCo
-  collides a mesh geom as its convex hull: the link meshes' hulls (the MJCF's collision geometry) are used.
-- Visual geoms are dropped (nothing renders); the gripper's links feel gravity (`gripper_gravcomp` 0: their
-  weight acts on the linkage, as in PyBullet and SAPIEN); the hand body the slides move keeps no mass of its
-  own (the gripper's bodies are its mass), and the slide servos' damping is critical for that load.
-
-Kinematics (placement, fingertips) are MuJoCo's own: the passive joints at a driver angle come from closing
-the MJCF's loop constraints with `mj_kinematics` (coupler on its stop, as the spring holds it with no
-contact), and the pads' front faces are read from the MJCF's pad boxes. Settings and measured values:
-docs/robotiq/mujoco.md.
+How the scene, linkage, actuation and contacts are built, and what was measured: docs/robotiq/mujoco.md.
 """
 
 from __future__ import annotations

@@ -1,37 +1,6 @@
 """The articulated Robotiq 2F-85 and 3-Finger in PyBullet: the URDF's links on the parametric hand's slides.
 
-Scene: the object exactly as `PyBulletBackend` builds it; the hand is one fixed-base multibody loaded from a
-URDF written at setup into the backend's temporary directory: three stiff position-driven slides (x, y, z,
-the parametric hand's) and, on the last slide, the Robotiq URDF's links and joints (read from
-../shared/grippers, meshes referenced in place) mounted at the placement's base pose.
-
-Mimic joints. The URDF's five <mimic> joints are closed by PyBullet's own mechanism, one `JOINT_GEAR`
-constraint from the driver `finger_joint` to each of them. PyBullet's gear row is qdot_A + ratio qdot_B = 0
-(position error q_A + ratio q_B - target, corrected with `erp`), so q_B = m q_A + o needs ratio -1/m and
-target -o/m. Two fixes to the upstream model make this work (both in the generated URDF only):
-- the mimic joints' limits are the driver's range mapped through the mimic (upstream gives the inner-finger
-  joints 0..0.8757 rad while they move to -0.8..0; PyBullet enforces URDF limits, which froze them at 0);
-- masses and inertias: upstream comments out the finger links' <inertial> blocks (PyBullet then takes
-  1 kg per link); the commented values (CAD masses, 8.5-27 g) are read from the URDF's comments and used,
-  the pads get the MJCF's pad mass (3.5 g) as a solid box. The linkage is so light against a 1 kg object
-  that the gears drift (measured: 0.03-0.36 rad of mimic error at 20-40 N with 50 solver iterations), so
-  each revolute link also carries the MJCF model's joint armature (driver 0.005, linkage 0.001 kg m^2) as an
-  isotropic rotor inertia: every joint axis of the hand is parallel (link x) and the slides only translate,
-  so this acts exactly as an armature. With it the mimic error stays about 1e-3 rad at 100 N at the pads.
-The links' collision hulls are inset by PyBullet's fixed 1 mm URDF hull margin, so hull + margin is the
-model's surface (the placement's coal check sees the same geometry).
-
-Actuation: `finger_joint` is a velocity motor whose torque is capped at the command (N m): while closing
-the pads approach no faster than `closing_speed_m_s` (the joint speed is the limit over the largest pad speed
-per radian over the stroke), and once the pads press on the object the motor saturates at the commanded
-torque. The torque reaches the pads through the gears; the calibration (`gripper calibrate`) measures pad
-force per command. Every hand link collides with the object (never with the hand's own links) with friction
-mu and torsion gamma by PyBullet's mixing rules (as the parametric fingertips, docs/ENGINES.md).
-
-3-Finger: each finger's joint_1 is such a torque-capped velocity motor, the torques weighted so the pads'
-normal forces balance on the grasp (`hand.driver_torque_shares`); joints 2, 3 and the scissor joints are stiff position
-drives at the placement's pre-shape; masses from its URDF with the inertia of each link's collision hull
-(the URDF's tensors are placeholders). Details and measurements: docs/robotiq/pybullet.md.
+How the mimic joints, inertias, actuation and contacts are built, and what was measured: docs/robotiq/pybullet.md.
 """
 
 from __future__ import annotations

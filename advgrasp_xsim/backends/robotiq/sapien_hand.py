@@ -1,42 +1,6 @@
 """The articulated Robotiq grippers in SAPIEN 3 (PhysX 5, CPU), built from their URDFs, on the parametric slides.
 
-The object, the three position-driven slides (x, y, z) and the exact snapshot/restore (rebuild and replay the
-command log) are the parent `SapienBackend`'s; only the hand differs. The URDF base link hangs from the last
-slide by a fixed joint at the placement's base pose; links joined by fixed URDF joints are merged into one
-PhysX link (PhysX tendons cannot span a fixed joint), with their collision shapes and inertias combined. Every
-hand link collides with the object (convex collision meshes, as shipped), never with the other hand links.
-
-Robotiq 2F-85: how the linkage is closed (measured, see docs/robotiq/sapien.md):
-- The URDF has no loop: `finger_joint` drives the left outer knuckle; the right outer knuckle and both inner
-  knuckles mimic it (x 1) and the inner fingers counter-rotate (x -1). SAPIEN 3.0.3 (PhysX 5.3.1) has no
-  mimic joint; its URDF loader turns <mimic> into PhysX fixed tendons but silently skips the inner fingers
-  (their parent is a fixed-joint child). Sibling tendons (right outer knuckle = finger_joint) transmit
-  torque exactly. A parent-child tendon (inner finger = -finger_joint) does not: squeezing a rigid block with
-  1 N m gave 50-18 500 N at the pad depending on the tendon stiffness, instead of 22 N.
-- So each side's four-bar is closed as in the real gripper (and the MJCF's `connect` equality): a PhysX D6
-  joint pins the inner knuckle's far pivot to the inner finger (translations locked, rotations free). The
-  inner knuckles and inner fingers are then passive; the only tendon couples the right outer knuckle to
-  `finger_joint` (the gripper's single actuator). Measured: pad force = torque / (2 x pad speed per rad) to
-  within 0.07 % at every width of the calibration.
-
-Robotiq 3-Finger: each finger's `joint_1` is driven by the command; `joint_2`, `joint_3` and the two scissor
-joints are held by stiff position drives at the placement's start values (a fully actuated stand-in for the
-real underactuated finger, as the placement assumes). The fingers have their own motors: no coupling.
-
-Actuation: each driven joint has a velocity drive whose torque is capped at the command (N m): it closes at
-the pads' speed limit and, once the pads press, pushes with exactly the command (as the parametric fingers do
-with force). The shipped calibration maps pad force to it.
-
-Inertials:
-- 2F-85: the finger links' <inertial> blocks are commented out upstream (PyBullet would take 1 kg each). We use
-  those commented-out CAD values (8.5 g outer knuckle, 22.6 g outer finger, 10.4 g inner finger, 27.1 g inner
-  knuckle), the base link's own (0.227 kg) and, for the pad box (none upstream), the MJCF pad's 3.5 g as a
-  uniform box.
-- 3-Finger: the URDF's masses (0.05/0.15/0.15/0.05 kg per phalanx), with inertia tensors of the convex
-  collision meshes at uniform density instead of the upstream tensors (e.g. 0.0128 kg m^2 for a 0.15 kg, 10 cm
-  phalanx: a 1 m rod). The palm takes the 1.3 kg <inertial> that upstream placed outside any <link>.
-- Every revolute joint gets `armature_kg_m2` (the MJCF uses 0.001-0.005): without it the gram-scale 2F-85
-  links made the first contact impulse fling a free block.
+How the linkage is closed, the actuation and the inertials, and what was measured: docs/robotiq/sapien.md.
 """
 
 from __future__ import annotations
@@ -484,10 +448,6 @@ class SapienRobotiqBackend(RobotiqHand, SapienBackend):
         """Every moving URDF joint of the hand now (rad), by its URDF name."""
         q = np.asarray(self._art.get_qpos(), dtype=float)
         return {n: float(v) for n, v in zip(self._joint_names, q) if not n.startswith("slide_")}
-
-    def driver_angle(self) -> float:
-        """The first driven joint now (rad): finger_joint on the 2F-85."""
-        return float(self._art.get_qpos()[self._driver_dofs[0]])
 
     def _coupling_stretch(self) -> float:
         return 0.0  # no parametric coupling tendons on this hand
