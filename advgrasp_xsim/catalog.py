@@ -20,13 +20,13 @@ import trimesh
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
 from advgrasp_xsim.errors import UserError
-from advgrasp_xsim.objects import MAX_EXTENT_M, objects_dir, read_mesh_file
+from advgrasp_xsim.meshfiles import MAX_EXTENT_M, objects_dir, read_mesh_file
 
 DEFAULT_EDGE_M = 0.01
 #: The most faces a built-in object may have after subdivision (the defaults have 1,300 to 5,800); the cost
 #: is estimated from the sizes and `edge` before anything is built, so `edge=1e-6` is refused, not attempted.
 MAX_BUILTIN_FACES = 200_000
-#: Upper bounds of the non-length parameters (lengths are bounded by objects.MAX_EXTENT_M).
+#: Upper bounds of the non-length parameters (lengths are bounded by meshfiles.MAX_EXTENT_M).
 PARAM_MAX = {"angle": 360.0, "e1": 5.0, "e2": 5.0}
 PARAM_MIN = {"e1": 0.05, "e2": 0.05}
 

@@ -19,6 +19,8 @@ from rich.console import Console
 from rich.progress import Progress
 
 PERIOD_S = 5.0
+#: Where progress, tables and notes go: stderr, so stdout stays the command's result (e.g. its JSON).
+console = Console(stderr=True)
 
 
 @dataclass

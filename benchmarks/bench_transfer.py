@@ -145,7 +145,7 @@ def measure_object(obj, grasp: Grasp) -> dict[str, Any]:
     """MinGF and MaxLM (fast, pad fingertips) in every engine: numbers, statuses and CPU seconds."""
     from advgrasp_xsim.backends.decomposition import convex_pieces
     from advgrasp_xsim.protocols.measure import MetricOptions, analytic_prediction
-    from advgrasp_xsim.reports.crossengine import run_job
+    from advgrasp_xsim.protocols.jobs import run_job
 
     cm, opts = ContactModel(), MetricOptions()
     t = time.process_time()

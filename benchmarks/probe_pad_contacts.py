@@ -19,7 +19,7 @@ from advgrasp_xsim.backends.decomposition import convex_pieces
 from advgrasp_xsim.backends.grippers import PAD_2F85_M, _perpendicular
 from advgrasp_xsim.contacts import resolve_contacts, first_hits
 from advgrasp_xsim.models import ContactModel
-from advgrasp_xsim.reports.crossengine import run_job
+from advgrasp_xsim.protocols.jobs import run_job
 from advgrasp_xsim.protocols.measure import MetricOptions, analytic_prediction
 
 def pad_set(points, contact, closing, wax, lax, hw, hl, tol):

@@ -18,7 +18,7 @@ from advgrasp_xsim.backends.deviations import DEVIATIONS
 from advgrasp_xsim.contacts import resolve_contacts
 from advgrasp_xsim.models import Grasp
 from advgrasp_xsim.objects import load_object
-from advgrasp_xsim.reports.agreement import lift_gravity
+from advgrasp_xsim.protocols.tolerances import lift_gravity
 from advgrasp_xsim.testing import explain, strategies
 from advgrasp_xsim.testing.cases import Case, MeshCase
 from advgrasp_xsim.testing.checks import Record, coupled_min_force

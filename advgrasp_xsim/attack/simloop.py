@@ -17,6 +17,7 @@ fast MinGF search (about a second) per candidate.
 from __future__ import annotations
 
 import hashlib
+import importlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -24,8 +25,10 @@ from typing import Any
 import numpy as np
 import trimesh
 
+from advgrasp_xsim.backends.quiet import silenced_c_output
 from advgrasp_xsim.models import ContactModel, Grasp
 from advgrasp_xsim.objects import RigidObject
+from advgrasp_xsim.protocols.mingf import STEP_N as MINGF_STEP_N
 
 #: vertices (3, V) -> physical strength (MinGF in N; higher = the grasp needs more force), None if no valid value
 Scorer = Callable[[np.ndarray], float | None]
@@ -39,24 +42,24 @@ def strength_from_result(res: dict[str, Any]) -> float | None:
         v = res.get("value") if status == "ok" else res.get("bound_value")
         return None if v is None else float(v)
     if status == "not_held_at_start":
-        return float(res["start"]) + float(res.get("resolution") or 0.2)
+        return float(res["start"]) + float(res.get("resolution") or MINGF_STEP_N)
     return None
 
 
 def engine_scorer(obj: RigidObject, grasp: Grasp, cm: ContactModel, engine: str, fingertip: str = "pad",
                   mode: str = "fast") -> Scorer:
     """A scorer measuring MinGF of a candidate shape of `obj` (same faces, moved vertices) in `engine`."""
-    from advgrasp_xsim.backends.registry import ENGINES, is_installed
+    from advgrasp_xsim.backends.registry import ENGINES, require_installed
     from advgrasp_xsim.errors import UserError
+    from advgrasp_xsim.protocols.jobs import run_job
     from advgrasp_xsim.protocols.measure import MetricOptions, analytic_prediction
-    from advgrasp_xsim.reports.crossengine import run_job
 
     if engine not in ENGINES:
         raise UserError(f"unknown engine {engine!r} for the simulation in the loop; choose from {', '.join(ENGINES)}")
-    if not is_installed(engine):
-        raise UserError(f"engine {engine!r} is not installed: pip install {ENGINES[engine].package}")
+    require_installed(engine)
 
-    _import_quietly(ENGINES[engine].import_name)
+    with silenced_c_output((1,)):  # an engine's C-level import banner must not reach stdout (`--json` stays JSON)
+        importlib.import_module(ENGINES[engine].import_name)
     faces = np.asarray(obj.mesh.faces)
     opts = MetricOptions()
 
@@ -73,23 +76,6 @@ def engine_scorer(obj: RigidObject, grasp: Grasp, cm: ContactModel, engine: str,
         return strength_from_result(r["result"])
 
     return score
-
-
-def _import_quietly(module: str) -> None:
-    """Import an engine with its C-level stdout banner sent to stderr (PyBullet prints one), so `--json` stays JSON."""
-    import importlib
-    import os
-    import sys
-
-    sys.stdout.flush()
-    saved = os.dup(1)
-    try:
-        os.dup2(2, 1)
-        importlib.import_module(module)
-    finally:
-        sys.stdout.flush()
-        os.dup2(saved, 1)
-        os.close(saved)
 
 
 @dataclass

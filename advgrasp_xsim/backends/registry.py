@@ -41,13 +41,23 @@ def is_installed(name: str) -> bool:
     return entry is not None and importlib.util.find_spec(entry.import_name) is not None
 
 
+def not_installed_message(name: str) -> str:
+    """The one-line message for a registered engine whose Python package is missing, naming what to install."""
+    return f"engine {name!r} is not installed: pip install {ENGINES[name].package}"
+
+
+def require_installed(name: str, flag: str | None = None) -> None:
+    """UserError (prefixed by the option `flag`, if given) unless the registered engine `name` is installed."""
+    if not is_installed(name):
+        raise UserError(f"{flag}: {not_installed_message(name)}" if flag else not_installed_message(name))
+
+
 def backend_class(name: str):
     """The Backend subclass registered as `name`; UserError for an unknown or uninstalled engine."""
     entry = ENGINES.get(name)
     if entry is None:
         raise UserError(f"unknown engine {name!r}; choose from {', '.join(available_engines())}")
-    if not is_installed(name):
-        raise UserError(f"engine {name!r} is not installed: pip install {entry.package}")
+    require_installed(name)
     return getattr(importlib.import_module(entry.module), entry.cls)
 
 

@@ -10,7 +10,7 @@ from rich.table import Table
 
 from advgrasp_xsim.attack.objective import ATTACK_FINGERTIPS, METHODS, ROBUST_MODES
 from advgrasp_xsim.attack.run import AttackParams, run_attack, save_outputs
-from advgrasp_xsim.backends.registry import ENGINES, available_engines, is_installed
+from advgrasp_xsim.backends.registry import available_engines, require_installed
 from advgrasp_xsim.commands import common, options
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.models import parse_model
@@ -84,9 +84,8 @@ def command(
         raise UserError("--robust, --robust-samples, --pose-sigma and --pose-sigma-deg apply to --fingertip pad only")
     if sim_engine is None and (sim_candidates is not None or sim_cycles is not None):
         raise UserError("--sim-candidates and --sim-cycles need --sim-engine")
-    if sim_engine is not None and not is_installed(sim_engine):
-        raise UserError(f"--sim-engine: engine {sim_engine!r} is not installed: pip install "
-                        f"{ENGINES[sim_engine].package}")
+    if sim_engine is not None:
+        require_installed(sim_engine, "--sim-engine")
     overrides = {"cycles": cycles, "cage_size": cage_size, "t0": t0, "t_min": t_min, "alpha": alpha,
                  "epsilon_factor": epsilon, "lambda1": lambda1, "lambda2": lambda2,
                  "max_active_points": max_active_points, "max_cage_points": max_cage_points,

@@ -13,7 +13,7 @@ from rich.console import Console
 from rich.table import Table
 
 from advgrasp_xsim.backends.grippers import FINGERTIPS
-from advgrasp_xsim.backends.registry import ENGINES, available_engines, is_installed
+from advgrasp_xsim.backends.registry import available_engines, require_installed
 from advgrasp_xsim.commands import common, options
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.objects import objects_dir as default_objects_dir
@@ -50,8 +50,7 @@ def _split(text: str, flag: str) -> list[str]:
 def _engines(text: str) -> str:
     """--engines, checked at parse time: every name registered and installed; an explicit empty list is refused."""
     for e in options.check_names(str(text), "--engines", available_engines(), "engine"):
-        if not is_installed(e):
-            raise UserError(f"--engines: engine {e!r} is not installed: pip install {ENGINES[e].package}")
+        require_installed(e, "--engines")
     return str(text)
 
 
@@ -141,8 +140,7 @@ def run(
     engine_list = options.check_names(engines or ",".join(DEFAULT_ENGINES), "--engines", available_engines(),
                                       "engine")
     for e in engine_list:
-        if not is_installed(e):
-            raise UserError(f"engine {e!r} is not installed: pip install {ENGINES[e].package}")
+        require_installed(e)
     the_suite = load_suite(suite)
     object_list = (list(QUICK_OBJECTS) if quick else
                    _split(objects, "--objects") if objects is not None else [o.name for o in the_suite.objects])

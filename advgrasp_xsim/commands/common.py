@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from rich.console import Console
 
 from advgrasp_xsim import jsonout
 from advgrasp_xsim.commands import options
@@ -13,8 +12,7 @@ from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.grasps import check_grasp_geometry, default_grasp
 from advgrasp_xsim.models import ContactModel, Grasp, ObjectSpec, load_json_model, parse_model
 from advgrasp_xsim.objects import RigidObject, load_object
-
-console = Console(stderr=True)
+from advgrasp_xsim.progress import console as console  # the CLI's stderr console, re-exported
 
 ObjectOpt = typer.Option(..., "--object", help="mesh file, builtin:NAME, pybullet_data:NAME or objects:NAME")
 GraspOpt = options.input_file_option(None, "--grasp", help="grasp JSON file; default: a top-down grasp through the CoM")

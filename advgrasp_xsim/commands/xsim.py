@@ -19,7 +19,7 @@ from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from advgrasp_xsim.backends.grippers import FINGERTIPS
-from advgrasp_xsim.backends.registry import ENGINES, available_engines, is_installed
+from advgrasp_xsim.backends.registry import available_engines, is_installed, not_installed_message
 from advgrasp_xsim.commands import common, options
 from advgrasp_xsim.commands.trial import MAX_DIRECTIONS
 from advgrasp_xsim.progress import make_progress
@@ -27,7 +27,8 @@ from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.protocols.measure import UNITS, MetricOptions, analytic_prediction
 from advgrasp_xsim.protocols.result import METRICS
 from advgrasp_xsim.protocols.sweep import MODES
-from advgrasp_xsim.reports.crossengine import Job, run_job, run_jobs, spread
+from advgrasp_xsim.protocols.jobs import Job, run_job, run_jobs
+from advgrasp_xsim.reports.crossengine import spread
 from advgrasp_xsim.reports.notes import analytic_disagreement
 from advgrasp_xsim.reports.crossengine import short as _short
 
@@ -92,7 +93,7 @@ def command(
     errors: dict[str, str] = {}
     for e in engine_list:
         if not is_installed(e):
-            errors[e] = f"engine {e!r} is not installed: pip install {ENGINES[e].package}"
+            errors[e] = not_installed_message(e)
     jobs = [(e, m) for e in engine_list if e not in errors for m in metric_list]
     n_workers = workers if workers is not None else min(len(jobs), os.cpu_count() or 1)
     n_workers = max(1, n_workers)

@@ -22,7 +22,7 @@ from typing import Any, Callable
 from advgrasp_xsim import jsonout
 from advgrasp_xsim.attack.run import OUTPUT_FILES, AttackParams, run_attack, write_outputs
 from advgrasp_xsim.backends.base import TrialConfig
-from advgrasp_xsim.backends.registry import ENGINES, available_engines, is_installed
+from advgrasp_xsim.backends.registry import ENGINES, available_engines, is_installed, not_installed_message
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.grasps import default_grasp
 from advgrasp_xsim.metrics.evaluate import evaluate_grasp
@@ -31,8 +31,9 @@ from advgrasp_xsim.objects import load_object
 from advgrasp_xsim.outputs import atomic_dir, check_out_dir
 from advgrasp_xsim.protocols.measure import MetricOptions, analytic_prediction
 from advgrasp_xsim.protocols.result import METRICS, NAMES
-from advgrasp_xsim.reports.agreement import lift_gravity
-from advgrasp_xsim.reports.crossengine import Job, run_jobs, short
+from advgrasp_xsim.protocols.tolerances import GRID_STEPS, lift_gravity
+from advgrasp_xsim.protocols.jobs import Job, run_jobs
+from advgrasp_xsim.reports.crossengine import short
 
 DEFAULT_OBJECT = "builtin:box"
 #: The shortened schedule: geometric cooling 1000 -> 1e-5 at 0.9 per proposal (175 proposals) for 2 cycles.
@@ -130,8 +131,7 @@ def run_demo(opts: DemoOptions, cb: DemoCallbacks | None = None) -> dict[str, An
         files[f"original_{suffix}"] = str(opts.out / f"original.{suffix}")
 
     metric_opts = MetricOptions(mass_kg=opts.mass_kg, n_directions=maxed_directions(opts.full))
-    errors = {e: f"engine {e!r} is not installed: pip install {ENGINES[e].package}" for e in engines
-              if not is_installed(e)}
+    errors = {e: not_installed_message(e) for e in engines if not is_installed(e)}
     run_engines = [e for e in engines if e not in errors]
     bodies = {"original": obj, "adversarial": adv}
     predictions = {k: {m: analytic_prediction(o, grasp, cm, m, metric_opts) for m in METRICS}  # type: ignore[arg-type]
@@ -256,9 +256,10 @@ def summary_markdown(report: dict[str, Any]) -> str:
     lines += [f"| {r['quantity']} | {r['original']} | {r['adversarial']} | {r['change']} |" for r in report["table"]]
     lines += [
         "",
-        "MinGF: the smallest grip force per finger that lifts and holds the object (0.2 N grid, fast search from the "
-        "analytic guess); MaxLM: the largest mass held at 50 N per finger (0.1 kg grid); MaxED: the largest 8 ms "
-        "pulse at the CoM held in every direction (1 N grid). Slip: more than 2 cm or 10 degrees in the hand. "
+        f"MinGF: the smallest grip force per finger that lifts and holds the object ({GRID_STEPS['mingf']:g} N grid, "
+        f"fast search from the analytic guess); MaxLM: the largest mass held at 50 N per finger "
+        f"({GRID_STEPS['maxlm']:g} kg grid); MaxED: the largest 8 ms pulse at the CoM held in every direction "
+        f"({GRID_STEPS['maxed']:g} N grid). Slip: more than 2 cm or 10 degrees in the hand. "
         "'> 50' means not held at the search's start.",
         "",
     ]

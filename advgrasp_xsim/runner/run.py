@@ -110,7 +110,7 @@ class _Reporter:
     """Progress: a rich display on a terminal, plain periodic lines otherwise."""
 
     def __init__(self, mode: str, totals: Counter, done: Counter, failed: Counter, interval_s: float):
-        from advgrasp_xsim.commands.common import console
+        from advgrasp_xsim.progress import console
 
         self.console = console
         if mode == "auto":

@@ -31,7 +31,7 @@ from advgrasp_xsim.protocols.fibonacci import fibonacci_sphere
 from advgrasp_xsim.protocols.measure import MetricOptions, measure
 from advgrasp_xsim.protocols.result import ProtocolResult
 from advgrasp_xsim.protocols.trial import run_disturbance, settled_hold
-from advgrasp_xsim.reports.agreement import analytic_min_force, lift_gravity, lift_tolerance_n
+from advgrasp_xsim.protocols.tolerances import analytic_min_force, lift_gravity, lift_tolerance_n
 
 from advgrasp_xsim.testing.cases import AnyCase
 

@@ -18,7 +18,7 @@ import time
 from typing import Any
 
 from advgrasp_xsim.protocols import mingf
-from advgrasp_xsim.reports.agreement import lift_gravity
+from advgrasp_xsim.protocols.tolerances import lift_gravity
 from advgrasp_xsim.testing.cases import AnyCase
 from advgrasp_xsim.testing.checks import Record, _backend, _describe, _measurable, _mingf, _value, analytic_min_force
 from advgrasp_xsim.testing.explain import explaining

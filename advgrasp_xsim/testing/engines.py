@@ -5,7 +5,7 @@ No hypothesis or pytest import: the `check` command and the pytest plugin both u
 
 from __future__ import annotations
 
-from advgrasp_xsim.backends.registry import ENGINES, available_engines, backend_class, is_installed
+from advgrasp_xsim.backends.registry import ENGINES, available_engines, backend_class, is_installed, require_installed
 from advgrasp_xsim.errors import UserError
 
 
@@ -37,8 +37,7 @@ def parse_engines(text: str | None) -> list[str]:
             continue
         if name not in ENGINES:
             raise UserError(f"unknown engine {name!r}; registered: {', '.join(available_engines())}")
-        if not is_installed(name):
-            raise UserError(f"engine {name!r} is not installed: pip install {ENGINES[name].package}")
+        require_installed(name)
         if name not in out:
             out.append(name)
     if not out:

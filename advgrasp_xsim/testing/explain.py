@@ -30,7 +30,7 @@ from functools import cache
 from advgrasp_xsim.backends.base import TrialConfig
 from advgrasp_xsim.backends.deviations import COUPLED_FRICTION, DEVIATIONS, Deviation
 from advgrasp_xsim.models import ContactModel
-from advgrasp_xsim.reports.agreement import analytic_min_force, lift_gravity, lift_tolerance_n
+from advgrasp_xsim.protocols.tolerances import analytic_min_force, lift_gravity, lift_tolerance_n
 from advgrasp_xsim.testing.cases import AnyCase
 from advgrasp_xsim.testing.checks import COUPLING_MARGIN, Record, _moment_free_force, coupled_min_force
 

@@ -23,7 +23,7 @@ import numpy as np
 
 from advgrasp_xsim.backends.base import TrialConfig
 from advgrasp_xsim.errors import UserError
-from advgrasp_xsim.reports.agreement import analytic_min_force, lift_gravity, lift_tolerance_n
+from advgrasp_xsim.protocols.tolerances import analytic_min_force, lift_gravity, lift_tolerance_n
 from advgrasp_xsim.testing import checks
 from advgrasp_xsim.testing.cases import AnyCase
 from advgrasp_xsim.testing.checks import ORDER_RATIO, VERDICTS, Record, _measurable

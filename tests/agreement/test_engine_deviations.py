@@ -11,7 +11,7 @@ import math
 import pytest
 
 from advgrasp_xsim.backends.registry import available_engines, is_installed
-from advgrasp_xsim.reports.agreement import lift_gravity, lift_tolerance_n
+from advgrasp_xsim.protocols.tolerances import lift_gravity, lift_tolerance_n
 
 from advgrasp_xsim.testing.cases import Case
 from advgrasp_xsim.testing.checks import coupled_min_force, lift_agreement

@@ -15,7 +15,7 @@ import pytest
 from hypothesis import assume, given, note
 
 from advgrasp_xsim.backends.base import TrialConfig
-from advgrasp_xsim.reports.agreement import analytic_min_force, lift_gravity
+from advgrasp_xsim.protocols.tolerances import analytic_min_force, lift_gravity
 from advgrasp_xsim.testing.cases import Case
 from advgrasp_xsim.testing.checks import coupled_min_force, lift_agreement, lift_bounds
 from advgrasp_xsim.testing.strategies import cases

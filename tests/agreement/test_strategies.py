@@ -12,7 +12,7 @@ from advgrasp_xsim.backends.base import TrialConfig, min_jerk
 from advgrasp_xsim.backends.grippers import build_gripper
 from advgrasp_xsim.contacts import resolve_contacts
 from advgrasp_xsim.metrics.evaluate import evaluate_grasp
-from advgrasp_xsim.reports.agreement import lift_gravity, lift_tolerance_n, peak_lift_acceleration
+from advgrasp_xsim.protocols.tolerances import lift_gravity, lift_tolerance_n, peak_lift_acceleration
 
 from advgrasp_xsim.testing.checks import swing_to_rest_deg
 from advgrasp_xsim.testing.strategies import CENTRED_M, cases, grasp_pairs, no_closure_cases

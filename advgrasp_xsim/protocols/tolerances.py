@@ -1,4 +1,5 @@
-"""What "the simulator agrees with the analytic metrics" means, in numbers (docs/AGREEMENT.md).
+"""What "the simulator agrees with the analytic metrics" means, in numbers (docs/AGREEMENT.md), and the
+protocols' grid steps, which bound how closely two answers can agree.
 
 - The trial lifts the hand `lift_height_m` over `lift_s` along a minimum-jerk profile, so the object needs
   more than m g at the peak acceleration: the analytic minimal grip force that a trial should find is
@@ -21,11 +22,15 @@ from advgrasp_xsim.contacts import resolve_contacts
 from advgrasp_xsim.metrics.lift import min_grip_force
 from advgrasp_xsim.models import ContactModel, Grasp
 from advgrasp_xsim.objects import RigidObject
+from advgrasp_xsim.protocols import maxed, maxlm, mingf
 
 #: Peak of the minimum-jerk profile's second derivative, s'' = 60 s - 180 s^2 + 120 s^3, at s = 1/2 - sqrt(3)/6.
 MIN_JERK_PEAK = 10.0 / math.sqrt(3.0)  # 5.7735: a_peak = MIN_JERK_PEAK * h / T^2
 LIFT_REL_TOL = 0.10
 LIFT_ABS_TOL_N = 0.5
+
+#: Each protocol's grid step (MinGF N, MaxLM kg, MaxED N): the resolution of its answer.
+GRID_STEPS: dict[str, float] = {"mingf": mingf.STEP_N, "maxlm": maxlm.STEP_KG, "maxed": maxed.STEP_N}
 
 
 def peak_lift_acceleration(config: TrialConfig) -> float:
