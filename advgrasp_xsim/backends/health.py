@@ -7,14 +7,11 @@ poses, velocities and finger contacts, which every backend provides.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
 from advgrasp_xsim.backends.grippers import GripperGeometry
-
-if TYPE_CHECKING:
-    from advgrasp_xsim.backends.base import FingerContact, Pose, TrialConfig
+from advgrasp_xsim.backends.poses import Pose
+from advgrasp_xsim.backends.records import FingerContact, TrialConfig
 
 
 def assess(

@@ -33,7 +33,7 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 from pydantic import Field
 
-from advgrasp_xsim.backends.base import Backend, EngineSettings, FingerContact, Pose
+from advgrasp_xsim.backends.base import Backend, EngineSettings, FingerContact, Observation, Pose
 from advgrasp_xsim.backends.decomposition import ConvexPieces
 from advgrasp_xsim.backends.grippers import GripperGeometry
 from advgrasp_xsim.errors import UserError
@@ -304,6 +304,11 @@ class MuJoCoBackend(Backend):
         self._diverged = False
 
     # ---- observation -------------------------------------------------------------------------------------
+    def _engine_observe(self) -> Observation:
+        return Observation(object_pose=self._engine_object_pose(), hand_pose=self._engine_hand_pose(),
+                           velocity=self._engine_object_velocity(), fingertips_m=self._engine_fingertips(),
+                           contacts=self._engine_finger_contacts())
+
     def _engine_object_pose(self) -> Pose:
         if self._diverged:  # the engine met NaN/huge values: the position reads as non-finite (the
             return Pose(np.full(3, np.nan), np.array([0.0, 0.0, 0.0, 1.0]))  # unit quaternion keeps Pose usable)

@@ -25,7 +25,7 @@ import numpy as np
 from pydantic import Field
 from scipy.spatial.transform import Rotation
 
-from advgrasp_xsim.backends.base import Backend, EngineSettings, FingerContact, Pose
+from advgrasp_xsim.backends.base import Backend, EngineSettings, FingerContact, Observation, Pose
 from advgrasp_xsim.backends.decomposition import ConvexPieces
 from advgrasp_xsim.backends.grippers import GripperGeometry
 from advgrasp_xsim.errors import UserError
@@ -261,7 +261,7 @@ class PyBulletBackend(Backend):
                                        childFramePosition=[0, 0, 0], physicsClientId=c)
             self._gears.append(gear)
         self._offsets = np.zeros(len(self._gears))
-        self._coupled = False
+        self._gears_on = False
         self._apply_coupling()
         self._drive_hand(np.zeros(3), np.zeros(3))
 
@@ -270,14 +270,14 @@ class PyBulletBackend(Backend):
         convention, measured); max force 0 switches the coupling off."""
         s = self.settings
         for gear, off in zip(self._gears, self._offsets):
-            pb.changeConstraint(gear, gearRatio=-1, maxForce=s.coupling_force_n if self._coupled else 0.0,
+            pb.changeConstraint(gear, gearRatio=-1, maxForce=s.coupling_force_n if self._gears_on else 0.0,
                                 erp=s.coupling_erp, relativePositionTarget=float(off), physicsClientId=self._cid)
 
     def _engine_set_coupling(self, coupled: bool) -> None:
         if coupled:
             q = [pb.getJointState(self._hand, j, physicsClientId=self._cid)[0] for j in self._fingers]
             self._offsets = np.array([q[0] - qk for qk in q[1:]])
-        self._coupled = coupled
+        self._gears_on = coupled
         self._apply_coupling()
 
     def _drive_hand(self, target: np.ndarray, velocity: np.ndarray) -> None:
@@ -295,7 +295,7 @@ class PyBulletBackend(Backend):
             pb.restoreState(self._initial_state, physicsClientId=self._cid)
             self._last_target, self._last_velocity = np.zeros(3), np.zeros(3)
             self._drive_hand(self._last_target, self._last_velocity)
-            self._offsets, self._coupled = np.zeros(len(self._gears)), False
+            self._offsets, self._gears_on = np.zeros(len(self._gears)), False
             self._apply_coupling()
 
     def _engine_set_grip(self, force_n: float, closing_speed_m_s: float) -> None:
@@ -326,7 +326,7 @@ class PyBulletBackend(Backend):
     def _engine_save(self) -> Any:
         sid = pb.saveState(physicsClientId=self._cid)
         self._states.append(sid)
-        return (self._generation, sid, self._last_target.copy(), self._last_velocity.copy(), self._coupled,
+        return (self._generation, sid, self._last_target.copy(), self._last_velocity.copy(), self._gears_on,
                 self._offsets.copy())
 
     def _engine_restore(self, state: Any) -> None:
@@ -337,8 +337,13 @@ class PyBulletBackend(Backend):
         # Motor targets are not part of PyBullet's saved state: put back exactly what was commanded.
         self._last_target, self._last_velocity = target.copy(), velocity.copy()
         self._drive_hand(self._last_target, self._last_velocity)
-        self._coupled, self._offsets = coupled, offsets.copy()
+        self._gears_on, self._offsets = coupled, offsets.copy()
         self._apply_coupling()
+
+    def _engine_observe(self) -> Observation:
+        return Observation(object_pose=self._engine_object_pose(), hand_pose=self._engine_hand_pose(),
+                           velocity=self._engine_object_velocity(), fingertips_m=self._engine_fingertips(),
+                           contacts=self._engine_finger_contacts())
 
     def _engine_object_pose(self) -> Pose:
         pos, quat = pb.getBasePositionAndOrientation(self._body, physicsClientId=self._cid)

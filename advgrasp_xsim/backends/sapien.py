@@ -39,7 +39,7 @@ import numpy as np
 from pydantic import Field
 from scipy.spatial.transform import Rotation
 
-from advgrasp_xsim.backends.base import Backend, EngineSettings, FingerContact, Pose
+from advgrasp_xsim.backends.base import Backend, EngineSettings, FingerContact, Observation, Pose
 from advgrasp_xsim.backends.decomposition import ConvexPieces
 from advgrasp_xsim.backends.grippers import GripperGeometry
 from advgrasp_xsim.errors import UserError
@@ -514,16 +514,20 @@ class SapienBackend(Backend):
         length, and a legitimate 3 kN axial pulse stretches them past 5 mm for only 4 steps.
         """
         super()._monitor()
-        if self._reasons:
+        if self.health():
             return
         stretch = self._coupling_stretch()
         growing = stretch > self.settings.coupling_tolerance_m and stretch > self._last_stretch + 1e-4
         self._coupling_bad = self._coupling_bad + 1 if growing else 0
         self._last_stretch = stretch
         if self._coupling_bad >= self.settings.coupling_checks:
-            self._reasons = [f"t={self.sim_time_s:.3f} s: the coupled fingers' relative travel keeps drifting "
-                             f"({stretch * 1000:.1f} mm): PhysX did not converge on the squeeze (grip force too "
-                             "high for these solver settings)"]
+            self._invalid(f"the coupled fingers' relative travel keeps drifting ({stretch * 1000:.1f} mm): PhysX did "
+                          "not converge on the squeeze (grip force too high for these solver settings)")
+
+    def _engine_observe(self) -> Observation:
+        return Observation(object_pose=self._engine_object_pose(), hand_pose=self._engine_hand_pose(),
+                           velocity=self._engine_object_velocity(), fingertips_m=self._engine_fingertips(),
+                           contacts=self._engine_finger_contacts())
 
     def _engine_object_pose(self) -> Pose:
         return _pose(self._body.entity.pose)

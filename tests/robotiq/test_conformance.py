@@ -55,7 +55,7 @@ def hand(request, grippers_dir):
 
 def test_pads_start_on_the_placement_and_nothing_else_touches(hand):
     p = hand.placement
-    model_order = hand._engine_fingertips()[np.asarray(p.grasp_finger)]
+    model_order = hand.observe().fingertips_m[np.asarray(p.grasp_finger)]
     np.testing.assert_allclose(model_order, p.pad_centres_m, atol=1e-6)
     assert p.links_at_contact == ()
 

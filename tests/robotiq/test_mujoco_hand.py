@@ -76,9 +76,9 @@ def test_start_pads_on_the_placement_and_contact_on_the_closing_line(short_hand)
     b = short_hand
     b.reset()
     p = b.placement
-    assert np.allclose(b._engine_fingertips(), p.pad_centres_m, atol=1e-6)
+    assert np.allclose(b.observe().fingertips_m, p.pad_centres_m, atol=1e-6)
     b.close_fingers(20.0)
-    tips = b._engine_fingertips()
+    tips = b.observe().fingertips_m
     # the MJCF's pads ride along the approach a little differently from the URDF's (placement): measured 0.15 mm
     for k, f in enumerate(b.gripper.fingers):
         off = tips[k] - f.contact_m
@@ -142,7 +142,7 @@ def test_three_finger_builds_on_its_placement_with_locked_joints(grippers_dir):
     with MuJoCoRobotiqBackend() as b:
         b.setup(obj, side_by_side_three_finger_grasp(obj), CM, "pad")
         p = b.placement
-        assert np.allclose(b._engine_fingertips(), p.pad_centres_m[np.argsort(p.grasp_finger)], atol=1e-6)
+        assert np.allclose(b.observe().fingertips_m, p.pad_centres_m[np.argsort(p.grasp_finger)], atol=1e-6)
         m, d = b._m, b._d
         names = [m.equality(i).name for i in range(m.neq)]
         assert sum(n.startswith("lock_") for n in names) == 8 and sum(n.startswith("coupling") for n in names) == 2

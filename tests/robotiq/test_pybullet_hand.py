@@ -78,7 +78,7 @@ def test_registry_model_masses_and_gears(grippers_dir):
         # one gear per URDF mimic joint, none disabled
         assert len(b._gears) == len(b.placement.model.mimic) == 5
         # PyBullet's and the placement's (URDF) kinematics agree on the pads' faces at the start opening
-        assert np.allclose(b._engine_fingertips(), b.placement.pad_centres_m, atol=1e-6)
+        assert np.allclose(b.observe().fingertips_m, b.placement.pad_centres_m, atol=1e-6)
         assert np.allclose(b.hand_pose().position, 0.0) and abs(b.hand_pose().quaternion[3]) == pytest.approx(1.0)
     with pytest.raises(UserError, match="pad"):
         get_backend("pybullet", gripper_model="robotiq").setup(_box(), GRASP, CM, "point")
@@ -128,7 +128,7 @@ def test_inner_knuckles_touch_the_box_at_mid_height(grippers_dir):
         b.close_fingers(40.0)
         by_link = b._contacts_by_link()
         knuckles = sum(by_link.get(b._link[n], (0.0, 0.0))[0] for n in ("left_inner_knuckle", "right_inner_knuckle"))
-        gap = abs(float(b._engine_fingertips()[0, 0])) - 0.03
+        gap = abs(float(b.observe().fingertips_m[0, 0])) - 0.03
         pads = b.pad_forces()
     assert knuckles > 20.0 and np.all(pads == 0.0)
     assert 0.002 < gap < 0.005
@@ -223,7 +223,7 @@ def test_three_finger_model_preshape_and_balanced_squeeze(grippers_dir):
             mass, _, inertia = pb.getDynamicsInfo(h, b._link[name], physicsClientId=c)[:3]
             assert mass == pytest.approx({"finger_1_link_1": 0.15, "finger_middle_link_3": 0.05, "palm": 1.3}[name])
             assert min(inertia) > 0 and max(inertia) < 0.01
-        assert np.allclose(b._engine_fingertips(), b.placement.pad_centres_m[np.argsort(b.placement.grasp_finger)],
+        assert np.allclose(b.observe().fingertips_m, b.placement.pad_centres_m[np.argsort(b.placement.grasp_finger)],
                            atol=1e-6)
         for force in (20.0, 40.0):
             b.reset()

@@ -90,9 +90,9 @@ def test_pads_close_no_faster_than_the_speed_limit(grippers_dir):
         closing = b.placement.closing
         speeds = []
         for _ in range(3):
-            before = b._engine_fingertips()
+            before = b.observe().fingertips_m
             b.advance(0.02)
-            moved = np.einsum("ij,ij->i", b._engine_fingertips() - before, closing)
+            moved = np.einsum("ij,ij->i", b.observe().fingertips_m - before, closing)
             speeds.append(moved / 0.02)
     v = b.config.closing_speed_m_s
     assert np.all(np.array(speeds) <= v * 1.005), speeds

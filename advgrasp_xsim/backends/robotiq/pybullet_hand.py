@@ -367,7 +367,7 @@ class PyBulletRobotiqBackend(RobotiqHand, PyBulletBackend):
             raise RuntimeError(f"PyBullet's and the URDF kinematics' pad faces disagree by {gap * 1000:.3f} mm")
         self._fingers = self._pads  # what the parent's helpers read as finger links
         self._offsets = np.zeros(0)
-        self._coupled = False
+        self._gears_on = False
         self._drive_hand(np.zeros(3), np.zeros(3))
         self._apply_command()
 
@@ -389,7 +389,7 @@ class PyBulletRobotiqBackend(RobotiqHand, PyBulletBackend):
     def _engine_set_coupling(self, coupled: bool) -> None:
         """Nothing to switch: the 2F-85 has one actuator whose linkage couples the fingers; each 3-Finger finger
         is its own torque-limited drive (as on the real hand), before and after closing."""
-        self._coupled = coupled
+        self._gears_on = coupled
 
     def _apply_coupling(self) -> None:  # the parametric gears do not exist here
         pass
@@ -478,5 +478,4 @@ class PyBulletRobotiqBackend(RobotiqHand, PyBulletBackend):
         super()._monitor()
         palm = self._engine_palm_contact()
         if palm.penetration_m > self.config.max_penetration_m:
-            self._reasons.append(f"t={self.sim_time_s:.3f} s: the palm penetrates the object by "
-                                 f"{palm.penetration_m * 1000:.1f} mm")
+            self._invalid(f"the palm penetrates the object by {palm.penetration_m * 1000:.1f} mm")
