@@ -46,6 +46,11 @@ MAX_PROPOSALS = 100_000
 SEED_MAX = 2**32 - 1
 
 
+def schedule_order_error(t0: float, t_min: float, t0_name: str = "t0", t_min_name: str = "t_min") -> str | None:
+    """Why the annealing schedule's temperatures are out of order (t_min must be below t0), or None."""
+    return f"{t_min_name} ({t_min:g}) must be below {t0_name} ({t0:g})" if t_min >= t0 else None
+
+
 class AttackParams(BaseModel):
     """Attack settings; defaults are the method's (paper) values where it gives one. Lengths in metres."""
 
@@ -89,8 +94,9 @@ class AttackParams(BaseModel):
 
     @model_validator(mode="after")
     def _check_schedule(self) -> AttackParams:
-        if self.t_min >= self.t0:
-            raise ValueError(f"t_min ({self.t_min:g}) must be below t0 ({self.t0:g})")
+        order = schedule_order_error(self.t0, self.t_min)
+        if order:
+            raise ValueError(order)
         total = self.cycles * self.steps_per_cycle()
         if total > MAX_PROPOSALS:
             raise ValueError(f"the schedule asks for {total:,} proposals ({self.cycles} cycles x "

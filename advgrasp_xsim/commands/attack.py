@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import typer
 from rich.console import Console
 from rich.table import Table
 
 from advgrasp_xsim.attack.objective import ATTACK_FINGERTIPS, METHODS, ROBUST_MODES
-from advgrasp_xsim.attack.run import AttackParams, run_attack, save_outputs
+from advgrasp_xsim.attack.run import AttackParams, run_attack, save_outputs, schedule_order_error
 from advgrasp_xsim.backends.registry import available_engines, require_installed
 from advgrasp_xsim.commands import common, options
 from advgrasp_xsim.errors import UserError
@@ -18,6 +19,11 @@ from advgrasp_xsim.models import parse_model
 #: Upper limits of the cage options: weights are vertices x active points in float32, cages grow as size^-3.
 MAX_ACTIVE_POINTS = 100_000
 MAX_CAGE_POINTS_LIMIT = 5_000_000
+
+
+def _opt(field: str, *flags: str, help: str, **kw: Any) -> Any:
+    """An option generated from AttackParams' field: its bounds (narrowed by `kw`) and its default."""
+    return options.field_option(AttackParams, field, *flags, help=help, **kw)
 
 
 def command(
@@ -34,45 +40,37 @@ def command(
     gamma: float | None = common.GammaOpt,
     gravity: str | None = common.GravityOpt,
     objects_dir: Path | None = common.ObjectsDirOpt,
-    cycles: int | None = options.int_option(None, "--cycles", help="annealing cycles (default 5)", ge=1, le=10),
-    cage_size: float | None = options.float_option(None, "--cage-size", help="initial cage cell size in m "
-                                                   "(default 0.04)", gt=0.0, le=1.0),
-    t0: float | None = options.float_option(None, "--t0", help="initial temperature (default 1000)", gt=0.0),
-    t_min: float | None = options.float_option(None, "--t-min", help="final temperature (default 1e-5)", gt=0.0),
-    alpha: float | None = options.float_option(None, "--alpha", help="cooling rate (default 0.98)", gt=0.0, lt=1.0),
-    epsilon: float | None = options.float_option(None, "--epsilon", help="perturbation sigma / cage size "
-                                                 "(default 0.05)", gt=0.0, le=10.0),
-    lambda1: float | None = options.float_option(None, "--lambda1", help="GS weight (default 10000)", ge=0.0),
-    lambda2: float | None = options.float_option(None, "--lambda2", help="Laplacian weight (default 50)", ge=0.0),
-    max_active_points: int | None = options.int_option(
-        None, "--max-active-points", help="control points perturbed per cycle at most (default 1500)",
-        ge=8, le=MAX_ACTIVE_POINTS),
-    max_cage_points: int | None = options.int_option(None, "--max-cage-points", help="largest cage (default 250000)",
-                                                     ge=8, le=MAX_CAGE_POINTS_LIMIT),
-    max_displacement: float | None = options.float_option(
-        None, "--max-displacement", help="budget: max vertex displacement / bounding-box diagonal (default 0.02; "
-        "0 = off, the paper's method)", ge=0.0, le=1.0),
+    cycles: int | None = _opt("cycles", "--cycles", help="annealing cycles"),
+    cage_size: float | None = _opt("cage_size", "--cage-size", help="initial cage cell size in m"),
+    t0: float | None = _opt("t0", "--t0", help="initial temperature"),
+    t_min: float | None = _opt("t_min", "--t-min", help="final temperature"),
+    alpha: float | None = _opt("alpha", "--alpha", help="cooling rate"),
+    epsilon: float | None = _opt("epsilon_factor", "--epsilon", help="perturbation sigma / cage size", le=10.0),
+    lambda1: float | None = _opt("lambda1", "--lambda1", help="GS weight"),
+    lambda2: float | None = _opt("lambda2", "--lambda2", help="Laplacian weight"),
+    max_active_points: int | None = _opt("max_active_points", "--max-active-points",
+                                         help="control points perturbed per cycle at most", le=MAX_ACTIVE_POINTS),
+    max_cage_points: int | None = _opt("max_cage_points", "--max-cage-points", help="largest cage",
+                                       le=MAX_CAGE_POINTS_LIMIT),
+    max_displacement: float | None = _opt("max_displacement", "--max-displacement",
+                                          help="budget: max vertex displacement / bounding-box diagonal",
+                                          note="0 = off, the paper's method", le=1.0),
     fingertip: str = options.choice_option("point", "--fingertip", choices=ATTACK_FINGERTIPS,
                                            help="contact model of the objective: point (the paper's) or pad (flat "
                                                 "pad contact set, robust to pose errors)"),
     robust: str | None = options.choice_option(None, "--robust", choices=ROBUST_MODES,
                                                help="pad: mean (default) or worst over the perturbed poses"),
-    robust_samples: int | None = options.int_option(None, "--robust-samples", ge=0, le=64,
-                                                    help="pad: perturbed hand poses besides the nominal one "
-                                                         "(default 4)"),
-    pose_sigma: float | None = options.float_option(None, "--pose-sigma", ge=0.0, le=0.05,
-                                                    help="pad: pose translation sigma, m (default 0.002)"),
-    pose_sigma_deg: float | None = options.float_option(None, "--pose-sigma-deg", ge=0.0, le=45.0,
-                                                        help="pad: pose rotation sigma, degrees (default 3)"),
+    robust_samples: int | None = _opt("robust_samples", "--robust-samples",
+                                      help="pad: perturbed hand poses besides the nominal one"),
+    pose_sigma: float | None = _opt("pose_sigma_m", "--pose-sigma", help="pad: pose translation sigma, m"),
+    pose_sigma_deg: float | None = _opt("pose_sigma_deg", "--pose-sigma-deg", help="pad: pose rotation sigma, degrees"),
     sim_engine: str | None = options.choice_option(None, "--sim-engine", choices=available_engines(), noun="engine",
                                                    help="re-rank each cycle's best shapes by MinGF (fast) in this "
                                                         "engine"),
-    sim_candidates: int | None = options.int_option(None, "--sim-candidates", ge=1, le=20,
-                                                    help="sim: best shapes per cycle measured, plus the start "
-                                                         "(default 3)"),
-    sim_cycles: int | None = options.int_option(None, "--sim-cycles", ge=0, le=10,
-                                                help="sim: re-rank in the last N cycles only (default 0 = every "
-                                                     "cycle)"),
+    sim_candidates: int | None = _opt("sim_candidates", "--sim-candidates",
+                                      help="sim: best shapes per cycle measured, plus the start"),
+    sim_cycles: int | None = _opt("sim_cycles", "--sim-cycles", help="sim: re-rank in the last N cycles only",
+                                  note="0 = every cycle"),
     json: bool = common.JsonOpt,
     progress: bool = typer.Option(True, "--progress/--no-progress", help="progress on stderr: a bar on a "
                                   "terminal, else a plain line every few seconds"),
@@ -92,10 +90,11 @@ def command(
                  "max_displacement": max_displacement, "fingertip": fingertip, "robust": robust,
                  "robust_samples": robust_samples, "pose_sigma_m": pose_sigma, "pose_sigma_deg": pose_sigma_deg,
                  "sim_engine": sim_engine, "sim_candidates": sim_candidates, "sim_cycles": sim_cycles}
-    eff_t0 = AttackParams.model_fields["t0"].default if t0 is None else t0
-    eff_t_min = AttackParams.model_fields["t_min"].default if t_min is None else t_min
-    if eff_t_min >= eff_t0:
-        raise UserError(f"--t-min ({eff_t_min:g}) must be below --t0 ({eff_t0:g})")
+    defaults = AttackParams.model_fields
+    order = schedule_order_error(defaults["t0"].default if t0 is None else t0,
+                                 defaults["t_min"].default if t_min is None else t_min, "--t0", "--t-min")
+    if order:
+        raise UserError(order)
     params = parse_model(AttackParams, {"method": method, "seed": seed,
                                         **{k: v for k, v in overrides.items() if v is not None}}, "attack settings")
     cm = common.contact_model(mu, gamma)

@@ -8,6 +8,8 @@ is built or engine started:
   and "abc" are refused);
 - `int_option(default, "--flag", help=..., ge=1, le=1000)`: an integer in a range;
 - `seed_option(help=...)`: a seed in 0 .. 2**32 - 1 (numpy's generators take no negative seeds);
+- `field_option(Model, "field", "--flag", help=...)`: a float or int option whose bounds and "(default ...)"
+  come from a pydantic model's field, so the command cannot drift from the model;
 - `vector3_option(default, "--flag", help=..., min_norm=..., max_norm=...)`: "x,y,z", finite, norm in range;
 - `input_file_option(default, "--grasp", help=...)`: an input file that exists and can be read;
 - `out_dir_option(default, "--out", help=...)`: an output folder that can be written
@@ -32,6 +34,7 @@ from pathlib import Path
 from typing import Any
 
 import typer
+from pydantic import BaseModel
 
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.outputs import check_out_dir, check_out_file
@@ -139,6 +142,25 @@ def int_option(default: int | None, *flags: str, help: str, ge: int | None = Non
     """A typer option holding an integer in a range."""
     return typer.Option(default, *flags, parser=bounded_int(flags[0], ge, le),
                         help=_with_range(help, _range_text(None, ge, None, le)))
+
+
+def field_option(model: type[BaseModel], field: str, *flags: str, help: str, note: str | None = None,
+                 **tighter: float) -> Any:
+    """An option for `model.field` (a float or an int): its bounds are the field's, narrowed by `tighter`
+    (command-line limits such as le=10), and its help ends in "(default X)" (then "; note") from the field.
+    The option's own default is None: an option not given leaves the model's default in force."""
+    info = model.model_fields[field]
+    bounds: dict[str, float | None] = {"gt": None, "ge": None, "lt": None, "le": None}
+    for m in info.metadata:
+        for k in bounds:
+            if getattr(m, k, None) is not None:
+                bounds[k] = getattr(m, k)
+    bounds.update(tighter)
+    d = info.default
+    text = f"default {_fmt(d)}" + (f"; {note}" if note else "")
+    if info.annotation is int:
+        return int_option(None, *flags, help=f"{help} ({text})", ge=bounds["ge"], le=bounds["le"])  # type: ignore[arg-type]
+    return float_option(None, *flags, help=f"{help} ({text})", **bounds)
 
 
 def seed_option(help: str = "random seed; the same seed gives the same result") -> Any:
