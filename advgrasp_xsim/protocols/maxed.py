@@ -27,7 +27,8 @@ from advgrasp_xsim.backends.base import Backend, Disturbance, Snapshot, TrialRes
 from advgrasp_xsim.protocols.fibonacci import fibonacci_sphere
 from advgrasp_xsim.protocols.result import Ledger, LevelRecord, Progress, ProtocolResult, from_sweep
 from advgrasp_xsim.protocols.slip import severity
-from advgrasp_xsim.protocols.sweep import Mode, Outcome, SweepOutcome, fast_search, grid_last, grid_value, search
+from advgrasp_xsim.protocols.sweep import (Mode, Outcome, Probe, SweepOutcome, bracket_below, fast_search, grid_last,
+                                          grid_value, search)
 from advgrasp_xsim.protocols.trial import run_disturbance, run_trial, settled_hold
 
 START_N = 1.0
@@ -156,6 +157,15 @@ def _per_direction(disturb, order: list[int], last: int, value, ledger: Ledger, 
         out.tested[k] = "slipped" if out.tested.get(k) == "slipped" else r.outcome  # type: ignore[assignment]
         return r.outcome  # type: ignore[return-value]
 
+    def probe_direction(i: int) -> Probe:
+        def probe(k: int) -> Outcome | None:
+            o = trial(i, k)
+            if o == "invalid":
+                out.invalid_at = k
+                return None
+            return o
+        return probe
+
     first = order[0]
     sub = fast_search(lambda k: trial(first, k), last)
     if sub.index is None:
@@ -165,36 +175,16 @@ def _per_direction(disturb, order: list[int], last: int, value, ledger: Ledger, 
     for i in order[1:]:
         if m == 0:
             break  # some direction already slips at the start: nothing lower to find
-        o = trial(i, m - 1)
-        if o == "invalid":
-            out.invalid_at = m - 1
+        probe = probe_direction(i)
+        o = probe(m - 1)
+        if o is None:
             return out
         if o == "held":
             continue
-        hi, lo, step = m - 1, -1, 1  # slipped at hi; find the highest held index below it
-        while True:
-            k = hi - step
-            if k < 0:
-                break
-            o = trial(i, k)
-            if o == "invalid":
-                out.invalid_at = k
-                return out
-            if o == "held":
-                lo = k
-                break
-            hi, step = k, step * 2
-        while hi - lo > 1:
-            mid = (lo + hi) // 2
-            o = trial(i, mid)
-            if o == "invalid":
-                out.invalid_at = mid
-                return out
-            if o == "held":
-                lo = mid
-            else:
-                hi = mid
-        m = hi
+        found = bracket_below(probe, -1, m - 1)  # slipped at m - 1: the highest held index below it
+        if found is None:
+            return out
+        m = found[1]
     out.index = m - 1
     out.capped = m == last + 1
     return out

@@ -111,31 +111,49 @@ def fast_search(test: Callable[[int], Outcome], last: int, guess: int | None = N
                 step *= 2
             else:
                 hi = k
+        found = bisect(probe, lo, hi)
     else:
-        hi, step = g, 1
-        while True:
-            k = hi - step
-            if k <= lo:
-                break
-            o = probe(k)
-            if o is None:
-                return t.out
-            if o == "held":
-                lo = k
-                break
-            hi = k
-            step *= 2
+        found = bracket_below(probe, lo, g)
+    if found is not None:
+        t.out.index = found[0]
+    return t.out
+
+
+#: a grid index -> its outcome, or None when the trial was invalid (the caller has recorded where)
+Probe = Callable[[int], Outcome | None]
+
+
+def bisect(probe: Probe, lo: int, hi: int) -> tuple[int, int] | None:
+    """Narrow `lo` (held, or -1) and `hi` (slipped) to neighbours; None when a probe was invalid."""
     while hi - lo > 1:
         mid = (lo + hi) // 2
         o = probe(mid)
         if o is None:
-            return t.out
+            return None
         if o == "held":
             lo = mid
         else:
             hi = mid
-    t.out.index = lo
-    return t.out
+    return lo, hi
+
+
+def bracket_below(probe: Probe, lo: int, hi: int) -> tuple[int, int] | None:
+    """`hi` slipped, `lo` held (-1: nothing below is known): step down from `hi` by 1, 2, 4, ... until a hold
+    or `lo`, then bisect; the final neighbours (held, slipped), or None when a probe was invalid."""
+    step = 1
+    while True:
+        k = hi - step
+        if k <= lo:
+            break
+        o = probe(k)
+        if o is None:
+            return None
+        if o == "held":
+            lo = k
+            break
+        hi = k
+        step *= 2
+    return bisect(probe, lo, hi)
 
 
 def search(test: Callable[[int], Outcome], last: int, mode: Mode, guess: int | None = None) -> SweepOutcome:
