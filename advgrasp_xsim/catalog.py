@@ -188,7 +188,8 @@ def _builtin(rest: str) -> tuple[trimesh.Trimesh, str]:
                "superquadric": {"size", "e1", "e2"}}[kind]
     unknown = set(params) - allowed
     if unknown:
-        raise UserError(f"builtin:{kind} has no parameter {sorted(unknown)[0]!r}; it takes {', '.join(sorted(allowed | {'edge'}))}")
+        raise UserError(f"builtin:{kind} has no parameter {sorted(unknown)[0]!r}; it takes "
+                        f"{', '.join(sorted(allowed | {'edge'}))}")
     with np.errstate(all="raise"):
         try:
             base = PRIMITIVES[kind](params)
@@ -212,7 +213,8 @@ def _pybullet_data(rest: str) -> tuple[trimesh.Trimesh, str]:
     elif rest in PYBULLET_MESHES:
         rel, scale, is_open = PYBULLET_MESHES[rest]
     else:
-        raise UserError(f"unknown pybullet_data object {rest!r}; choose from {', '.join(PYBULLET_MESHES)} or random/0..999")
+        raise UserError(f"unknown pybullet_data object {rest!r}; choose from {', '.join(PYBULLET_MESHES)} "
+                        "or random/0..999")
     mesh = read_mesh_file(root / rel)
     mesh.apply_scale(scale)
     return (_voxel_closed(mesh) if is_open else mesh), f"pybullet_data:{rest}"
@@ -253,12 +255,12 @@ def scanned_manifest(root: Path) -> list[dict]:
         where = "entry " + ".".join(str(x) for x in e["loc"])
         raise UserError(f"{manifest}: {where}: {e['msg']} (each entry needs a 'name' and a 'mesh' string)") from None
     seen: set[str] = set()
-    for e in entries:
-        if e.name in seen:
-            raise UserError(f"{manifest}: the name {e.name!r} appears twice")
-        seen.add(e.name)
-        if Path(e.mesh).is_absolute() or ".." in Path(e.mesh).parts:
-            raise UserError(f"{manifest}: entry {e.name!r}: mesh {e.mesh!r} must be a path inside the folder")
+    for entry in entries:
+        if entry.name in seen:
+            raise UserError(f"{manifest}: the name {entry.name!r} appears twice")
+        seen.add(entry.name)
+        if Path(entry.mesh).is_absolute() or ".." in Path(entry.mesh).parts:
+            raise UserError(f"{manifest}: entry {entry.name!r}: mesh {entry.mesh!r} must be a path inside the folder")
     return [e.model_dump() for e in entries]
 
 

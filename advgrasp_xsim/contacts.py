@@ -98,7 +98,7 @@ def resolve_lines(
     e2 = tris[faces, 2] - tris[faces, 0]
     outward = unit_rows(cross(e1, e2))
     facing = np.einsum("ij,ij->i", outward, closing)
-    for i in np.flatnonzero(facing >= 0):
+    for i in np.flatnonzero(facing >= 0).tolist():
         raise FingerMissError(int(i), f"finger {i}: first surface met from outside faces away from the finger "
                                       "(mesh winding is inconsistent)")
     return Contacts(points=hit_pts, normals=-outward, faces=faces)

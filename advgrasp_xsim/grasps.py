@@ -1,8 +1,9 @@
 """Default grasps for an object, so that built-in objects run with no grasp file.
 
 Two-finger: a top-down parallel-jaw grasp through the CoM along the horizontal axis (x or y) on which the
-object is thinner; for a flat object wider than the stroke both ways, a side grasp along z (approach x). Three-finger: three fingers in the horizontal plane through the CoM, 120 degrees apart,
-closing toward the CoM. Both stay within the Robotiq 2F-85 stroke (85 mm) where the object allows.
+object is thinner; for a flat object wider than the stroke both ways, a side grasp along z (approach x).
+Three-finger: three fingers in the horizontal plane through the CoM, 120 degrees apart, closing toward the CoM.
+Both stay within the Robotiq 2F-85 stroke (85 mm) where the object allows.
 """
 
 from __future__ import annotations
@@ -72,6 +73,6 @@ def check_grasp_geometry(obj: RigidObject, grasp: Grasp, same_way: bool = True) 
     ahead = pts + 1e-6 * diag * closing  # just past a contact given on the surface itself
     t, _ = first_hits(np.asarray(obj.mesh.triangles), ahead, closing)
     inside = obj.mesh.contains(ahead)
-    for i in np.flatnonzero(~np.isfinite(t) & ~inside):
+    for i in np.flatnonzero(~np.isfinite(t) & ~inside).tolist():
         raise UserError(f"finger {i}: its closing direction {np.round(closing[i], 3).tolist()} points away from the "
                         f"object (nothing lies ahead of its contact point {np.round(pts[i], 4).tolist()})")

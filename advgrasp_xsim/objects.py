@@ -133,5 +133,5 @@ def load_object(spec: ObjectSpec | str, objects_root: str | Path | None = None) 
     com = None if spec.com is None else np.asarray(spec.com, dtype=float)
     obj = from_mesh(mesh, mass=spec.mass, com=com, name=name, source=spec.source)
     if com is not None and not obj.mesh.contains(com[None, :])[0]:
-        raise UserError(f"{name}: the CoM override {list(spec.com)} lies outside the object")
+        raise UserError(f"{name}: the CoM override {list(spec.com or ())} lies outside the object")
     return obj

@@ -13,10 +13,10 @@ import sys
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import Any, TextIO
+from typing import IO, Any
 
 from rich.console import Console
-from rich.progress import Progress
+from rich.progress import Progress, TaskID
 
 PERIOD_S = 5.0
 #: Where progress, tables and notes go: stderr, so stdout stays the command's result (e.g. its JSON).
@@ -34,28 +34,28 @@ class _Task:
 class PlainProgress:
     """A rich-Progress look-alike that prints plain, throttled lines (see module docstring)."""
 
-    def __init__(self, stream: TextIO | None = None, period_s: float = PERIOD_S, disable: bool = False):
+    def __init__(self, stream: IO[str] | None = None, period_s: float = PERIOD_S, disable: bool = False):
         self._stream = stream
         self.period_s = period_s
         self.disable = disable
-        self.tasks: dict[int, _Task] = {}
+        self.tasks: dict[TaskID, _Task] = {}
         self._t0 = time.monotonic()
         self._last = self._t0
-        self._current: int | None = None
+        self._current: TaskID | None = None
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._ticker: threading.Thread | None = None
 
     @property
-    def task_ids(self) -> list[int]:
+    def task_ids(self) -> list[TaskID]:
         return list(self.tasks)
 
-    def add_task(self, description: str, total: float | None = None, **fields: Any) -> int:
-        tid = len(self.tasks)
+    def add_task(self, description: str, total: float | None = None, **fields: Any) -> TaskID:
+        tid = TaskID(len(self.tasks))
         self.tasks[tid] = _Task(description, total, 0.0, dict(fields))
         return tid
 
-    def update(self, task_id: int, *, total: float | None = None, completed: float | None = None,
+    def update(self, task_id: TaskID, *, total: float | None = None, completed: float | None = None,
                advance: float | None = None, description: str | None = None, **fields: Any) -> None:
         t = self.tasks[task_id]
         if total is not None:
@@ -70,10 +70,10 @@ class PlainProgress:
         self._current = task_id
         self._maybe_print(task_id)
 
-    def advance(self, task_id: int, advance: float = 1) -> None:
+    def advance(self, task_id: TaskID, advance: float = 1) -> None:
         self.update(task_id, advance=advance)
 
-    def _maybe_print(self, task_id: int) -> None:
+    def _maybe_print(self, task_id: TaskID) -> None:
         with self._lock:
             now = time.monotonic()
             if self.disable or now - self._last < self.period_s:
@@ -81,7 +81,7 @@ class PlainProgress:
             self._last = now
             self._print(task_id, now)
 
-    def _print(self, task_id: int, now: float) -> None:
+    def _print(self, task_id: TaskID, now: float) -> None:
         t = self.tasks[task_id]
         count = f"{t.completed:g}/{t.total:g}" if t.total else (f"{t.completed:g}" if t.completed else "")
         extra = " ".join((f"{v} trials" if k == "trials" else str(v) if k == "info" else f"{k} {v}")

@@ -24,7 +24,8 @@ import sys
 import time
 from collections import defaultdict
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
+from collections.abc import Callable
 
 _REPO = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(_REPO), str(_REPO / "tests")]  # this checkout, never an installed copy
@@ -117,7 +118,8 @@ def summarise(records: list[checks.Record], engines: list[str]) -> dict[str, Any
         for r in none:
             key = f"{r.numbers['kind']}, LC {'= 0' if r.numbers['lc'] == 0 else '> 0'}"
             if "swing_to_rest_deg" in r.numbers and r.numbers["lc"] == 0:
-                key += ", swing to rest " + ("> 20 deg (tested)" if r.numbers["swing_to_rest_deg"] > 20 else "<= 20 deg")
+                key += ", swing to rest " + ("> 20 deg (tested)" if r.numbers["swing_to_rest_deg"] > 20
+                                             else "<= 20 deg")
             groups[key]["examples"] += 1
             groups[key]["agree"] += bool(r.ok)
             groups[key]["invalid"] += r.numbers.get("hold") == "invalid" or "invalid" in r.numbers
@@ -144,8 +146,8 @@ def main() -> None:
     ap.add_argument("--records", type=Path, default=None, help="write every record as JSON lines here")
     args = ap.parse_args()
 
-    engines = [e for e in (args.engines.split(",") if args.engines else sorted(set(EXPECTED_ENGINES) | set(available_engines())))
-               if e]
+    names = args.engines.split(",") if args.engines else sorted(set(EXPECTED_ENGINES) | set(available_engines()))
+    engines = [e for e in names if e]
     missing = [e for e in engines if e not in available_engines() or not is_installed(e)]
     engines = [e for e in engines if e not in missing]
     if not engines:

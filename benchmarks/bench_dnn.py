@@ -32,9 +32,10 @@ from advgrasp_xsim.suite.samplers import sample_dexnet  # noqa: E402
 OBJECTS = ("builtin:box", "builtin:cylinder", "pybullet_data:teddy")
 
 
-def _timed(fn):
+def _timed(fn, *args):
+    """fn(*args), its wall and CPU seconds."""
     t, c = time.perf_counter(), time.process_time()
-    out = fn()
+    out = fn(*args)
     return out, time.perf_counter() - t, time.process_time() - c
 
 
@@ -48,15 +49,15 @@ def main() -> None:
         obj = load_object(src)
         grasps = [c.grasp for c in sample_dexnet(obj, np.random.default_rng(0), args.grasps)]
         score_grasps(obj, grasps[:1])  # load the weights outside the timing
-        _, w1, c1 = _timed(lambda: [grasp_cloud(obj, g) for g in grasps])
+        _, w1, c1 = _timed(lambda o, gs: [grasp_cloud(o, g) for g in gs], obj, grasps)
 
-        def trimesh_clouds() -> None:
+        def trimesh_clouds(obj, grasps) -> None:
             for g in grasps:
                 f = gripper_frame(obj, g)
                 render(obj.mesh, grasp_camera(f), np.random.default_rng(0), roi=region_corners(f), caster="trimesh")
 
-        _, w2, c2 = _timed(trimesh_clouds)
-        scores, w3, c3 = _timed(lambda: score_grasps(obj, grasps))
+        _, w2, c2 = _timed(trimesh_clouds, obj, grasps)
+        scores, w3, c3 = _timed(score_grasps, obj, grasps)
         n = len(grasps)
         rows.append({"object": src, "faces": int(len(obj.mesh.faces)), "grasps": n,
                      "cloud_ms_per_grasp": 1e3 * w1 / n, "cloud_cpu_ms_per_grasp": 1e3 * c1 / n,

@@ -22,11 +22,11 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from advgrasp_xsim.backends.registry import get_backend, is_installed  # noqa: E402
-from advgrasp_xsim.grasps import default_grasp  # noqa: E402
-from advgrasp_xsim.models import ContactModel  # noqa: E402
-from advgrasp_xsim.objects import load_object  # noqa: E402
-from advgrasp_xsim.protocols.maxed import max_external_disturbance  # noqa: E402
+from advgrasp_xsim.backends.registry import get_backend, is_installed
+from advgrasp_xsim.grasps import default_grasp
+from advgrasp_xsim.models import ContactModel
+from advgrasp_xsim.objects import load_object
+from advgrasp_xsim.protocols.maxed import max_external_disturbance
 
 OBJECTS = os.environ.get("ADVGRASP_OBJECTS", str(Path(__file__).resolve().parents[2] / "shared" / "objects"))
 

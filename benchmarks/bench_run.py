@@ -27,7 +27,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from advgrasp_xsim.runner.store import load_benchmark_data  # noqa: E402
+from advgrasp_xsim.runner.store import load_benchmark_data
 
 FULL = {"objects": 20, "grasps_per_object": 15, "variants": 4, "engines": 3, "metrics": 3, "attacks": 900}
 DEFAULT_OBJECTS = "mustard_bottle,banana"
@@ -71,7 +71,8 @@ def extrapolate(groups: dict, workers: int) -> dict:
         cpu_total += cpu
         wall_total += wall
         hold_cpu += cpu if g.endswith(" hold") else 0.0
-        rows.append({"group": g, "full_jobs": n, "cpu_hours": round(cpu / 3600, 2), "wall_hours": round(wall / 3600, 2)})
+        rows.append({"group": g, "full_jobs": n, "cpu_hours": round(cpu / 3600, 2),
+                     "wall_hours": round(wall / 3600, 2)})
     return {"rows": rows, "cpu_hours": round(cpu_total / 3600, 2), "job_wall_hours": round(wall_total / 3600, 2),
             "workers": workers, "estimate_hours_idle_cores": round(cpu_total / 3600 / workers, 2),
             "estimate_hours_as_loaded_here": round(wall_total / 3600 / workers, 2),
@@ -82,11 +83,12 @@ def extrapolate(groups: dict, workers: int) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--suite", help="suite file (to run a subset)")
-    ap.add_argument("--store", default=os.path.join(tempfile.gettempdir(), "bench_run.sqlite"), help="store for the subset run")
+    ap.add_argument("--store", default=os.path.join(tempfile.gettempdir(), "bench_run.sqlite"),
+                    help="store for the subset run")
     ap.add_argument("--from-store", default=None, help="read the costs from an existing store instead")
     ap.add_argument("--objects", default=DEFAULT_OBJECTS, help="subset objects")
-    ap.add_argument("--objects-dir", default=os.environ.get("ADVGRASP_OBJECTS",
-                                                             str(Path(__file__).resolve().parents[2] / "shared" / "objects")))
+    shared = Path(__file__).resolve().parents[2] / "shared" / "objects"
+    ap.add_argument("--objects-dir", default=os.environ.get("ADVGRASP_OBJECTS", str(shared)))
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()

@@ -17,12 +17,12 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from advgrasp_xsim.backends.registry import get_backend  # noqa: E402
-from advgrasp_xsim.grasps import default_grasp  # noqa: E402
-from advgrasp_xsim.metrics import evaluate_grasp  # noqa: E402
-from advgrasp_xsim.models import ContactModel  # noqa: E402
-from advgrasp_xsim.objects import load_object  # noqa: E402
-from advgrasp_xsim.protocols import max_external_disturbance, max_liftable_mass, min_grasp_force  # noqa: E402
+from advgrasp_xsim.backends.registry import get_backend
+from advgrasp_xsim.grasps import default_grasp
+from advgrasp_xsim.metrics import evaluate_grasp
+from advgrasp_xsim.models import ContactModel
+from advgrasp_xsim.objects import load_object
+from advgrasp_xsim.protocols import max_external_disturbance, max_liftable_mass, min_grasp_force
 
 CASES = [
     # (object, gripper, fingertip)
@@ -81,7 +81,8 @@ def main() -> None:
     else:
         for r in rows:
             print(f"{r['object']:18s} {r['gripper']:12s} {r['fingertip']:5s} {r['metric']:5s} "
-                  f"paper {r['paper']['display']:>18s} ({r['paper']['trials']} trials, {r['paper']['wall_seconds']} s)  "
+                  f"paper {r['paper']['display']:>18s} ({r['paper']['trials']} trials, "
+                  f"{r['paper']['wall_seconds']} s)  "
                   f"fast {r['fast']['display']:>18s} ({r['fast']['trials']} trials, {r['fast']['wall_seconds']} s)  "
                   f"agree {r['values_agree']}  x{r['wall_speedup']}")
 

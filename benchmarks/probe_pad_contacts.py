@@ -1,6 +1,7 @@
 """Cause probe (docs/ATTACK.md, "Why the attacks did not transfer"): on one attacked scanned object, per finger, the
 point-contact normal on the mesh and on the CoACD hulls, how far the hulls fill the surface under the pad, the pad's
-first touch and touching set on the mesh and on the hulls; with --contacts the contacts PyBullet reports after
+first touch and touching set on the mesh and on the hulls
+with --contacts the contacts PyBullet reports after
 closing (positions relative to the closing line's contact, normals); with --sim MinGF in the three engines.
 
     python benchmarks/probe_pad_contacts.py OBJECT METHOD BUDGET [--contacts] [--sim]
@@ -8,10 +9,11 @@ closing (positions relative to the closing line's contact, normals); with --sim 
 
 The attack uses the default grasp, seed 0 and alpha 0.9 (175 proposals per cycle). Not a benchmark: a probe.
 """
-import sys, time, json
+import sys
+import time
 from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-import numpy as np, trimesh
+import numpy as np
 from advgrasp_xsim.objects import load_object
 from advgrasp_xsim.grasps import default_grasp
 from advgrasp_xsim.attack.run import AttackParams, run_attack
@@ -30,7 +32,8 @@ def pad_set(points, contact, closing, wax, lax, hw, hl, tol):
     if len(s_in) == 0:
         return 0.0, contact[None], np.zeros(1), np.zeros(1)
     first = s_in.min()
-    sel = inside.copy(); sel[inside] = s_in <= first + tol
+    sel = inside.copy()
+    sel[inside] = s_in <= first + tol
     return first, points[sel], a[sel], b[sel]
 
 def surf_samples(tris, contact, closing, wax, lax, hw, hl, n=21):
@@ -40,9 +43,12 @@ def surf_samples(tris, contact, closing, wax, lax, hw, hl, n=21):
     t, f = first_hits(tris, o, np.repeat(closing[None], len(o), 0))
     return (t - 0.2), f
 
-name = sys.argv[1]; method = sys.argv[2]; budget = float(sys.argv[3])
-root = next(str(p) for p in (Path(__file__).resolve().parents[2] / "shared" / "objects",
-                             Path(__file__).resolve().parents[3] / "shared" / "objects") if (p / "MANIFEST.json").is_file())
+name = sys.argv[1]
+method = sys.argv[2]
+budget = float(sys.argv[3])
+here = Path(__file__).resolve()
+root = next(str(p) for p in (here.parents[2] / "shared" / "objects", here.parents[3] / "shared" / "objects")
+            if (p / "MANIFEST.json").is_file())
 obj = load_object(f"objects:{name}", root)
 gr = default_grasp(obj)
 cm = ContactModel()
@@ -52,13 +58,17 @@ print(f"attack cpu {time.process_time()-t:.1f}s lc {res.lc_before:.3f}->{res.lc_
 advobj = obj.with_mesh(adv, name=f"{name}_adv")
 out = {}
 for label, o in (("orig", obj), ("adv", advobj)):
-    t = time.process_time(); pcs = convex_pieces(o); tc = time.process_time() - t
+    t = time.process_time()
+    pcs = convex_pieces(o)
+    tc = time.process_time() - t
     c = resolve_contacts(o.mesh, gr)
-    cl = gr.closing_array(); ap = gr.approach_array()
+    cl = gr.closing_array()
+    ap = gr.approach_array()
     hw, hl = PAD_2F85_M[0] / 2, PAD_2F85_M[1] / 2
     print(f"== {label}: {len(pcs.hulls)} pieces ({pcs.method}, {tc:.1f}s cpu)")
     for i in range(2):
-        lax = _perpendicular(cl[i], -ap); wax = np.cross(lax, cl[i])
+        lax = _perpendicular(cl[i], -ap)
+        wax = np.cross(lax, cl[i])
         ang_pt = np.degrees(np.arccos(np.clip(c.normals[i] @ cl[i], -1, 1)))
         # mesh: depth map under the pad
         dm, fm = surf_samples(o.mesh.triangles, c.points[i], cl[i], wax, lax, hw, hl)
@@ -69,18 +79,24 @@ for label, o in (("orig", obj), ("adv", advobj)):
         fh_, ph, ah, bh = pad_set(pcs.all_vertices(), c.points[i], cl[i], wax, lax, hw, hl, 1e-3)
         # hull face normal at the closing line
         th, fh0 = first_hits(pcs.all_triangles(), (c.points[i] - 0.2 * cl[i])[None], cl[i][None])
-        tri = pcs.all_triangles()[fh0[0]]; nh = np.cross(tri[1] - tri[0], tri[2] - tri[0]); nh /= np.linalg.norm(nh)
+        tri = pcs.all_triangles()[fh0[0]]
+        nh = np.cross(tri[1] - tri[0], tri[2] - tri[0])
+        nh /= np.linalg.norm(nh)
         ang_hull = np.degrees(np.arccos(np.clip(-nh @ cl[i], -1, 1)))
-        print(f" finger {i}: point-normal {ang_pt:5.1f} deg | hull face at line {ang_hull:5.1f} deg, hull ahead of mesh at line {1000*(dm[220]-dh[220]):.2f} mm"
+        print(f" finger {i}: point-normal {ang_pt:5.1f} deg | hull face at line {ang_hull:5.1f} deg, "
+              f"hull ahead of mesh at line {1000*(dm[220]-dh[220]):.2f} mm"
               f" | under pad: hull fills mean {1000*fill.mean():.2f} max {1000*fill.max():.2f} mm |"
-              f" first touch mesh {1000*fm_:.2f} mm hull {1000*fh_:.2f} mm | pad set (1 mm) mesh {len(pm)} pts span {1000*np.ptp(am):.1f}x{1000*np.ptp(bm):.1f} mm"
-              f" centre ({1000*am.mean():.1f},{1000*bm.mean():.1f}); hull {len(ph)} pts span {1000*np.ptp(ah):.1f}x{1000*np.ptp(bh):.1f} centre ({1000*ah.mean():.1f},{1000*bh.mean():.1f})")
+              f" first touch mesh {1000*fm_:.2f} mm hull {1000*fh_:.2f} mm | pad set (1 mm) mesh {len(pm)} pts "
+              f"span {1000*np.ptp(am):.1f}x{1000*np.ptp(bm):.1f} mm"
+              f" centre ({1000*am.mean():.1f},{1000*bm.mean():.1f}); hull {len(ph)} pts "
+              f"span {1000*np.ptp(ah):.1f}x{1000*np.ptp(bh):.1f} centre ({1000*ah.mean():.1f},{1000*bh.mean():.1f})")
     if "--sim" in sys.argv:
         opts = MetricOptions()
         for e in ("pybullet", "mujoco", "sapien"):
             t = time.process_time()
             r = run_job(e, "mingf", "fast", o, gr, cm, "pad", opts, analytic_prediction(o, gr, cm, "mingf", opts), 0)
-            v = r.get("result", {}).get("value"); st = r.get("result", {}).get("status", r.get("error"))
+            v = r.get("result", {}).get("value")
+            st = r.get("result", {}).get("status", r.get("error"))
             print(f"   {e} MinGF {v} ({st}) cpu {time.process_time()-t:.1f}s")
 
 def engine_contacts(o, gr, force=20.0):
@@ -90,22 +106,31 @@ def engine_contacts(o, gr, force=20.0):
     b = get_backend("pybullet")
     with b:
         b.setup(o, gr, cm, "pad")
-        b.reset(); b.set_mass(1.0); b.set_gravity(False); b.close_fingers(force)
+        b.reset()
+        b.set_mass(1.0)
+        b.set_gravity(False)
+        b.close_fingers(force)
         pose = b.object_pose()
         inv = pose.inverse()
         cl = gr.closing_array()
         c0 = resolve_contacts(o.mesh, gr).points
-        lx = [_perpendicular(cl[k], -gr.approach_array()) for k in range(2)]; wx = [np.cross(lx[k], cl[k]) for k in range(2)]
+        lx = [_perpendicular(cl[k], -gr.approach_array()) for k in range(2)]
+        wx = [np.cross(lx[k], cl[k]) for k in range(2)]
         for i, j in enumerate(b._fingers):
             pts = pb.getContactPoints(bodyA=b._hand, bodyB=b._body, linkIndexA=j, physicsClientId=b._cid)
-            P = inv.apply(np.array([p[6] for p in pts])); N = -inv.rotate(np.array([p[7] for p in pts]))
+            P = inv.apply(np.array([p[6] for p in pts]))
+            N = -inv.rotate(np.array([p[7] for p in pts]))
             F = np.array([p[9] for p in pts])
-            nm = (F[:, None] * N).sum(0); nm /= np.linalg.norm(nm)
+            nm = (F[:, None] * N).sum(0)
+            nm /= np.linalg.norm(nm)
             angs = np.degrees(np.arccos(np.clip(N @ cl[i], -1, 1)))
-            print(f"   pybullet finger {i}: {len(pts)} contacts, force-weighted normal {np.degrees(np.arccos(np.clip(nm @ cl[i], -1, 1))):.1f} deg"
-                  f" (per contact {np.round(angs, 1).tolist()}), positions rel. line contact (mm, closing / width / length): "
-                  f"{[tuple(x) for x in np.round(1000 * np.stack([(P - c0[i]) @ cl[i], (P - c0[i]) @ wx[i], (P - c0[i]) @ lx[i]], 1), 1).tolist()]}")
+            rel = np.stack([(P - c0[i]) @ cl[i], (P - c0[i]) @ wx[i], (P - c0[i]) @ lx[i]], 1)
+            print(f"   pybullet finger {i}: {len(pts)} contacts, force-weighted normal "
+                  f"{np.degrees(np.arccos(np.clip(nm @ cl[i], -1, 1))):.1f} deg"
+                  f" (per contact {np.round(angs, 1).tolist()}), positions rel. line contact (mm, closing / width / "
+                  f"length): {[tuple(x) for x in np.round(1000 * rel, 1).tolist()]}")
 
 if "--contacts" in sys.argv:
     for label, o in (("orig", obj), ("adv", advobj)):
-        print("== engine contacts", label); engine_contacts(o, gr)
+        print("== engine contacts", label)
+        engine_contacts(o, gr)

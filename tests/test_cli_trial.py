@@ -12,7 +12,8 @@ import pytest
 from advgrasp_xsim.backends.registry import is_installed
 
 ROOT = Path(__file__).resolve().parents[1]
-needs_pybullet = pytest.mark.skipif(not is_installed("pybullet"), reason="pybullet not installed (pip install pybullet)")
+needs_pybullet = pytest.mark.skipif(not is_installed("pybullet"),
+                                    reason="pybullet not installed (pip install pybullet)")
 
 
 def _run(*args: str) -> subprocess.CompletedProcess:

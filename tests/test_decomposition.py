@@ -38,7 +38,8 @@ def test_nonconvex_mesh_is_decomposed_once_and_cached(tmp_path, monkeypatch):
 def test_corrupt_cache_is_recomputed(tmp_path, monkeypatch):
     monkeypatch.setenv("ADVGRASP_CACHE", str(tmp_path))
     obj = load_object("builtin:banana")
-    path = decomposition.cache_dir() / f"{obj.mesh_hash}_t{decomposition.COACD_THRESHOLD:g}_s{decomposition.COACD_SEED}.npz"
+    name = f"{obj.mesh_hash}_t{decomposition.COACD_THRESHOLD:g}_s{decomposition.COACD_SEED}.npz"
+    path = decomposition.cache_dir() / name
     path.parent.mkdir(parents=True)
     path.write_bytes(b"not an npz")
     fake = [decomposition._hull(obj.mesh.vertices[:50]), decomposition._hull(obj.mesh.vertices[-50:])]

@@ -26,7 +26,8 @@ def test_demo_writes_meshes_numbers_and_summary(tmp_path):
     data = json.loads((out / "results.json").read_text())
     assert data["seed"] == 3 and data["attack"]["seed"] == 3 and data["attack"]["params"]["cycles"] == 2
     a0, a1 = data["analytic"]["original"], data["analytic"]["adversarial"]
-    assert a0["lc"] == pytest.approx(data["attack"]["lc_before"]) and a1["lc"] == pytest.approx(data["attack"]["lc_after"])
+    assert a0["lc"] == pytest.approx(data["attack"]["lc_before"])
+    assert a1["lc"] == pytest.approx(data["attack"]["lc_after"])
     assert a0["min_grip_force_n"] == pytest.approx(9.81 / 1.2, rel=1e-6)  # 1 kg box, mu 0.6: m g / (2 mu)
     for k in ("original", "adversarial"):
         for m in ("mingf", "maxlm", "maxed"):

@@ -77,7 +77,7 @@ def test_uninterrupted_run_records_every_job(tiny):
     assert len(d.attacks) == 2 and len(d.measurements) == 8 and len(d.classifications) == 4
     for a in d.attacks:
         assert mesh_path(store, a.mesh_sha256).is_file() and a.chamfer_m is not None and a.result["method"] == "alc"
-    for name, sha in d.origin_meshes.items():
+    for sha in d.origin_meshes.values():
         assert mesh_path(store, sha).is_file()
     for m in d.measurements:
         assert m.engine_version.startswith("pybullet") and m.package_version and m.settings_hash

@@ -53,7 +53,8 @@ def test_keys_are_stable_and_change_only_with_the_settings_they_depend_on(suite_
     # attack settings: attacks and the measurements waiting on them, not the origin measurements
     att = plan(suite, SEL, replace(st, attack={"cycles": 2}))
     assert origin <= _keys(att) and not (_keys(att, "attack") & _keys(base, "attack"))
-    assert all(j.depends_on in _keys(att, "attack") for j in att if j.kind == "measure" and j.spec["variant"] != "origin")
+    assert all(j.depends_on in _keys(att, "attack")
+               for j in att if j.kind == "measure" and j.spec["variant"] != "origin")
 
 
 def test_mesh_store_is_content_addressed(tmp_path):
@@ -102,7 +103,8 @@ def test_a_store_has_one_writer(tmp_path):
 
 def test_missing_torch_is_one_line_before_the_run(monkeypatch):
     real = run_mod.importlib.util.find_spec
-    monkeypatch.setattr(run_mod.importlib.util, "find_spec", lambda name, *a: None if name == "torch" else real(name, *a))
+    monkeypatch.setattr(run_mod.importlib.util, "find_spec",
+                        lambda name, *a: None if name == "torch" else real(name, *a))
     with pytest.raises(UserError, match="needs PyTorch: pip install torch"):
         run_mod.check_classifier("pointnetgpd")
     run_mod.check_classifier(None)

@@ -51,7 +51,7 @@ class BoxCage:
             cols = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
             adj = sp.csr_matrix((np.ones(len(rows), dtype=bool), (rows, cols)), shape=(self.n_points,) * 2)
             object.__setattr__(self, "_adjacency", adj)
-        return self._adjacency  # type: ignore[return-value]
+        return self._adjacency
 
     def strictly_inside(self, points: np.ndarray, tol: float = 0.0) -> bool:
         """True if every point is inside the box by more than `tol` metres."""
@@ -64,7 +64,8 @@ def surface_point_count(counts: tuple[int, int, int] | np.ndarray) -> int:
     return (nx + 1) * (ny + 1) * (nz + 1) - max(nx - 1, 0) * max(ny - 1, 0) * max(nz - 1, 0)
 
 
-def cage_counts(lo: np.ndarray, hi: np.ndarray, cage_size: float, margin: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def cage_counts(lo: np.ndarray, hi: np.ndarray, cage_size: float,
+                margin: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Box corners and cells per axis for points spanning [lo, hi], grown by `margin` and rounded to whole cells."""
     ext = (hi - lo) + 2 * margin
     counts = np.maximum(1, np.ceil(ext / cage_size - 1e-9)).astype(int)
@@ -120,7 +121,7 @@ def box_cage(points: np.ndarray, cage_size: float, margin: float, max_points: in
     vertices = lo + ijk[first] * cage_size
     faces = inverse.ravel()[np.concatenate(tri_parts)]
     assert len(uniq) == n_pts
-    return BoxCage(lo=lo, hi=hi, cell=float(cage_size), counts=tuple(int(c) for c in counts),
+    return BoxCage(lo=lo, hi=hi, cell=float(cage_size), counts=(int(counts[0]), int(counts[1]), int(counts[2])),
                    vertices=vertices, faces=faces.astype(np.int64))
 
 

@@ -239,7 +239,7 @@ def mean_value_coordinates(
     # About 40 float64 temporaries of (chunk, T) and 12 of (chunk, E) per chunk.
     per_point = 8.0 * (40 * n_t + 12 * len(top.edges) + 8 * len(verts))
     chunk = int(max(1, min(len(x), memory_mb * 2**20 // per_point)))
-    out = np.empty((top.n_cols, len(x)) if transposed else (len(x), top.n_cols), dtype=dtype)
+    out: np.ndarray = np.empty((top.n_cols, len(x)) if transposed else (len(x), top.n_cols), dtype=dtype)
     for start in range(0, len(x), chunk):
         sl = slice(start, min(start + chunk, len(x)))
         w, special, special_w = _chunk(x[sl], verts, top, normals, vertex_eps)

@@ -219,6 +219,7 @@ class ShapeEvaluator:
             if 3.0 * moved > self._slack:
                 self._rebuild(xt)
         cand = self._cand
+        assert cand is not None  # set by _rebuild
         if len(cand) == 0:
             raise FingerMissError(0, "no face near the closing lines")
         tris = np.empty((len(cand), 3, 3))

@@ -306,6 +306,7 @@ def run_attack(
 
     final = evaluator.evaluate(xt, full=True)
     assert not isinstance(final, str)
+    assert first.lc is not None and final.lc is not None and first.gs is not None and final.gs is not None
     x_adv = np.ascontiguousarray(xt.T)
     adv = trimesh.Trimesh(x_adv, faces, process=False)
     final_pairs = self_intersection_pairs(x_adv, faces)

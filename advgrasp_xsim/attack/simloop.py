@@ -98,12 +98,13 @@ class Reranker:
 
         With no valid score at all, index 0 (the annealer's own best) is kept."""
         scores = [self.score(xt) for xt, _ in candidates]
-        best = None
+        best: int | None = None
+        best_score = 0.0
         for i, (s, (_, obj)) in enumerate(zip(scores, candidates)):
             if s is None:
                 continue
-            if best is None or s > scores[best] or (s == scores[best] and obj < candidates[best][1]):
-                best = i
+            if best is None or s > best_score or (s == best_score and obj < candidates[best][1]):
+                best, best_score = i, s
         return (0 if best is None else best), scores
 
 

@@ -16,7 +16,8 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field, replace
-from typing import Any, Callable, ClassVar
+from typing import Any, ClassVar
+from collections.abc import Callable
 
 import numpy as np
 
@@ -193,7 +194,7 @@ class Backend(ABC):
         self._engine_build(obj, self.gripper, self.pieces, contact_model)
         self.reset()
 
-    def _place_hand(self, obj: RigidObject, grasp: Grasp) -> None:
+    def _place_hand(self, obj: RigidObject, grasp: Grasp) -> None:  # noqa: B027 - an optional hook, empty here
         """Hook for articulated hands (backends/robotiq): pose the hand for the grasp before the engine builds it."""
 
     def reset(self) -> None:

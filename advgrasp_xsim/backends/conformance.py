@@ -58,7 +58,9 @@ def _backend(cls: BackendClass, obj: RigidObject | None = None, fingertip: str =
 
 
 def _analytic(obj: RigidObject) -> float:
-    return evaluate_grasp(obj, default_grasp(_box()), CM).min_grip_force_n
+    f = evaluate_grasp(obj, default_grasp(_box()), CM).min_grip_force_n
+    _check(f is not None, "no analytic grip force on the reference box")
+    return float(f)  # type: ignore[arg-type]  # checked just above
 
 
 def _approx(a: float, b: float, rel: float) -> bool:
@@ -72,7 +74,7 @@ def mingf_on_axis_within_10_percent_of_analytic(cls: BackendClass) -> None:
     _check(_approx(analytic, 9.81 / (2 * 0.6), 1e-3), analytic)
     with _backend(cls, obj) as b:
         r = min_grasp_force(b, "fast")
-    _check(r.status == "ok" and r.held_at_start, r.status)
+    _check(r.status == "ok" and bool(r.held_at_start), r.status)
     _check(r.value is not None and abs(r.value - analytic) <= 0.10 * analytic, r.value, analytic)
 
 
@@ -134,8 +136,8 @@ def small_disturbance_holds_and_large_one_slips(cls: BackendClass, direction: tu
         hold, snap = settled_hold(b, 50.0, 1.0)
         _check(hold.held and snap is not None, hold)
         assert snap is not None
-        small = run_disturbance(b, snap, Disturbance(force_n=tuple(20.0 * d)))  # type: ignore[arg-type]
-        large = run_disturbance(b, snap, Disturbance(force_n=tuple(2000.0 * d)))  # type: ignore[arg-type]
+        small = run_disturbance(b, snap, Disturbance(force_n=tuple(20.0 * d)))
+        large = run_disturbance(b, snap, Disturbance(force_n=tuple(2000.0 * d)))
     _check(small.valid and not small.slipped, small)
     _check(large.valid and bool(large.slipped), large)
 
@@ -230,7 +232,7 @@ def three_finger_and_pads_run(cls: BackendClass) -> None:
     for gripper in ("two_finger", "three_finger"):
         for tip in ("pad", "point"):
             with cls() as b:
-                b.setup(obj, default_grasp(obj, gripper), CM, tip)  # type: ignore[arg-type]
+                b.setup(obj, default_grasp(obj, gripper), CM, tip)
                 r = run_trial(b, 50.0, 1.0)
             _check(r.valid and r.held, gripper, tip, r)
 
@@ -274,24 +276,23 @@ def three_fingers_all_touch_when_one_arrives_late(cls: BackendClass, mu: float, 
 
 
 #: every check and its parameter sets (one empty tuple: no parameters)
-CHECKS: dict[str, tuple[Callable[..., None], tuple[tuple[Any, ...], ...]]] = {
-    f.__name__: (f, params) for f, params in [
-        (mingf_on_axis_within_10_percent_of_analytic, ((),)),
-        (mingf_paper_and_fast_agree, ((),)),
-        (mingf_rises_with_com_offset_along_the_axis, ((),)),
-        (maxlm_within_10_percent_and_paper_agrees, ((),)),
-        (small_disturbance_holds_and_large_one_slips, tuple((d,) for d in DIRECTIONS)),
-        (snapshot_restore_reproduces_a_trial_exactly, ((),)),
-        (deterministic_across_backends, ((),)),
-        (non_finite_simulation_is_invalid_not_a_slip, ((),)),
-        (invalid_trial_stops_a_protocol_with_its_reason, ((),)),
-        (object_dropped_is_a_slip_and_ends_early, ((),)),
-        (maxed_paper_and_fast_agree_on_a_small_case, ((),)),
-        (three_finger_and_pads_run, ((),)),
-        (result_records_engine_and_settings, ((),)),
-        (three_fingers_all_touch_when_one_arrives_late, LATE_FINGER_CASES),
-    ]
-}
+_CHECK_LIST: list[tuple[Callable[..., None], tuple[tuple[Any, ...], ...]]] = [
+    (mingf_on_axis_within_10_percent_of_analytic, ((),)),
+    (mingf_paper_and_fast_agree, ((),)),
+    (mingf_rises_with_com_offset_along_the_axis, ((),)),
+    (maxlm_within_10_percent_and_paper_agrees, ((),)),
+    (small_disturbance_holds_and_large_one_slips, tuple((d,) for d in DIRECTIONS)),
+    (snapshot_restore_reproduces_a_trial_exactly, ((),)),
+    (deterministic_across_backends, ((),)),
+    (non_finite_simulation_is_invalid_not_a_slip, ((),)),
+    (invalid_trial_stops_a_protocol_with_its_reason, ((),)),
+    (object_dropped_is_a_slip_and_ends_early, ((),)),
+    (maxed_paper_and_fast_agree_on_a_small_case, ((),)),
+    (three_finger_and_pads_run, ((),)),
+    (result_records_engine_and_settings, ((),)),
+    (three_fingers_all_touch_when_one_arrives_late, LATE_FINGER_CASES),
+]
+CHECKS = {f.__name__: (f, params) for f, params in _CHECK_LIST}
 
 
 @dataclass(frozen=True)

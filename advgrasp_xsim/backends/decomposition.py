@@ -65,7 +65,8 @@ def _run_coacd(mesh: trimesh.Trimesh, threshold: float) -> list[tuple[np.ndarray
     try:
         import coacd
     except ImportError:
-        raise UserError("convex decomposition of a non-convex mesh needs the 'coacd' package: pip install coacd") from None
+        raise UserError("convex decomposition of a non-convex mesh needs the 'coacd' package: "
+                        "pip install coacd") from None
     coacd.set_log_level("error")
     parts = coacd.run_coacd(coacd.Mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces)),
                             threshold=threshold, seed=COACD_SEED)
@@ -80,7 +81,7 @@ def _save(path: Path, hulls: list[tuple[np.ndarray, np.ndarray]]) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
     os.close(fd)
     try:
-        np.savez(tmp, **arrays)
+        np.savez(tmp, **arrays)  # type: ignore[arg-type]  # numpy's stub reads ** as its own keyword flags
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):

@@ -33,7 +33,8 @@ from advgrasp_xsim.objects import RigidObject
 Fingertip = Literal["pad", "point"]
 FINGERTIPS: tuple[str, ...] = ("pad", "point")
 
-#: Pad (width, length, thickness) in metres: width across the finger, length along the approach, thickness along closing.
+#: Pad (width, length, thickness) in metres: width across the finger, length along the approach, thickness along
+#: closing.
 PAD_2F85_M = (0.022, 0.0375, 0.008)
 PAD_3F_M = (0.0307, 0.040, 0.008)
 POINT_RADIUS_M = 0.005
@@ -136,7 +137,7 @@ def build_gripper(
     fingertip: Fingertip,
     collision_points: np.ndarray | None = None,
     collision_triangles: np.ndarray | None = None,
-    gravity: np.ndarray = np.array([0.0, 0.0, -9.81]),
+    gravity: np.ndarray | None = None,
 ) -> GripperGeometry:
     """The hand for `grasp` on `obj`: UserError if the grasp does not fit the gripper's stroke or geometry.
 
@@ -200,7 +201,7 @@ def build_gripper(
         )
         for i in range(len(closing))
     )
-    g = np.asarray(gravity, dtype=float)
+    g = np.array([0.0, 0.0, -9.81]) if gravity is None else np.asarray(gravity, dtype=float)
     lift = -g / np.linalg.norm(g)
     return GripperGeometry(
         gripper=grasp.gripper,

@@ -352,5 +352,5 @@ class MuJoCoBackend(Backend):
                 for f, p in zip(force, depth)]
 
     def _engine_close(self) -> None:
-        self._m = None  # type: ignore[assignment]
-        self._d = None  # type: ignore[assignment]
+        self._m = None
+        self._d = None

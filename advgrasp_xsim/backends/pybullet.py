@@ -109,7 +109,8 @@ def fit_hull(vertices: np.ndarray, faces: np.ndarray, label: str,
 class PyBulletSettings(EngineSettings):
     """PyBullet settings used for every trial; see docs/ENGINES.md for why each value."""
 
-    timestep_s: float = Field(1.0 / 250.0, gt=0, le=0.01, description="step; 1/250 s makes the 8 ms pulse 2 whole steps")
+    timestep_s: float = Field(1.0 / 250.0, gt=0, le=0.01,
+                              description="step; 1/250 s makes the 8 ms pulse 2 whole steps")
     solver_iterations: int = Field(50, ge=1, le=1000, description="sequential-impulse iterations per step")
     cone_friction: bool = Field(True, description="enableConeFriction (true Coulomb cone, not a pyramid)")
     contact_stiffness_n_m: float | None = Field(1e5, gt=0, description="fingertip contact stiffness; None: rigid")
@@ -216,10 +217,10 @@ class PyBulletBackend(Backend):
 
     def _build_hand(self) -> None:
         c, g, s = self._cid, self._gripper, self.settings
-        w, l, t = g.pad_size_m
+        w, length, t = g.pad_size_m
         r = g.point_radius_m
         if g.fingertip == "pad":
-            tip = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[t / 2, w / 2, l / 2],
+            tip = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[t / 2, w / 2, length / 2],
                                           collisionFramePosition=[-t / 2, 0, 0], physicsClientId=c)
             tip_offset = [-t / 2, 0, 0]
         else:

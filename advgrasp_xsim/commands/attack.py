@@ -27,7 +27,7 @@ def _opt(field: str, *flags: str, help: str, **kw: Any) -> Any:
 
 
 def command(
-    object: str = common.ObjectOpt,  # noqa: A002 - the CLI flag is --object
+    object: str = common.ObjectOpt,
     grasp: Path | None = common.GraspOpt,
     method: str = options.choice_option("advgrasp", "--method", choices=METHODS, noun="method",
                                         help="alc, ags or advgrasp"),

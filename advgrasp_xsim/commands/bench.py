@@ -182,7 +182,8 @@ def status_data(store: Path, reasons: int = 20) -> dict[str, Any]:
         rows = con.execute("SELECT kind, coalesce(engine, '-'), coalesce(variant, '-'), status, count(*) FROM jobs "
                            "GROUP BY 1, 2, 3, 4 ORDER BY 1, 2, 3, 4").fetchall()
         fails = con.execute("SELECT kind, reason, count(*), min(label) FROM jobs WHERE status IN ('failed', "
-                            "'invalid', 'unreachable') GROUP BY kind, reason ORDER BY 3 DESC LIMIT ?", (reasons,)).fetchall()
+                            "'invalid', 'unreachable') GROUP BY kind, reason ORDER BY 3 DESC LIMIT ?",
+                            (reasons,)).fetchall()
     except sqlite3.DatabaseError as err:
         raise UserError(f"{store}: cannot read the store ({err})") from None
     finally:
@@ -215,7 +216,8 @@ def status(store: Path = typer.Option(..., "--store", help="results store (an ex
 
 
 EXPORT_COLUMNS = ("key", "object", "family", "rank", "gripper", "variant", "attack_key", "mesh_sha256", "engine",
-                  "engine_version", "metric", "mode", "fingertip", "gripper_model", "mu", "gamma", "contact_model", "settings_hash",
+                  "engine_version", "metric", "mode", "fingertip", "gripper_model", "mu", "gamma", "contact_model",
+                  "settings_hash",
                   "seed", "status", "reason", "value", "bound", "bound_value", "protocol_status", "unit",
                   "resolution", "analytic", "held", "trials", "wall_seconds", "package_version", "result")
 

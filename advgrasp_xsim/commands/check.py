@@ -167,7 +167,7 @@ MAX_EXAMPLES = 100_000
 def command(
     grasps: Path | None = options.input_file_option(None, "--grasps", help="JSON-lines file: one grasp object per "
                                                                           "line"),
-    object: str | None = typer.Option(None, "--object",  # noqa: A002 - the CLI flag is --object
+    object: str | None = typer.Option(None, "--object",
                                       help="the grasps' object (mesh file, builtin:..., objects:NAME); with --suite: "
                                            "keep this suite object only"),
     suite: Path | None = options.input_file_option(None, "--suite", help="a suite file instead of --grasps"),

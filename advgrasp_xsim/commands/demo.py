@@ -9,7 +9,7 @@ from pathlib import Path
 
 import typer
 from rich.console import Console
-from rich.progress import BarColumn, SpinnerColumn, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, SpinnerColumn, TextColumn, TaskID, TimeElapsedColumn
 from rich.table import Table
 
 from advgrasp_xsim.backends.grippers import FINGERTIPS
@@ -20,14 +20,17 @@ from advgrasp_xsim.reports.demo import DEFAULT_OBJECT, DemoCallbacks, DemoOption
 
 
 def command(
-    object: str = typer.Option(DEFAULT_OBJECT, "--object", help="built-in name or mesh file (default: the 6 x 10 x 6 cm box)"),  # noqa: A002
+    object: str = typer.Option(DEFAULT_OBJECT, "--object",
+                               help="built-in name or mesh file (default: the 6 x 10 x 6 cm box)"),
     full: bool = typer.Option(False, "--full", help="the method's attack schedule (5 x 912 proposals) and MaxED over "
                                                     "50 directions (default: 2 x 175 proposals, 16 directions)"),
     out: Path = options.out_dir_option(Path("demo"), "--out", help="output directory (written all at once at the "
                                        "end, or not at all)"),
-    engines: str | None = typer.Option(None, "--engines", help="comma-separated engines (default: every registered one)"),
+    engines: str | None = typer.Option(None, "--engines",
+                                       help="comma-separated engines (default: every registered one)"),
     seed: int = options.seed_option("attack seed; the same seed gives the same demo"),
-    fingertip: str = options.choice_option("point", "--fingertip", choices=FINGERTIPS, help="point (5 mm sphere: one contact per finger, as the "
+    fingertip: str = options.choice_option("point", "--fingertip", choices=FINGERTIPS,
+                                           help="point (5 mm sphere: one contact per finger, as the "
                                   "analytic model assumes, so simulation and analysis are comparable) or pad (the "
                                   "flat Robotiq-size pad that trial and xsim use by default)"),
     workers: int | None = options.int_option(None, "--workers", help="parallel processes (default: cores)",
@@ -48,8 +51,8 @@ def command(
     with make_progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
                        TextColumn("{task.fields[info]}"), TimeElapsedColumn(), console=console, transient=False,
                        disable=json) as bar:
-        stages: dict[str, int] = {}
-        jobs: dict[int, int] = {}
+        stages: dict[str, TaskID] = {}
+        jobs: dict[int, TaskID] = {}
         labels: list[str] = []
 
         def stage(text: str) -> None:

@@ -10,7 +10,7 @@ import zipfile
 from pathlib import Path
 
 import typer
-from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TaskID, TimeElapsedColumn
 
 from advgrasp_xsim.commands import common, options
 from advgrasp_xsim.dnn import require_torch
@@ -69,7 +69,7 @@ def train(
     console = common.console
     with make_progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                        TextColumn("{task.fields[info]}"), console=console, disable=json) as bar:
-        tasks: dict[str, int] = {}
+        tasks: dict[str, TaskID] = {}
 
         def on_object(i: int, n: int, source: str) -> None:
             if "data" not in tasks:
@@ -98,7 +98,7 @@ def train(
 
 @app.command("score")
 def score(
-    object: str = common.ObjectOpt,  # noqa: A002 - the CLI flag is --object
+    object: str = common.ObjectOpt,
     grasp: Path = options.input_file_option(..., "--grasp", help="two-finger grasp JSON file"),
     classifier: str = typer.Option("pointnetgpd", "--classifier",
                                    help="pointnetgpd (shipped weights) or package.module:callable"),

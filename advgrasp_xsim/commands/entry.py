@@ -23,8 +23,8 @@ from advgrasp_xsim.errors import UserError
 try:  # typer >= 0.20 vendors click
     from typer._click.exceptions import ClickException, NoArgsIsHelpError
 except ImportError:  # pragma: no cover - older typer on the real click
-    from click.exceptions import ClickException
-    from click.exceptions import NoArgsIsHelpError  # type: ignore[no-redef]
+    from click.exceptions import ClickException  # type: ignore[assignment]  # the same class, older typer
+    from click.exceptions import NoArgsIsHelpError  # type: ignore[assignment]
 
 EXIT_USER_ERROR = 2
 

@@ -11,7 +11,7 @@ from advgrasp_xsim.metrics import evaluate_grasp
 
 
 def command(
-    object: str = common.ObjectOpt,  # noqa: A002 - the CLI flag is --object
+    object: str = common.ObjectOpt,
     grasp: Path | None = common.GraspOpt,
     gripper: str = common.GripperOpt,
     mass: float | None = common.MassOpt,

@@ -31,6 +31,7 @@ import math
 import os
 from collections.abc import Callable
 from pathlib import Path
+from types import EllipsisType
 from typing import Any
 
 import typer
@@ -123,7 +124,7 @@ def parse_vector3(text: str, flag: str, min_norm: float | None = None, max_norm:
         raise UserError(f"{flag} {text!r} has magnitude {_fmt(norm)}, below the minimum {_fmt(min_norm)}")
     if max_norm is not None and norm > max_norm:
         raise UserError(f"{flag} {text!r} has magnitude {_fmt(norm)}, above the limit {_fmt(max_norm)}")
-    return vals  # type: ignore[return-value]
+    return vals[0], vals[1], vals[2]
 
 
 def _with_range(help: str, text: str) -> str:
@@ -183,7 +184,7 @@ def vector3_option(default: str | None, *flags: str, help: str, min_norm: float 
     return typer.Option(default, *flags, parser=parse, help=_with_range(help, rng))
 
 
-def out_dir_option(default: Path | None, *flags: str, help: str) -> Any:
+def out_dir_option(default: Path | None | EllipsisType, *flags: str, help: str) -> Any:
     """An output-folder option, checked for writability before the command runs."""
     flag = flags[0]
 
@@ -194,7 +195,7 @@ def out_dir_option(default: Path | None, *flags: str, help: str) -> Any:
     return typer.Option(default, *flags, parser=parse, help=help)
 
 
-def out_file_option(default: Path | None, *flags: str, help: str) -> Any:
+def out_file_option(default: Path | None | EllipsisType, *flags: str, help: str) -> Any:
     """An output-file option (a report, a CSV), checked before the command runs; write it with
     `advgrasp_xsim.outputs.atomic_file` so a failed run leaves no half-written file."""
     flag = flags[0]
@@ -236,7 +237,7 @@ def check_store_file(text: str | Path, flag: str, must_exist: bool) -> Path:
     return p
 
 
-def input_file_option(default: Path | None, *flags: str, help: str) -> Any:
+def input_file_option(default: Path | None | EllipsisType, *flags: str, help: str) -> Any:
     """An input-file option, checked (exists, a file, readable) before the command runs."""
     flag = flags[0]
 
@@ -255,7 +256,7 @@ def check_choice(value: str, flag: str, choices: tuple[str, ...] | list[str], no
     return value
 
 
-def choice_option(default: str | None, *flags: str, choices: tuple[str, ...] | list[str], help: str,
+def choice_option(default: str | None | EllipsisType, *flags: str, choices: tuple[str, ...] | list[str], help: str,
                   noun: str | None = None) -> Any:
     """An option holding one of a fixed set of names, checked before the command runs."""
     flag = flags[0]

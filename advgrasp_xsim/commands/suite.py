@@ -240,7 +240,7 @@ def show(
 @app.command("grasp")
 def grasp(
     file: Path = typer.Argument(..., parser=_suite_file, help="suite file"),
-    object: str = typer.Argument(..., help="object name in the suite"),  # noqa: A002
+    object: str = typer.Argument(..., help="object name in the suite"),
     family: str = typer.Argument(..., parser=_family, help="dexnet, graspnet or gendex"),
     rank: int = typer.Argument(..., parser=options.bounded_int("RANK", 1, MAX_RANK),
                                help=f"1-based rank within the family [>= 1, <= {MAX_RANK}]"),

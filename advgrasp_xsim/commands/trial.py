@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import typer
 from rich.progress import BarColumn, SpinnerColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
@@ -48,7 +47,7 @@ def _choice(value: str, allowed: tuple[str, ...] | list[str], flag: str) -> str:
 
 
 def command(
-    object: str = common.ObjectOpt,  # noqa: A002 - the CLI flag is --object
+    object: str = common.ObjectOpt,
     grasp: Path | None = common.GraspOpt,
     gripper: str = common.GripperOpt,
     engine: str = options.choice_option("pybullet", "--engine", choices=available_engines(), noun="engine",
@@ -110,13 +109,14 @@ def command(
         def progress(n: int, label: str) -> None:
             bar.update(task, completed=n, description=label)
 
-        backend.setup(obj, gr, cm, fingertip)  # type: ignore[arg-type]
+        backend.setup(obj, gr, cm, fingertip)
         res = measure(backend, metric, mode, opts, analytic, progress)  # type: ignore[arg-type]
     note = analytic_disagreement(engine, metric, analytic, res.model_dump(mode="python"))
     if json:
         common.print_json({**res.model_dump(mode="python"), **({"notes": [note]} if note else {})})
         return
-    hand = f"{res.hand.get('model', 'robotiq')} hand" if res.gripper_model == "robotiq" else f"{res.fingertip} fingertips"
+    hand = (f"{res.hand.get('model', 'robotiq')} hand" if res.gripper_model == "robotiq"
+            else f"{res.fingertip} fingertips")
     t = Table(title=f"{res.object}, {res.gripper}, {hand}, {res.engine_version}, {mode} mode, "
                     f"mu {cm.mu}, gamma {cm.gamma} m")
     t.add_column("")

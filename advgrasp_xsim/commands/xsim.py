@@ -58,7 +58,7 @@ class _BarSink:
 
 
 def command(
-    object: str = common.ObjectOpt,  # noqa: A002 - the CLI flag is --object
+    object: str = common.ObjectOpt,
     grasp: Path | None = common.GraspOpt,
     gripper: str = common.GripperOpt,
     engines: str = typer.Option(",".join(available_engines()), "--engines", help="comma-separated engines"),

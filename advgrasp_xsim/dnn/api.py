@@ -64,7 +64,7 @@ def resolve_classifier(spec: str) -> Classifier:
         target = getattr(target, part)
     if not callable(target):
         raise UserError(f"classifier {spec!r}: {attr!r} is not callable")
-    return target  # type: ignore[return-value]
+    return target
 
 
 def _one_line(err: BaseException) -> str:
@@ -87,7 +87,7 @@ def _as_score(value: object, spec: str, i: int) -> float:
 
 
 @functools.lru_cache(maxsize=4)
-def load_pointnetgpd(path: str | None = None):  # noqa: ANN201 - torch types stay out of the signature
+def load_pointnetgpd(path: str | None = None):
     """The network with weights from `path` (default: the shipped ones), in eval mode, one CPU thread."""
     from advgrasp_xsim.dnn import require_torch
 
@@ -119,6 +119,8 @@ def score_with(obj: RigidObject, grasps: list[Grasp], classifier: str = SHIPPED,
         import torch
 
         from advgrasp_xsim.dnn.model import good_probability
+
+        assert model is not None  # loaded above when no classifier function is given
 
         scores = [0.0] * len(grasps)
         live = [i for i, c in enumerate(clouds) if len(c)]

@@ -1,9 +1,9 @@
 """Running protocol jobs (one metric in one engine on one object) in parallel processes, with progress.
 
-Shared by the `xsim` command, the demo and the attack's simulation in the loop: each job builds its own backend, runs `protocols.measure` and
-returns its result as JSON data, or a one-line error (an engine that fails must not stop the others). Jobs run
-in spawned processes when more than one worker is asked for (engines are not fork-safe in general, and the
-parent imports none), else one after another in this process.
+Shared by the `xsim` command, the demo and the attack's simulation in the loop: each job builds its own backend,
+runs `protocols.measure` and returns its result as JSON data, or a one-line error (an engine that fails must not
+stop the others). Jobs run in spawned processes when more than one worker is asked for (engines are not fork-safe
+in general, and the parent imports none), else one after another in this process.
 """
 
 from __future__ import annotations
@@ -12,7 +12,8 @@ import multiprocessing as mp
 import queue
 from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
+from collections.abc import Callable
 
 from advgrasp_xsim.backends.decomposition import convex_pieces
 from advgrasp_xsim.backends.registry import get_backend
@@ -55,7 +56,7 @@ def run_job(engine: str, metric: str, mode: str, obj: RigidObject, grasp: Grasp,
     try:
         backend = get_backend(engine, gripper_model=gripper_model)
         with backend:
-            backend.setup(obj, grasp, cm, fingertip)  # type: ignore[arg-type]
+            backend.setup(obj, grasp, cm, fingertip)
             res = measure(backend, metric, mode, opts, analytic, progress)  # type: ignore[arg-type]
             return {"result": res.model_dump(mode="json")}
     except UserError as err:

@@ -9,8 +9,8 @@ Paper: every (f, direction) is a fresh trial (close, lift, hold, pulse, settle),
 Fast: one settled hold is simulated and snapshotted; each disturbance restores it and simulates only the
 pulse and settling. Where slip is monotone in f, MaxED is (the smallest per-direction slip threshold) - 1 N,
 so fast mode searches per direction (`per_direction`): the statically weakest direction (analytic bound,
-`metrics.lift.max_disturbance`) is bracketed (1, 2, 4, ... N) and bisected on the 1 N grid first; every other direction is
-then tried once at the current answer, and only one that slips there is bisected below it. That costs
+`metrics.lift.max_disturbance`) is bracketed (1, 2, 4, ... N) and bisected on the 1 N grid first; every other
+direction is then tried once at the current answer, and only one that slips there is bisected below it. That costs
 about 2 log2(MaxED) + (n - 1) + 6 k trials (k directions that lower the answer; usually 0-2) instead of about 50 per
 held level. The previous fast search (`levelwise`: bracket-and-bisect over force levels, every direction
 tried at each held level, worst first) is kept as the reference the regression tests compare with. All
@@ -19,7 +19,7 @@ three answer the same question; with exact restore they agree wherever slip is m
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -86,7 +86,7 @@ def max_external_disturbance(backend: Backend, mode: Mode = "fast", mass_kg: flo
     else:
         base = run_trial(backend, grip_force_n, mass_kg)
     ledger.add(base, "MaxED: undisturbed hold")
-    extra = {"hold_displacement_m": base.displacement_m, "hold_rotation_deg": base.rotation_deg,
+    extra: dict[str, Any] = {"hold_displacement_m": base.displacement_m, "hold_rotation_deg": base.rotation_deg,
              "pulse_s": pulse_s}
     if not base.held:
         note = (f"MaxED undefined: the grasp does not hold {mass_kg:g} kg at {grip_force_n:g} N without a disturbance"

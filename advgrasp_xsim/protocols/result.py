@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import time
-from typing import Any, Callable, Literal
+from typing import Any, Literal
+from collections.abc import Callable
 
 from pydantic import BaseModel, Field
 
@@ -147,7 +148,8 @@ def from_sweep(
     """
     name = NAMES[metric]
     limit = value_of(last)
-    value = bound = bound_value = None
+    value = bound_value = None
+    bound: Literal["=", ">", "<", "<=", ">="] | None = None
     if index is None:
         status, display = "invalid", f"{name}: a simulation went bad; no value (see invalid_reasons)"
         held = None if not levels else (levels[0].outcome == "held" if levels[0].outcome != "invalid" else None)

@@ -12,7 +12,8 @@ An invalid test stops either search: an unphysical simulation is never taken as 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable, Literal
+from typing import Literal
+from collections.abc import Callable
 
 import numpy as np
 

@@ -17,7 +17,8 @@ import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
+from collections.abc import Callable
 
 from advgrasp_xsim import jsonout
 from advgrasp_xsim.attack.run import OUTPUT_FILES, AttackParams, run_attack, write_outputs

@@ -66,7 +66,7 @@ def death_reason(exitcode: int | None) -> str:
             name = signal.Signals(-exitcode).name
         except ValueError:
             name = f"signal {-exitcode}"
-        hint = " (segmentation fault)" if name == "SIGSEGV" else " (killed: out of memory?)" if name == "SIGKILL" else ""
+        hint = {"SIGSEGV": " (segmentation fault)", "SIGKILL": " (killed: out of memory?)"}.get(name, "")
         return f"worker process died from {name}{hint}"
     return f"worker process exited with code {exitcode}"
 
@@ -205,7 +205,7 @@ def _ray_execute(payload: dict[str, Any], *mesh_texts: bytes) -> dict[str, Any]:
             tmp = p.with_suffix(".tmp")
             tmp.write_bytes(data)
             tmp.replace(p)
-    return execute(payload, lambda sha: _MESH_TMP / f"{sha}.obj")  # type: ignore[operator]
+    return execute(payload, lambda sha: _MESH_TMP / f"{sha}.obj")
 
 
 class RayExecutor:

@@ -18,6 +18,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from pydantic import BaseModel
+
 from advgrasp_xsim import __version__ as PACKAGE_VERSION
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.runner.jobs import JobSpec, Selection, Settings, plan, settings_hash, sha256_text
@@ -103,7 +105,8 @@ def build_record(job: JobSpec, out: dict[str, Any], mesh_sha: str | None) -> dic
     else:
         rec.update(variant=s["variant"], attack_key=s["attack_key"], classifier=s["classifier"],
                    threshold=s["threshold"])
-    return RECORD_TYPES[job.kind].model_validate(rec).model_dump(mode="json")
+    record_type: type[BaseModel] = RECORD_TYPES[job.kind]
+    return record_type.model_validate(rec).model_dump(mode="json")
 
 
 class _Reporter:
@@ -252,9 +255,10 @@ def _run(cfg: RunConfig, sel: Selection, st: Settings, suite: Suite, jobs: list[
     try:
         while executor is not None and (ready_attacks or any(ready_scenes.values()) or running):
             for slot, last_scene in executor.idle():
-                j = _pick(last_scene, ready_attacks, ready_scenes, list(running.values()), executor.slots)
-                if j is None:
+                picked = _pick(last_scene, ready_attacks, ready_scenes, list(running.values()), executor.slots)
+                if picked is None:
                     break
+                j = picked
                 meshes = {"origin": origin[j.spec["object"]["name"]]}
                 meshes["variant"] = meshes["origin"] if j.depends_on is None else mesh_of[j.depends_on]
                 payload = {"kind": j.kind, "spec": j.spec, "label": j.label, "meshes": meshes, "scene": j.scene}

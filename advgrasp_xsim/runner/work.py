@@ -4,8 +4,8 @@
 record, "mesh_obj": the adversarial OBJ text (attacks)}. It never writes the store (the driver does) and
 never raises for a job's own failure: an exception becomes status "failed" with a one-line reason; a
 simulation that goes bad becomes "invalid"; a grasp the articulated hand cannot execute becomes
-"unreachable" (a verdict about the hand, kept like a result). Meshes come by sha256 from `meshes` (a callable returning a
-path), so the same code runs against the store's mesh directory or against texts shipped to a cluster.
+"unreachable" (a verdict about the hand, kept like a result). Meshes come by sha256 from `meshes` (a callable
+returning a path), so the same code runs against the store's mesh directory or against texts shipped to a cluster.
 
 A worker keeps its last set-up engine scene per engine (`SceneCache`): consecutive measurements of the same
 mesh, grasp, engine and fingertips (the four metrics) reuse it; `Backend.reset` returns it to its built
@@ -25,7 +25,8 @@ import os
 import signal
 import time
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
+from collections.abc import Callable
 
 from advgrasp_xsim import __version__ as PACKAGE_VERSION
 from advgrasp_xsim.errors import HandUnreachable, UserError
@@ -175,8 +176,8 @@ def _measure(spec: dict[str, Any], shas: dict[str, str], meshes: MeshPath, scene
     if metric == "hold":
         return _hold(backend, spec)
     opts = MetricOptions(**spec["options"])
-    analytic = analytic_prediction(obj, grasp, cm, metric, opts)  # type: ignore[arg-type]
-    res = measure(backend, metric, spec["mode"], opts, analytic)  # type: ignore[arg-type]
+    analytic = analytic_prediction(obj, grasp, cm, metric, opts)
+    res = measure(backend, metric, spec["mode"], opts, analytic)
     status = "invalid" if res.status == "invalid" else "done"
     record = {"engine_version": res.engine_version, "value": res.value, "bound": res.bound,
               "bound_value": res.bound_value, "protocol_status": res.status, "unit": UNITS[metric],

@@ -74,9 +74,10 @@ def resolve_objects(names: list[str] | None, objects_dir: Path | None) -> list[O
             continue
         if ":" in n:
             raise UserError(f"suite objects are manifest names or builtin: sources, got {n!r}")
+        assert objects_dir is not None  # the manifest was read from it
         if n not in entries:
             raise UserError(f"object {n!r} is not in {objects_dir / 'MANIFEST.json'}; it has {', '.join(entries)}")
-        mesh = objects_dir / entries[n]["mesh"]  # type: ignore[operator]
+        mesh = objects_dir / entries[n]["mesh"]
         if not mesh.is_file():
             raise UserError(f"object {n}: mesh {mesh} not found")
         refs.append(ObjectRef(n, f"objects:{n}", entries[n]["mesh"], file_sha256(mesh)))
@@ -103,7 +104,7 @@ def _verdict(backend, obj: RigidObject, grasp: Grasp, s: SuiteSettings) -> HoldV
     except Exception as err:  # noqa: BLE001 - an engine failure is recorded, never a result
         return HoldVerdict(engine=name, engine_version=backend.version, status="error",
                            reason=f"{type(err).__name__}: {err}")
-    return HoldVerdict(engine=name, engine_version=backend.version, status=r.outcome,  # type: ignore[arg-type]
+    return HoldVerdict(engine=name, engine_version=backend.version, status=r.outcome,
                        displacement_m=r.displacement_m, rotation_deg=r.rotation_deg,
                        reason="; ".join(r.invalid_reasons) or None)
 
@@ -133,7 +134,7 @@ def _suite_grasp(obj: RigidObject, family: str, rank: int, c: Candidate, holds: 
                 "mu": s.analytic_mu, "gamma_m": s.analytic_gamma_m}
     if c.score_name != "epsilon":
         analytic["gs_tie_break"] = c.tie_break
-    return SuiteGrasp(family=family, rank=rank, score=float(c.score), score_name=c.score_name,  # type: ignore[arg-type]
+    return SuiteGrasp(family=family, rank=rank, score=float(c.score), score_name=c.score_name,
                       width_m=float(c.width_m), grasp=c.grasp, analytic=analytic, holds=holds)
 
 
@@ -157,13 +158,14 @@ def build_object(ref: ObjectRef, objects_dir: Path | None, seed: int, settings: 
 
             def lift(c: Candidate) -> bool:
                 v = _verdict(engines.get(s.lift.filter_engine), obj, c.grasp, s)
-                verdicts[id(c)] = v
+                verdicts[id(c)] = v  # noqa: B023 - called at once, in this iteration
                 return v.status == "held"
 
             attempts = list(diverse_accepted(cands, lift, s.grasps_per_family, s.diversity,
                                              s.lift.max_trials_per_family))
             kept = [c for c, ok in attempts if ok]
-            stat = {**{f"sampler_{k}": v for k, v in stages.items()}, "candidates": len(cands), "trials": len(attempts), "held": len(kept),
+            stat = {**{f"sampler_{k}": v for k, v in stages.items()}, "candidates": len(cands),
+                    "trials": len(attempts), "held": len(kept),
                     "slipped": sum(verdicts[id(c)].status == "slipped" for c, _ in attempts),
                     "invalid": sum(verdicts[id(c)].status in ("invalid", "error") for c, _ in attempts)}
             counts[family] = stat
@@ -176,7 +178,7 @@ def build_object(ref: ObjectRef, objects_dir: Path | None, seed: int, settings: 
                         holds[eng] = _verdict(engines.get(eng), obj, c.grasp, s)
                 grasps.append(_suite_grasp(obj, family, rank, c, holds, s))
             if len(kept) < s.grasps_per_family:
-                shortfalls.append(Shortfall(family=family, kept=len(kept), wanted=s.grasps_per_family,  # type: ignore[arg-type]
+                shortfalls.append(Shortfall(family=family, kept=len(kept), wanted=s.grasps_per_family,
                                             reason=f"{stat['candidates']} candidates passed the analytic and "
                                                    f"collision filters; {stat['trials']} diverse ones lifted "
                                                    f"in {s.lift.filter_engine}: {stat['held']} held, "
@@ -184,13 +186,14 @@ def build_object(ref: ObjectRef, objects_dir: Path | None, seed: int, settings: 
     finally:
         engines.close()
     return SuiteObject(name=ref.name, source=ref.source, mesh_file=ref.mesh_file, mesh_sha256=ref.mesh_sha256,
-                       mass_kg=obj.mass, com_m=tuple(float(x) for x in obj.com),  # type: ignore[arg-type]
+                       mass_kg=obj.mass, com_m=tuple(float(x) for x in obj.com),
                        inertia_kg_m2=np.asarray(obj.inertia).tolist(),
-                       extents_m=tuple(float(x) for x in obj.mesh.extents),  # type: ignore[arg-type]
+                       extents_m=tuple(float(x) for x in obj.mesh.extents),
                        grasps=grasps, shortfalls=shortfalls, candidates=counts)
 
 
-def _build_in_worker(ref: ObjectRef, objects_dir: Path | None, seed: int, settings_json: str) -> tuple[str, float, float]:
+def _build_in_worker(ref: ObjectRef, objects_dir: Path | None, seed: int,
+                     settings_json: str) -> tuple[str, float, float]:
     """Worker entry: the object as JSON text, its wall and CPU seconds (plain types cross processes cheaply)."""
     t0, c0 = time.perf_counter(), time.process_time()
     o = build_object(ref, objects_dir, seed, SuiteSettings.model_validate_json(settings_json))

@@ -93,8 +93,8 @@ class LiftSettings(BaseModel):
     grip_force_n: float = Field(50.0, gt=0)
     mass_kg: float = Field(1.0, gt=0)
     fingertip: str = "pad"
-    gripper_model: str = Field("parametric", description="the hand of the lift trials: parametric fingertips or "
-                                                         "the articulated robotiq model (placed with its collision check)")
+    gripper_model: str = Field("parametric", description="the hand of the lift trials: parametric fingertips or the "
+                                                         "articulated robotiq model (placed with its collision check)")
     max_trials_per_family: int = Field(30, ge=1, description="filter-engine trials per family at most")
 
 

@@ -10,11 +10,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 from advgrasp_xsim.models import ContactModel, Grasp, ObjectSpec
 from advgrasp_xsim.objects import RigidObject, load_object
 
 Vec = tuple[float, float, float]
+
+
+def _vec(x: Any) -> Vec:
+    """Three floats (a point or a direction)."""
+    return (float(x[0]), float(x[1]), float(x[2]))
 
 
 def _v(p: tuple[float, ...], scale: float = 1000.0) -> str:
@@ -113,11 +119,11 @@ class MeshCase(_CaseText):
     def make(cls, source: str, grasp: Grasp, contact_model: ContactModel, mass_kg: float = 1.0,
              com_m: Vec | None = None, label: str = "", objects_dir: str | None = None) -> MeshCase:
         """A case from pydantic models; the grasp's default closing lines are resolved and stored."""
-        closing = [tuple(float(x) for x in d) for d in grasp.closing_array()]
-        return cls(source, float(mass_kg), None if com_m is None else tuple(float(x) for x in com_m),
-                   grasp.gripper, tuple(tuple(float(x) for x in c) for c in grasp.contacts),
+        closing = [_vec(d) for d in grasp.closing_array()]
+        return cls(source, float(mass_kg), None if com_m is None else _vec(com_m),
+                   grasp.gripper, tuple(_vec(c) for c in grasp.contacts),
                    tuple(closing), contact_model.mu, contact_model.gamma, label,
-                   None if grasp.approach is None else tuple(float(x) for x in grasp.approach), objects_dir)
+                   None if grasp.approach is None else _vec(grasp.approach), objects_dir)
 
     def object(self) -> RigidObject:
         return _load_from(self.source, self.mass_kg, self.com_m, self.objects_dir)

@@ -392,10 +392,12 @@ def closure_agreement(engine: str, case: AnyCase) -> Record:
                 if r.slipped:
                     nums.update(slip_direction=dirs[i].round(3).tolist(), slip_bound_n=float(bounds[i]))
                     return Record("closure", engine, case.describe(), True, nums,
-                                  f"no force closure (GS 0): holds at {CLOSURE_GRIP_N:g} N but slips under a {small:g} N "
+                                  f"no force closure (GS 0): holds at {CLOSURE_GRIP_N:g} N but slips under a "
+                                  f"{small:g} N "
                                   f"pulse along {dirs[i].round(2).tolist()}", time.perf_counter() - t0)
                 if worst is None or (r.displacement_m or 0) > worst[0]:
                     worst = (r.displacement_m or 0.0, r.rotation_deg, i)
+            assert worst is not None  # at least one direction was tried
             nums.update(worst_pulse_displacement_mm=worst[0] * 1000, worst_pulse_rotation_deg=worst[1])
             return Record("closure", engine, case.describe(), False, nums,
                           f"no force closure (GS 0), yet it holds {obj.mass:g} kg at {CLOSURE_GRIP_N:g} N and a "

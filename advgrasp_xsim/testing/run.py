@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass
-from typing import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -53,7 +53,7 @@ def parse_properties(text: str | None) -> list[str]:
     return list(dict.fromkeys(out))
 
 
-def select(cases: list[tuple[str, AnyCase]], examples: int | None, seed: int) -> list[tuple[str, AnyCase]]:
+def select(cases: Sequence[tuple[str, AnyCase]], examples: int | None, seed: int) -> list[tuple[str, AnyCase]]:
     """All cases, or `examples` of them drawn without replacement from `seed` (kept in file order)."""
     if examples is not None and examples < 1:
         raise UserError("--examples must be at least 1")
@@ -109,24 +109,25 @@ def run_checks(cases: list[tuple[str, AnyCase]], engines: list[str], properties:
     for cid, case in cases:
         if "lift" in properties:
             for e in engines:
-                rec = guarded("lift", e, case, lambda: explain_lift(checks.lift_agreement(e, case), case))
+                rec = guarded("lift", e, case, lambda: explain_lift(checks.lift_agreement(e, case), case))  # noqa: B023 - called at once, in this iteration
                 lift.setdefault(cid, {})[e] = rec
                 add(cid, rec)
         if "closure" in properties:
             for e in engines:
-                add(cid, guarded("closure", e, case, lambda: checks.closure_agreement(e, case)))
+                add(cid, guarded("closure", e, case, lambda: checks.closure_agreement(e, case)))  # noqa: B023 - called at once, in this iteration
         if "engines" in properties:
             label = ",".join(engines)
             if len(engines) < 2:
                 add(cid, Record("engines", label, case.describe(), None, {},
                                 "the cross-engine property needs two engines"))
             else:
-                add(cid, guarded("engines", label, case, lambda: engines_agreement(engines, case, lift.get(cid))))
+                add(cid, guarded("engines", label, case,
+                                 lambda: engines_agreement(engines, case, lift.get(cid))))  # noqa: B023 - called at once, in this iteration
     if "order" in properties:
         for (ia, ca), (ib, cb) in order_pairs(cases):
             for e in engines:
-                add(f"{ia}+{ib}", guarded("order", e, ca, lambda: explain_order(checks.order_agreement(e, ca, cb),
-                                                                                ca, cb)))
+                add(f"{ia}+{ib}", guarded("order", e, ca,
+                                          lambda: explain_order(checks.order_agreement(e, ca, cb), ca, cb)))  # noqa: B023 - called at once, in this iteration
     return out
 
 

@@ -84,7 +84,7 @@ def objects(draw, shapes: tuple[str, ...] = ("box", "cylinder", "capsule"), thre
         narrow = draw(_mm(0.030, MAX_WIDTH_MM / 1000))
         other = draw(_mm(0.030, 0.120))
         height = draw(_mm(0.030, 0.120))
-        dims = (narrow, other, height) if draw(st.booleans()) else (other, narrow, height)
+        dims: tuple[float, ...] = (narrow, other, height) if draw(st.booleans()) else (other, narrow, height)
         com = tuple(draw(_mm(-0.3 * d, 0.3 * d)) for d in dims)
     else:
         r = draw(_mm(0.015, MAX_WIDTH_MM / 2000))
@@ -109,8 +109,7 @@ def two_finger_grasps(draw, shape: str, dims: tuple[float, ...], com: tuple[floa
         p = [0.0, 0.0, 0.0]
         p[u] = _clip(com[u] + draw(_mm(-0.015, 0.015)), dims[u] / 2 - EDGE_MARGIN_M)
         p[2] = _clip(com[2] + draw(_mm(-0.015, 0.015)), dims[2] / 2 - EDGE_MARGIN_M)
-        e = [0.0, 0.0, 0.0]
-        e[k] = 1.0
+        e: Sequence[float] = [1.0 if i == k else 0.0 for i in range(3)]
         half = dims[k] / 2
         a = tuple(p[i] + half * e[i] for i in range(3))
         b = tuple(p[i] - half * e[i] for i in range(3))
@@ -234,7 +233,7 @@ def no_closure_cases(draw, kinds: tuple[str, ...] = NO_CLOSURE_KINDS):
         com = (0.0, 0.0, draw(_mm(-0.3 * h, 0.3 * h)))
     a = tuple(c[i] + half * e[i] for i in range(3))
     b = tuple(c[i] - half * e[i] for i in range(3))
-    closing = (tuple(-x for x in e), e)
+    closing = ((-e[0], -e[1], -e[2]), e)
     return Case(shape, (r, h), mass, com, "two_finger", (a, b), closing, mu, gamma,
                 f"{kind}, normals {math.degrees(tilt):.0f} deg off the closing line, cone {math.degrees(cone):.0f} deg")
 

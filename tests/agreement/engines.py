@@ -11,7 +11,7 @@ import pytest
 from hypothesis import HealthCheck, settings
 
 from advgrasp_xsim.backends.deviations import COUPLED_FRICTION
-from advgrasp_xsim.backends.registry import ENGINES, available_engines, is_installed
+from advgrasp_xsim.backends.registry import ENGINES, available_engines, is_installed, not_installed_message
 from advgrasp_xsim.testing.checks import COUPLING_MARGIN
 from advgrasp_xsim.testing.engines import import_installed_backends
 
@@ -37,7 +37,7 @@ def engine_params(prop: str | None = None) -> list:
         if name not in ENGINES:
             marks.append(pytest.mark.skip(reason=f"engine {name!r} is not registered in backends/registry.py yet"))
         elif not is_installed(name):
-            marks.append(pytest.mark.skip(reason=f"engine {name!r} is not installed: pip install {ENGINES[name].package}"))
+            marks.append(pytest.mark.skip(reason=not_installed_message(name)))
         out.append(pytest.param(name, marks=marks, id=name))
     return out
 

@@ -1,7 +1,8 @@
 """Measured deviations of an engine from the analytic contact model, asserted as they are (backends.deviations).
 
 If one of these tests fails, the engine now behaves like the analytic model (or differently again): update
-advgrasp_xsim/backends/deviations.py so that the lift properties run on every case in that engine again, and docs/AGREEMENT.md.
+advgrasp_xsim/backends/deviations.py so that the lift properties run on every case in that engine again, and
+docs/AGREEMENT.md.
 """
 
 from __future__ import annotations

@@ -78,8 +78,8 @@ def test_check_backend_runs_every_check_and_reports_a_broken_claim(engine, monke
     cls = backend_class(engine)
     outcomes = c.check_backend(cls, only=["object_dropped_is_a_slip_and_ends_early",
                                           "small_disturbance_holds_and_large_one_slips"])
-    assert [(o.check, o.passed) for o in outcomes] == (
-        [("small_disturbance_holds_and_large_one_slips", True)] * 4 + [("object_dropped_is_a_slip_and_ends_early", True)])
+    assert [(o.check, o.passed) for o in outcomes] == ([("small_disturbance_holds_and_large_one_slips", True)] * 4
+                                                       + [("object_dropped_is_a_slip_and_ends_early", True)])
 
     class NeverReleases(cls):  # type: ignore[misc, valid-type]
         @property

@@ -35,7 +35,7 @@ def test_side_by_side_rows_and_hold_agreement():
     first = base[0]
     k0 = (first.grasp.object, first.grasp.family, first.grasp.rank, first.variant, first.engine)
     assert rows[k0][first.metric]["robotiq"]["text"] == "unreachable"
-    for m, r in zip(base[1:], robotiq[1:]):
+    for m, _r in zip(base[1:], robotiq[1:]):
         if m.metric == "mingf" and m.status == "done" and m.bound in (None, "="):
             row = rows[(m.grasp.object, m.grasp.family, m.grasp.rank, m.variant, m.engine)]
             assert row["mingf"]["robotiq"]["value"] == pytest.approx(m.value + 1.0)

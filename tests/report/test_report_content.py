@@ -223,7 +223,8 @@ def test_outputs_self_contained_and_complete(report: tuple[Path, Document]) -> N
     # (the written report also has the paper's two reference tables; `doc` was built without them)
     assert sorted(p.stem for p in (out / "tables").glob("*.csv")) == sorted(
         [t.name for t in shown] + ["table1_paper", "table2_paper"])
-    med = {(r["gripper"], r["metric"], r["variant"]): r for r in csv.DictReader(open(out / "tables" / "table1_median.csv"))}
+    with open(out / "tables" / "table1_median.csv") as f:
+        med = {(r["gripper"], r["metric"], r["variant"]): r for r in csv.DictReader(f)}
     assert float(med[("two_finger", "mingf", "alc")]["mean"]) == pytest.approx(13.2)
     assert med[("two_finger", "mingf", "alc")]["n"] == "2"
     assert not [p for p in out.parent.iterdir() if p.name.startswith(".out")]  # no temporary folder left

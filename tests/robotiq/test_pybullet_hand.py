@@ -67,7 +67,7 @@ def test_registry_model_masses_and_gears(grippers_dir):
         assert isinstance(b, PyBulletRobotiqBackend) and b.gripper_model == "robotiq"
         c, h = b._cid, b._hand
         # the CAD masses upstream commented out, not PyBullet's 1 kg default; pads 3.5 g
-        mass = {n: pb.getDynamicsInfo(h, l, physicsClientId=c)[0] for n, l in b._link.items()}
+        mass = {n: pb.getDynamicsInfo(h, link, physicsClientId=c)[0] for n, link in b._link.items()}
         assert mass["left_outer_knuckle"] == pytest.approx(0.00853198, rel=1e-5)
         assert mass["left_inner_knuckle"] == pytest.approx(0.02711773, rel=1e-5)
         assert mass["right_inner_finger_pad"] == pytest.approx(0.0035)
@@ -93,7 +93,7 @@ def test_mimic_gears_hold_the_linkage_under_the_largest_command(grippers_dir):
         b.advance(b.config.close_s)
         errors = b.mimic_errors()
         forces = b.pad_forces()
-        loads = {n: v[0] for n, v in ((n, b._contacts_by_link().get(l)) for n, l in b._link.items()) if v}
+        loads = {n: v[0] for n, v in ((n, b._contacts_by_link().get(link)) for n, link in b._link.items()) if v}
     assert max(abs(e) for e in errors.values()) < 2e-3, errors
     assert forces.min() > 90.0 and abs(forces[0] - forces[1]) < 0.01 * forces.mean(), forces
     assert all(v == 0.0 for n, v in loads.items() if not n.endswith("_pad")), loads

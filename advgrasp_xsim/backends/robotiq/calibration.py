@@ -7,15 +7,16 @@ a 1 kg box as wide as the stroke position (gravity off, so only the squeeze acts
 command for `close_s` + `hold_s`, and the normal force of the most loaded pad, averaged over the last
 `average_s`, is recorded. That is what a grip force F means with either hand: with two fingers both pads carry
 F; on a side-by-side three-finger grasp the lone (middle) finger carries F and the pair F/2 each, exactly as
-on the parametric hand, whose fingers are pushed with F and settle there. Per width, pad force = gain x command + offset is fitted by least squares; `command_for` inverts it with gain and
-offset interpolated linearly in the width (held constant beyond the measured widths, which says so in
-`extrapolated`). The curves ship as JSON beside this module, one per engine and model.
+on the parametric hand, whose fingers are pushed with F and settle there. Per width, pad force = gain x command
++ offset is fitted by least squares; `command_for` inverts it with gain and offset interpolated linearly in the
+width (held constant beyond the measured widths, which says so in `extrapolated`). The curves ship as JSON
+beside this module, one per engine and model.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -98,7 +99,7 @@ def fit(commands: np.ndarray, forces: np.ndarray) -> tuple[float, float, float |
     return float(gain), float(offset), residual
 
 
-def block_for(width_m: float, gripper: str):  # noqa: ANN201 - (RigidObject, Grasp)
+def block_for(width_m: float, gripper: str):
     """A 1 kg box `width_m` across the closing axis (x), 0.06 m long (y; three-finger: max(0.10, width + 0.04) m)
     and 0.03 m along the approach (z, shorter than the 37.5 mm pads), with its grasp across x from above
     (three-finger: side by side, `side_by_side_three_finger_grasp`).
@@ -147,7 +148,8 @@ def measure_transmission(engine: str, gripper: str = "two_finger", widths_m: tup
             obj, grasp = block_for(w, gripper)
             b.setup(obj, grasp, ContactModel(), "pad")
             placed.append(b.placement.width_m)  # the width command_for is asked at (the block's for the 2F-85)
-            row, row_spread = [], []
+            row: list[float | None] = []
+            row_spread: list[float | None] = []
             for c in cmds:
                 b.reset()
                 b.set_command(c)

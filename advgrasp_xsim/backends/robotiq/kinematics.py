@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import trimesh
@@ -27,19 +28,19 @@ class PadFaces:
 
 
 @lru_cache(maxsize=4)
-def _load(urdf: Path):  # noqa: ANN202 - yourdfpy.URDF
+def _load(urdf: Path):
     import yourdfpy
 
     try:
         return yourdfpy.URDF.load(str(urdf), load_meshes=False, build_scene_graph=True, load_collision_meshes=False,
                                   build_collision_scene_graph=False)
-    except Exception as err:  # noqa: BLE001 - any parse failure is a bad model file
+    except Exception as err:
         raise UserError(f"{urdf}: cannot read the URDF ({type(err).__name__}: {err})") from err
 
 
 @lru_cache(maxsize=64)
 def _collision_mesh(path: str, scale: tuple[float, float, float]) -> trimesh.Trimesh:
-    m = trimesh.load(path, force="mesh", process=False)
+    m = cast(trimesh.Trimesh, trimesh.load(path, force="mesh", process=False))  # force="mesh": one Trimesh
     m.apply_scale(np.asarray(scale, dtype=float))
     return m
 
@@ -67,7 +68,7 @@ class UrdfKinematics:
         # every actuated joint is set (unnamed ones to 0): the parsed model is shared, so no earlier call's
         # configuration may leak into this one
         self._urdf.update_cfg({n: np.float64(joints.get(n, 0.0)) for n in self._urdf.actuated_joint_names})
-        return {l: np.asarray(self._urdf.get_transform(l, self.model.base_link), dtype=float) for l in links}
+        return {name: np.asarray(self._urdf.get_transform(name, self.model.base_link), dtype=float) for name in links}
 
     def pad_faces(self, joints: dict[str, float]) -> PadFaces:
         """The pads' front faces at `joints`: each pad link's contact face (`pad_face_local`) carried by the link."""

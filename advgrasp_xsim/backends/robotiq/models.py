@@ -53,7 +53,8 @@ def _default_dir() -> Path:
 
 
 def grippers_dir(explicit: str | Path | None = None) -> Path:
-    """The gripper models' directory: explicit, else $ADVGRASP_GRIPPERS, else ../shared/grippers; UserError if absent."""
+    """The gripper models' directory: explicit, else $ADVGRASP_GRIPPERS, else ../shared/grippers; UserError if
+    absent."""
     d = Path(explicit) if explicit is not None else (Path(os.environ[GRIPPERS_ENV]) if os.environ.get(GRIPPERS_ENV)
                                                      else _default_dir())
     if not (d / "robotiq_2f85_urdf").is_dir():
@@ -102,5 +103,5 @@ def robotiq_model(gripper: str, directory: str | Path | None = None) -> RobotiqM
         raise UserError(f"no Robotiq model executes {gripper!r} grasps; use two_finger or three_finger")
     if not urdf.is_file():
         raise UserError(f"{urdf} is missing from the gripper models")
-    _check_links(urdf, [model.base_link, *model.pad_links, *[l for f in model.finger_links for l in f]])
+    _check_links(urdf, [model.base_link, *model.pad_links, *[name for f in model.finger_links for name in f]])
     return model

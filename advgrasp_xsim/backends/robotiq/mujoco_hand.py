@@ -450,6 +450,7 @@ class MuJoCoRobotiqBackend(RobotiqHand, MuJoCoBackend):
                     if body not in hits:
                         hits.append(body)
         if hits:
+            assert self.placement is not None
             raise HandUnreachable(f"{obj.name}: the {self.placement.model.key} hand at its start opening collides with "
                             f"the object in MuJoCo: {', '.join(hits)}")
 

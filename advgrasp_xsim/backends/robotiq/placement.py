@@ -104,7 +104,8 @@ def place_two_finger(obj: RigidObject, grasp: Grasp, gripper: GripperGeometry, m
     y = closing[0]
     z = approach - y * float(approach @ y)
     if np.linalg.norm(z) < 1e-6:
-        raise HandUnreachable("the approach direction is along the closing line; a parallel jaw cannot approach that way")
+        raise HandUnreachable("the approach direction is along the closing line; a parallel jaw cannot approach "
+                              "that way")
     z /= np.linalg.norm(z)
     R = np.column_stack([np.cross(y, z), y, z])
     faces_contact = kin.pad_faces(kin.configure({driver: q_contact}))
@@ -158,7 +159,7 @@ def colliding_links(obj: RigidObject, placement: HandPlacement, kin: UrdfKinemat
     return hits
 
 
-def _bvh(coal, vertices: np.ndarray, faces: np.ndarray):  # noqa: ANN001, ANN202
+def _bvh(coal, vertices: np.ndarray, faces: np.ndarray):
     m = coal.BVHModelOBBRSS()
     v = np.ascontiguousarray(vertices, dtype=np.float64)
     f = np.ascontiguousarray(faces, dtype=np.int32)
@@ -207,7 +208,7 @@ def three_finger_closing_directions(model: RobotiqModel) -> np.ndarray:
         links = [f"{f}_link_3" for f in fingers]
         a = kin.transforms({**base, **{f"{f}_joint_1": 0.6 for f in fingers}}, links)
         b = kin.transforms({**base, **{f"{f}_joint_1": 0.65 for f in fingers}}, links)
-        d = np.array([b[l][:3, 3] - a[l][:3, 3] for l in links])
+        d = np.array([b[name][:3, 3] - a[name][:3, 3] for name in links])
         d[:, 1] = 0.0  # the closing direction in the plane normal to the approach (palm y)
         out.append(d / np.linalg.norm(d, axis=1, keepdims=True))
     return np.array(out)

@@ -8,7 +8,7 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, cast
 
 import numpy as np
 from pydantic import Field
@@ -83,7 +83,7 @@ def inset_hull(path: str, scale: tuple[float, float, float], margin_m: float) ->
     import trimesh
     from scipy.spatial import ConvexHull, HalfspaceIntersection
 
-    mesh = trimesh.load(path, force="mesh")
+    mesh = cast(trimesh.Trimesh, trimesh.load(path, force="mesh"))  # force="mesh": one Trimesh
     mesh.apply_scale(np.asarray(scale, dtype=float))
     hull = mesh.convex_hull
     normals = np.asarray(hull.face_normals, dtype=float)
@@ -102,7 +102,7 @@ def hull_inertia(path: str, scale: tuple[float, float, float], mass_kg: float) -
     the mesh's frame and metres (uniform density)."""
     import trimesh
 
-    mesh = trimesh.load(path, force="mesh")
+    mesh = cast(trimesh.Trimesh, trimesh.load(path, force="mesh"))  # force="mesh": one Trimesh
     mesh.apply_scale(np.asarray(scale, dtype=float))
     hull = mesh.convex_hull
     hull.density = mass_kg / float(hull.volume)
@@ -117,14 +117,14 @@ def _link_hull_inertia(link: ET.Element, mass_kg: float) -> tuple[str, tuple[flo
         i = FRAME_MASS_KG * 1e-4
         return "0 0 0", (i, 0.0, 0.0, i, 0.0, i)
     scale = tuple(float(x) for x in mesh.get("scale", "1 1 1").split())
-    c, inertia = hull_inertia(mesh.get("filename", ""), scale, mass_kg)  # type: ignore[arg-type]
+    c, inertia = hull_inertia(mesh.get("filename", ""), scale, mass_kg)
     origin = col.find("origin")
     xyz = np.array([float(v) for v in (origin.get("xyz", "0 0 0") if origin is not None else "0 0 0").split()])
     rpy = [float(v) for v in (origin.get("rpy", "0 0 0") if origin is not None else "0 0 0").split()]
     R = Rotation.from_euler("xyz", rpy).as_matrix()
     centre = R @ c + xyz
-    I = R @ inertia @ R.T
-    return " ".join(repr(float(v)) for v in centre), (I[0, 0], I[0, 1], I[0, 2], I[1, 1], I[1, 2], I[2, 2])
+    rot = R @ inertia @ R.T
+    return " ".join(repr(float(v)) for v in centre), (rot[0, 0], rot[0, 1], rot[0, 2], rot[1, 1], rot[1, 2], rot[2, 2])
 
 
 def _write_obj(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
@@ -198,7 +198,7 @@ def hand_urdf(model: RobotiqModel, base_pose: Pose, slide_mass_kg: float, settin
                 mesh = col.find("geometry/mesh")
                 if mesh is not None and settings.inset_link_hulls:
                     scale = tuple(float(x) for x in mesh.get("scale", "1 1 1").split())
-                    v, f = inset_hull(mesh.get("filename", ""), scale, URDF_HULL_MARGIN_M)  # type: ignore[arg-type]
+                    v, f = inset_hull(mesh.get("filename", ""), scale, URDF_HULL_MARGIN_M)
                     out = work_dir / f"{name}_collision_{k}.obj"
                     _write_obj(out, v, f)
                     mesh.set("filename", str(out))
@@ -208,7 +208,7 @@ def hand_urdf(model: RobotiqModel, base_pose: Pose, slide_mass_kg: float, settin
                     block = inertials[name]
                     origin = block.find("origin")
                     xyz = origin.get("xyz", "0 0 0") if origin is not None else "0 0 0"
-                    mass = float(block.find("mass").get("value"))  # type: ignore[union-attr]
+                    mass = float(block.find("mass").get("value"))  # type: ignore[union-attr, arg-type]  # the URDF has both
                     i = block.find("inertia")
                     assert i is not None
                     tensor = [float(i.get(k, "0")) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")]
@@ -231,7 +231,7 @@ def hand_urdf(model: RobotiqModel, base_pose: Pose, slide_mass_kg: float, settin
             name = el.get("name", "")
             if name in model.mimic:
                 driver, mult, off = model.mimic[name]
-                lo, hi = (float(limits[driver].get(k)) for k in ("lower", "upper"))  # type: ignore[union-attr]
+                lo, hi = (float(limits[driver].get(k)) for k in ("lower", "upper"))  # type: ignore[union-attr, arg-type]  # both given
                 a, b = sorted((mult * lo + off, mult * hi + off))
                 lim = el.find("limit")
                 assert lim is not None
@@ -357,8 +357,8 @@ class PyBulletRobotiqBackend(RobotiqHand, PyBulletBackend):
         # fingers in the grasp's order: model finger k executes grasp finger p.grasp_finger[k]
         order = np.argsort(np.asarray(p.grasp_finger))
         self._pads = [self._link[p.model.pad_links[k]] for k in order]
-        self._finger_of = {self._link[l]: i for i, k in enumerate(order) for l in p.model.finger_links[k]}
-        self._palm = [self._link[l] for l in p.model.palm_links]
+        self._finger_of = {self._link[name]: i for i, k in enumerate(order) for name in p.model.finger_links[k]}
+        self._palm = [self._link[name] for name in p.model.palm_links]
         # pad front-face centres in the pad links' frames (URDF kinematics), checked against the placement
         kin = UrdfKinematics(p.model)
         self._face_local = [kin.pad_face_local(p.model.pad_links[k])[0] for k in order]
@@ -435,7 +435,7 @@ class PyBulletRobotiqBackend(RobotiqHand, PyBulletBackend):
 
     def _engine_pad_forces(self) -> np.ndarray:
         by_link = self._contacts_by_link()
-        return np.array([by_link.get(l, (0.0, 0.0))[0] for l in self._pads], dtype=float)
+        return np.array([by_link.get(link, (0.0, 0.0))[0] for link in self._pads], dtype=float)
 
     def _engine_finger_contacts(self) -> list[FingerContact]:
         by_link = self._contacts_by_link()
@@ -444,13 +444,13 @@ class PyBulletRobotiqBackend(RobotiqHand, PyBulletBackend):
             i = self._finger_of.get(link)
             if i is not None:
                 depth[i] = max(depth[i], d)
-        return [FingerContact(normal_force_n=by_link.get(l, (0.0, 0.0))[0], penetration_m=depth[i])
-                for i, l in enumerate(self._pads)]
+        return [FingerContact(normal_force_n=by_link.get(link, (0.0, 0.0))[0], penetration_m=depth[i])
+                for i, link in enumerate(self._pads)]
 
     def _engine_palm_contact(self) -> FingerContact:
         """The palm's (base link's) summed normal force on the object and deepest penetration."""
         by_link = self._contacts_by_link()
-        hits = [by_link[l] for l in self._palm if l in by_link]
+        hits = [by_link[link] for link in self._palm if link in by_link]
         return FingerContact(normal_force_n=sum(h[0] for h in hits), penetration_m=max([0.0] + [h[1] for h in hits]))
 
     def _engine_fingertips(self) -> np.ndarray:

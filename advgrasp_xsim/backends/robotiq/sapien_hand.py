@@ -8,7 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, cast
 
 import numpy as np
 import trimesh
@@ -70,7 +70,7 @@ class _UrdfLink:
 
 
 @lru_cache(maxsize=2)
-def _urdf(path: Path):  # noqa: ANN202 - yourdfpy.URDF
+def _urdf(path: Path):
     import yourdfpy
 
     return yourdfpy.URDF.load(str(path), load_meshes=False, build_scene_graph=False, load_collision_meshes=False,
@@ -81,7 +81,7 @@ def _urdf(path: Path):  # noqa: ANN202 - yourdfpy.URDF
 def _hull(path: str, scale: tuple[float, float, float]) -> trimesh.Trimesh:
     """Convex hull of a collision mesh (PhysX dynamic links take convex shapes only; the Robotiq meshes are
     convex already: hull volume = mesh volume)."""
-    m = trimesh.load(path, force="mesh", process=False)
+    m = cast(trimesh.Trimesh, trimesh.load(path, force="mesh", process=False))  # force="mesh": one Trimesh
     m.apply_scale(np.asarray(scale, dtype=float))
     return m.convex_hull
 
@@ -125,7 +125,7 @@ class SapienRobotiqBackend(RobotiqHand, SapienBackend):
         return SapienRobotiqSettings()
 
     # ---- building -----------------------------------------------------------------------------------------
-    def _engine_build(self, obj, gripper, pieces, cm) -> None:  # noqa: ANN001 - as the parent's
+    def _engine_build(self, obj, gripper, pieces, cm) -> None:
         p = self.placement
         if p is None:
             raise RuntimeError("the robotiq hand is placed by setup() before it is built")
@@ -162,7 +162,7 @@ class SapienRobotiqBackend(RobotiqHand, SapienBackend):
         super()._build_scene()
         self._command_key = None
 
-    def _link_inertial(self, urdf, name: str, model) -> tuple[float, np.ndarray, np.ndarray] | None:  # noqa: ANN001
+    def _link_inertial(self, urdf, name: str, model) -> tuple[float, np.ndarray, np.ndarray] | None:
         """Mass (kg), CoM (m) and inertia about the CoM (kg m^2) of a URDF link in its frame (module docstring)."""
         link = urdf.link_map[name]
         if model.key == "robotiq_2f85":
@@ -188,7 +188,7 @@ class SapienRobotiqBackend(RobotiqHand, SapienBackend):
         return mass, origin[:3, 3], tensor
 
     @staticmethod
-    def _collision_hull(model, collision) -> trimesh.Trimesh:  # noqa: ANN001
+    def _collision_hull(model, collision) -> trimesh.Trimesh:
         g = collision.geometry.mesh
         scale = tuple(float(x) for x in (g.scale if g.scale is not None else (1, 1, 1)))
         return _hull(str(model.urdf.parent / g.filename), scale)
@@ -264,8 +264,8 @@ class SapienRobotiqBackend(RobotiqHand, SapienBackend):
                     parts.append((mass, T[:3, :3] @ com + T[:3, 3], T[:3, :3] @ tensor @ T[:3, :3].T))
             total = sum(m for m, _, _ in parts)
             centre = sum(m * c for m, c, _ in parts) / total
-            inertia = sum(I + m * (float(d @ d) * np.eye(3) - np.outer(d, d))
-                          for m, c, I in parts for d in [c - centre])
+            inertia = sum(part + m * (float(d @ d) * np.eye(3) - np.outer(d, d))
+                          for m, c, part in parts for d in [c - centre])
             evals, evecs = np.linalg.eigh(inertia)
             if np.linalg.det(evecs) < 0:
                 evecs[:, 0] = -evecs[:, 0]
@@ -336,7 +336,7 @@ class SapienRobotiqBackend(RobotiqHand, SapienBackend):
         self._pads = set(model.pad_links)
         self._palm = set(model.palm_links)
 
-    def _couple_2f85(self, urdf, model, comps, art) -> None:  # noqa: ANN001
+    def _couple_2f85(self, urdf, model, comps, art) -> None:
         """The single actuator couples both fingers: the right outer knuckle follows finger_joint (sibling tendon)."""
         s = self.settings
         driver = self._drivers[0]
@@ -349,7 +349,7 @@ class SapienRobotiqBackend(RobotiqHand, SapienBackend):
                                     [0.0, -1.0 / mult, 1.0], rest_length=offset,
                                     stiffness=s.mimic_stiffness_n_m_rad, damping=s.mimic_damping_n_m_s_rad)
 
-    def _close_four_bars(self, urdf, model, comps) -> None:  # noqa: ANN001
+    def _close_four_bars(self, urdf, model, comps) -> None:
         """Pin each inner knuckle's far pivot to its inner finger (PhysX D6: translations locked, rotations free).
 
         The pivot on the knuckle is where the outer finger carries the inner finger's joint (the parallelogram's

@@ -38,7 +38,7 @@ def deformation_section(idx: BenchmarkIndex, figdir: Path) -> Section:
                 continue
 
             def mean(field: str) -> float | None:
-                vals = [getattr(a, field) for a in group if getattr(a, field) is not None]
+                vals = [getattr(a, field) for a in group if getattr(a, field) is not None]  # noqa: B023 - called at once, in this iteration
                 return statistics.fmean(vals) if vals else None
 
             vals = [mean(f) for f in ("chamfer_m", "hausdorff_m", "l2_m", "evaluations", "seconds")]

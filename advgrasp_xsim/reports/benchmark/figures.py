@@ -16,13 +16,13 @@ from typing import Any
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import trimesh  # noqa: E402
-from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
-from PIL import Image  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import trimesh
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+from PIL import Image
 
-from advgrasp_xsim.reports.benchmark.document import Figure  # noqa: E402
+from advgrasp_xsim.reports.benchmark.document import Figure
 
 DPI = 80
 ENGINE_COLOURS = {"pybullet": "#1f77b4", "mujoco": "#ff7f0e", "sapien": "#2ca02c", "analytic": "#7f7f7f"}

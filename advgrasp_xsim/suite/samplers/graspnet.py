@@ -50,7 +50,8 @@ def required_friction(a: np.ndarray, b: np.ndarray, na: np.ndarray, nb: np.ndarr
 
 
 def grid_label(mu_needed: np.ndarray, grid: tuple[float, ...]) -> np.ndarray:
-    """Lowest grid friction strictly above the needed one (force closure needs the line strictly inside); nan if none."""
+    """Lowest grid friction strictly above the needed one (force closure needs the line strictly inside); nan if
+    none."""
     g = np.asarray(sorted(grid), dtype=float)
     idx = np.searchsorted(g, mu_needed + 1e-9, side="left")
     return np.where(idx < len(g), g[np.minimum(idx, len(g) - 1)], np.nan)
