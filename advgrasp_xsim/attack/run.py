@@ -20,6 +20,7 @@ Per cycle c (cage size s_c = s_0 * shrink^c, 0.04 m halved by default):
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -248,58 +249,16 @@ def run_attack(
         raise UserError(f"{obj.name}: the grasp does not hold the object before the attack (LC = 0: no contact "
                         "forces balance gravity); attack a grasp that lifts it")
     rng = np.random.default_rng(params.seed)
-    steps = params.steps_per_cycle()
     xt, cur = xt0, first
     cycles: list[CycleStats] = []
-    evaluations = 0
-    rejected = {"miss": 0, "flip": 0, "volume": 0, "budget": 0, "solver": 0, "intersect": 0}
-    mvc_total = 0.0
-
-    bar = _progress(progress, params.cycles * steps)
+    bar = _progress(progress, params.cycles * params.steps_per_cycle())
     try:
         for c in range(params.cycles):
-            size = params.cage_size * params.cage_shrink ** c
-            t_c = time.perf_counter()
-            cage = box_cage(xt.T, size, params.margin_factor * size, params.max_cage_points)
-            active = _active_points(cage.vertices, cur.contacts.points, params.max_active_points)
-            pts = np.ascontiguousarray(xt.T)
-            totals = mean_value_total(pts, cage.lo, cage.hi)
-            weights_t = mean_value_coordinates(pts, cage.vertices, cage.faces, columns=active, totals=totals,
-                                               dtype=np.float32, memory_mb=params.mvc_memory_mb, transposed=True)
-            patch_list = patches(cage.adjacency(), active, params.patch_rings)
-            t_mvc = time.perf_counter() - t_c
-            mvc_total += t_mvc
-            t_a = time.perf_counter()
             on_step = None if bar is None else _advance(bar, c + 1, params.cycles)
-            rerank = reranker is not None and c >= first_sim_cycle
-            out = anneal(evaluator, xt, cur, weights_t, patch_list, params.epsilon_factor * size, params.t0,
-                         params.t_min, params.alpha, rng, on_step,
-                         best_check=no_new_intersection if params.check_self_intersection else None,
-                         keep_bests=params.sim_candidates if rerank else 0,
-                         keep_gap_m=5 * params.epsilon_factor * size)
-            evaluations += out.steps
-            for k, v in out.rejected_invalid.items():
-                rejected[k] += v
-            sim_scores: list[float | None] = []
-            sim_choice = None
-            t_sim = 0.0  # seconds spent measuring candidates (0 without re-ranking)
-            if rerank:
-                assert reranker is not None
-                t0_sim = time.perf_counter()
-                cands = list(out.recent_bests) + [(xt, cur)]  # newest best first, the cycle's start last
-                sim_choice, sim_scores = reranker.choose([(x_, e_.objective) for x_, e_ in cands])
-                xt, cur = cands[sim_choice]
-                t_sim = time.perf_counter() - t0_sim
-            else:
-                xt, cur = out.best_xt, out.best
-            cycles.append(CycleStats(
-                cycle=c + 1, cage_size_m=size, epsilon_m=params.epsilon_factor * size, cage_cells=list(cage.counts),
-                control_points=cage.n_points, active_points=len(active), steps=out.steps, accepted=out.accepted,
-                improved=out.improved, rejected_invalid=out.rejected_invalid, best_objective=cur.objective,
-                lc=cur.lc, gs=cur.gs,
-                weights_mib=weights_t.nbytes / 2**20, mvc_seconds=t_mvc,
-                anneal_seconds=time.perf_counter() - t_a - t_sim, sim_scores=sim_scores, sim_choice=sim_choice,
-                sim_seconds=t_sim, best_trace=out.trace))
+            rerank = reranker if reranker is not None and c >= first_sim_cycle else None
+            xt, cur, stats = _cycle(c, xt, cur, evaluator, params, rng, on_step, rerank,
+                                    no_new_intersection if params.check_self_intersection else None)
+            cycles.append(stats)
     finally:
         if bar is not None:
             bar.stop()
@@ -312,13 +271,18 @@ def run_attack(
     final_pairs = self_intersection_pairs(x_adv, faces)
     dfm = deformation(x0, x_adv)
     seconds = time.perf_counter() - t_start
+    evaluations = sum(s.steps for s in cycles)
+    rejected = {"miss": 0, "flip": 0, "volume": 0, "budget": 0, "solver": 0, "intersect": 0}
+    for s in cycles:
+        for k, v in s.rejected_invalid.items():
+            rejected[k] += v
     result = AttackResult(
         method=params.method, seed=params.seed, object=obj.name, gripper=grasp.gripper,
         lc_before=float(first.lc), lc_after=float(final.lc), gs_before=float(first.gs), gs_after=float(final.gs),
         objective_before=first.objective, objective_after=final.objective, lap_before=first.lap,
         lap_after=final.lap, chamfer=dfm.chamfer, hausdorff=dfm.hausdorff, l2=dfm.l2, deformation=dfm,
         evaluations=evaluations, rejected_invalid=rejected, seconds=seconds,
-        evaluations_per_second=evaluations / seconds, mvc_seconds=mvc_total,
+        evaluations_per_second=evaluations / seconds, mvc_seconds=sum(s.mvc_seconds for s in cycles),
         watertight=is_watertight(x_adv, faces), self_intersecting=bool(final_pairs),
         self_intersecting_before=bool(base_pairs), new_self_intersections=len(final_pairs - base_pairs),
         vertices=len(x_adv), faces=len(faces), volume_before_m3=first.volume, volume_after_m3=final.volume,
@@ -327,6 +291,48 @@ def run_attack(
         mass=obj.mass, gravity=g.tolist(), contact_model=cm, params=params, cycles=cycles)
     result.notes.extend(attack_notes(result))
     return result, adv
+
+
+def _cycle(c: int, xt: np.ndarray, cur: Evaluation, evaluator: ShapeEvaluator, params: AttackParams,
+           rng: np.random.Generator, on_step: Callable[[int, float], None] | None, reranker: Reranker | None,
+           best_check: Callable[[np.ndarray], bool] | None) -> tuple[np.ndarray, Evaluation, CycleStats]:
+    """Annealing cycle `c` from shape `xt` (evaluated as `cur`): the cage, its MVC weights, the annealing and,
+    with a reranker, the physical re-ranking of the cycle's best shapes; the cycle's result and its record."""
+    size = params.cage_size * params.cage_shrink ** c
+    t_c = time.perf_counter()
+    cage = box_cage(xt.T, size, params.margin_factor * size, params.max_cage_points)
+    active = _active_points(cage.vertices, cur.contacts.points, params.max_active_points)
+    pts = np.ascontiguousarray(xt.T)
+    totals = mean_value_total(pts, cage.lo, cage.hi)
+    weights_t = mean_value_coordinates(pts, cage.vertices, cage.faces, columns=active, totals=totals,
+                                       dtype=np.float32, memory_mb=params.mvc_memory_mb, transposed=True)
+    patch_list = patches(cage.adjacency(), active, params.patch_rings)
+    t_mvc = time.perf_counter() - t_c
+    t_a = time.perf_counter()
+    out = anneal(evaluator, xt, cur, weights_t, patch_list, params.epsilon_factor * size, params.t0,
+                 params.t_min, params.alpha, rng, on_step, best_check=best_check,
+                 keep_bests=params.sim_candidates if reranker is not None else 0,
+                 keep_gap_m=5 * params.epsilon_factor * size)
+    sim_scores: list[float | None] = []
+    sim_choice = None
+    t_sim = 0.0  # seconds spent measuring candidates (0 without re-ranking)
+    if reranker is not None:
+        t0_sim = time.perf_counter()
+        cands = list(out.recent_bests) + [(xt, cur)]  # newest best first, the cycle's start last
+        sim_choice, sim_scores = reranker.choose([(x_, e_.objective) for x_, e_ in cands])
+        xt, cur = cands[sim_choice]
+        t_sim = time.perf_counter() - t0_sim
+    else:
+        xt, cur = out.best_xt, out.best
+    stats = CycleStats(
+        cycle=c + 1, cage_size_m=size, epsilon_m=params.epsilon_factor * size, cage_cells=list(cage.counts),
+        control_points=cage.n_points, active_points=len(active), steps=out.steps, accepted=out.accepted,
+        improved=out.improved, rejected_invalid=out.rejected_invalid, best_objective=cur.objective,
+        lc=cur.lc, gs=cur.gs,
+        weights_mib=weights_t.nbytes / 2**20, mvc_seconds=t_mvc,
+        anneal_seconds=time.perf_counter() - t_a - t_sim, sim_scores=sim_scores, sim_choice=sim_choice,
+        sim_seconds=t_sim, best_trace=out.trace)
+    return xt, cur, stats
 
 
 def attack_notes(r: AttackResult) -> list[str]:

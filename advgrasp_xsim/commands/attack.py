@@ -10,7 +10,7 @@ from rich.console import Console
 from rich.table import Table
 
 from advgrasp_xsim.attack.objective import ATTACK_FINGERTIPS, METHODS, ROBUST_MODES
-from advgrasp_xsim.attack.run import AttackParams, run_attack, save_outputs, schedule_order_error
+from advgrasp_xsim.attack.run import AttackParams, AttackResult, run_attack, save_outputs, schedule_order_error
 from advgrasp_xsim.backends.registry import available_engines, require_installed
 from advgrasp_xsim.commands import common, options
 from advgrasp_xsim.errors import UserError
@@ -24,6 +24,19 @@ MAX_CAGE_POINTS_LIMIT = 5_000_000
 def _opt(field: str, *flags: str, help: str, **kw: Any) -> Any:
     """An option generated from AttackParams' field: its bounds (narrowed by `kw`) and its default."""
     return options.field_option(AttackParams, field, *flags, help=help, **kw)
+
+
+def _check_combinations(method: str, fingertip: str, pad_options: tuple[object, ...], sim_engine: str | None,
+                        sim_options: tuple[object, ...]) -> None:
+    """Options that only make sense together: the pad's with --fingertip pad, the sim loop's with --sim-engine."""
+    if method not in METHODS:
+        raise UserError(f"unknown method {method!r}; use alc, ags or advgrasp")
+    if fingertip == "point" and any(v is not None for v in pad_options):
+        raise UserError("--robust, --robust-samples, --pose-sigma and --pose-sigma-deg apply to --fingertip pad only")
+    if sim_engine is None and any(v is not None for v in sim_options):
+        raise UserError("--sim-candidates and --sim-cycles need --sim-engine")
+    if sim_engine is not None:
+        require_installed(sim_engine, "--sim-engine")
 
 
 def command(
@@ -76,14 +89,8 @@ def command(
                                   "terminal, else a plain line every few seconds"),
 ) -> None:
     """Adversarial object: cage deformation (mean value coordinates) optimised by simulated annealing."""
-    if method not in METHODS:
-        raise UserError(f"unknown method {method!r}; use alc, ags or advgrasp")
-    if fingertip == "point" and any(v is not None for v in (robust, robust_samples, pose_sigma, pose_sigma_deg)):
-        raise UserError("--robust, --robust-samples, --pose-sigma and --pose-sigma-deg apply to --fingertip pad only")
-    if sim_engine is None and (sim_candidates is not None or sim_cycles is not None):
-        raise UserError("--sim-candidates and --sim-cycles need --sim-engine")
-    if sim_engine is not None:
-        require_installed(sim_engine, "--sim-engine")
+    _check_combinations(method, fingertip, (robust, robust_samples, pose_sigma, pose_sigma_deg), sim_engine,
+                        (sim_candidates, sim_cycles))
     overrides = {"cycles": cycles, "cage_size": cage_size, "t0": t0, "t_min": t_min, "alpha": alpha,
                  "epsilon_factor": epsilon, "lambda1": lambda1, "lambda2": lambda2,
                  "max_active_points": max_active_points, "max_cage_points": max_cage_points,
@@ -106,7 +113,12 @@ def command(
     if json:
         common.print_json(result.model_dump(mode="python"))
         return
-    t = Table(title=f"{params.method} attack on {obj.name} ({gr.gripper}), seed {params.seed}")
+    _print_summary(result, params, obj.name, gr.gripper, paths)
+
+
+def _print_summary(result: AttackResult, params: AttackParams, name: str, gripper: str, paths: dict[str, Path]) -> None:
+    """The before / after table, the notes and the files written (stdout)."""
+    t = Table(title=f"{params.method} attack on {name} ({gripper}), seed {params.seed}")
     t.add_column("")
     t.add_column("before", justify="right")
     t.add_column("after", justify="right")

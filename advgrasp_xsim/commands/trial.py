@@ -82,7 +82,7 @@ def command(
     if metric == "mingf" and grip_force is not None:
         raise UserError("--grip-force does not apply to mingf: it searches the grip force (from 50 N down)")
     if metric == "mingf" and cap is not None:
-        raise UserError("--cap does not apply to mingf: its search ends at 0.2 N")
+        raise UserError(f"--cap does not apply to mingf: its search ends at {mingf.FLOOR_N:g} N")
     if metric != "maxed" and directions is not None:
         raise UserError("--directions applies to maxed only")
     check_cap(metric, cap)

@@ -14,7 +14,7 @@ import os
 import sys
 import time
 from collections import Counter, deque
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -190,6 +190,44 @@ def run_bench(cfg: RunConfig, sel: Selection, st: Settings) -> dict[str, Any]:
         store.close()
 
 
+@dataclass
+class _Queues:
+    """The jobs of one run by state: ready attacks, ready jobs per engine scene, jobs waiting on their attack,
+    the running ones, and the adversarial mesh of every finished attack."""
+
+    attacks: deque[JobSpec] = field(default_factory=deque)
+    scenes: dict[str, deque[JobSpec]] = field(default_factory=dict)
+    waiting: dict[str, list[JobSpec]] = field(default_factory=dict)  # attack key -> jobs waiting on it
+    running: dict[str, JobSpec] = field(default_factory=dict)
+    mesh_of: dict[str, str] = field(default_factory=dict)
+
+    def release(self, j: JobSpec) -> None:
+        if j.kind == "attack":
+            self.attacks.append(j)
+        else:
+            self.scenes.setdefault(j.scene or f"classify:{j.key}", deque()).append(j)
+
+    def ready(self) -> bool:
+        return bool(self.attacks or any(self.scenes.values()))
+
+
+class _Tally:
+    """Finished jobs per group (this run and before), and the failed ones; commits records to the store."""
+
+    def __init__(self, store: Store, jobs: list[JobSpec]):
+        self.store = store
+        self.totals: Counter = Counter(_group(j) for j in jobs)
+        self.done: Counter = Counter()
+        self.failed: Counter = Counter()
+
+    def commit(self, j: JobSpec, out: dict[str, Any], mesh_sha: str | None) -> None:
+        rec = build_record(j, out, mesh_sha)
+        self.store.finish(j.key, j.kind, rec)
+        self.done[_group(j)] += 1
+        if rec["status"] == "failed":
+            self.failed[_group(j)] += 1
+
+
 def _run(cfg: RunConfig, sel: Selection, st: Settings, suite: Suite, jobs: list[JobSpec],
          store: Store) -> dict[str, Any]:
     t_start = time.monotonic()
@@ -202,88 +240,20 @@ def _run(cfg: RunConfig, sel: Selection, st: Settings, suite: Suite, jobs: list[
                     "package_version": PACKAGE_VERSION, "run_settings": run_settings, "origin_meshes": origin})
     run_id = store.begin_run(PACKAGE_VERSION, run_settings)
     by_key = {j.key: j for j in jobs}
-    status = store.statuses(by_key)
-    totals: Counter = Counter(_group(j) for j in jobs)
-    done: Counter = Counter()
-    failed: Counter = Counter()
-    todo: list[JobSpec] = []
-    for j in jobs:
-        if status[j.key] in FINISHED and not (j.kind == "attack" and _attack_mesh(store, cfg.store, j.key) is None
-                                              and status[j.key] == "done"):
-            done[_group(j)] += 1
-        else:
-            todo.append(j)
-    waiting: dict[str, list[JobSpec]] = {}  # attack key -> jobs waiting on it
-    ready_attacks: deque[JobSpec] = deque()
-    ready_scenes: dict[str, deque[JobSpec]] = {}
-    todo_keys = {j.key for j in todo}
-    mesh_of: dict[str, str] = {}
-
-    def release(j: JobSpec) -> None:
-        if j.kind == "attack":
-            ready_attacks.append(j)
-        else:
-            ready_scenes.setdefault(j.scene or f"classify:{j.key}", deque()).append(j)
-
-    def commit(j: JobSpec, out: dict[str, Any], mesh_sha: str | None) -> None:
-        rec = build_record(j, out, mesh_sha)
-        store.finish(j.key, j.kind, rec)
-        done[_group(j)] += 1
-        if rec["status"] == "failed":
-            failed[_group(j)] += 1
-
-    reporter = _Reporter(cfg.progress, totals, done, failed, cfg.plain_interval_s)
-    pending_fail: list[tuple[JobSpec, str]] = []
-    for j in todo:
-        if j.depends_on is None:
-            release(j)
-        elif j.depends_on in todo_keys:
-            waiting.setdefault(j.depends_on, []).append(j)
-        else:
-            rec = store.record(j.depends_on)
-            if rec is not None and rec["status"] == "done" and rec.get("mesh_sha256"):
-                mesh_of[j.depends_on] = rec["mesh_sha256"]
-                release(j)
-            else:
-                pending_fail.append((j, (rec or {}).get("reason") or "no result"))
+    tally = _Tally(store, jobs)
+    q = _Queues()
+    pending_fail = _resume(cfg, store, jobs, by_key, tally, q)
+    reporter = _Reporter(cfg.progress, tally.totals, tally.done, tally.failed, cfg.plain_interval_s)
     for j, reason in pending_fail:
-        commit(j, {"status": "failed", "reason": f"its attack failed: {reason}"}, None)
-
-    executor = _executor(cfg) if ready_attacks or any(ready_scenes.values()) else None
-    running: dict[str, JobSpec] = {}
+        tally.commit(j, {"status": "failed", "reason": f"its attack failed: {reason}"}, None)
+    executor = _executor(cfg) if q.ready() else None
     outcome = "finished"
     try:
-        while executor is not None and (ready_attacks or any(ready_scenes.values()) or running):
-            for slot, last_scene in executor.idle():
-                picked = _pick(last_scene, ready_attacks, ready_scenes, list(running.values()), executor.slots)
-                if picked is None:
-                    break
-                j = picked
-                meshes = {"origin": origin[j.spec["object"]["name"]]}
-                meshes["variant"] = meshes["origin"] if j.depends_on is None else mesh_of[j.depends_on]
-                payload = {"kind": j.kind, "spec": j.spec, "label": j.label, "meshes": meshes, "scene": j.scene}
-                store.mark_running(j.key)
-                executor.start(slot, j.key, payload)
-                running[j.key] = j
+        while executor is not None and (q.ready() or q.running):
+            _start_ready(executor, q, origin, store)
             reporter.update()
             for key, out in executor.wait(0.5):
-                j = running.pop(key)
-                mesh_sha = None
-                if j.kind == "attack" and out["status"] == "done":
-                    mesh_sha = write_mesh(cfg.store, out.pop("mesh_obj").encode())
-                    mesh_of[j.key] = mesh_sha
-                elif j.kind != "attack":
-                    mesh_sha = (origin[j.spec["object"]["name"]] if j.depends_on is None
-                                else mesh_of.get(j.depends_on))
-                out.pop("mesh_obj", None)
-                commit(j, out, mesh_sha)
-                if j.kind == "attack":
-                    for w in waiting.pop(j.key, []):
-                        if mesh_sha is not None:
-                            release(w)
-                        else:
-                            commit(w, {"status": "failed", "reason": f"its attack failed: {out.get('reason')}"},
-                                   None)
+                _finished(cfg, q, origin, tally, key, out)
             reporter.update()
     except KeyboardInterrupt:
         outcome = "interrupted"
@@ -294,7 +264,70 @@ def _run(cfg: RunConfig, sel: Selection, st: Settings, suite: Suite, jobs: list[
     store.end_run(run_id)
     counts = Counter(s for k, s in store.statuses(by_key).items())
     return {"outcome": outcome, "store": str(cfg.store), "jobs": len(jobs), "by_status": dict(counts),
-            "failed": sum(failed.values()), "wall_seconds": time.monotonic() - t_start}
+            "failed": sum(tally.failed.values()), "wall_seconds": time.monotonic() - t_start}
+
+
+def _resume(cfg: RunConfig, store: Store, jobs: list[JobSpec], by_key: dict[str, JobSpec], tally: _Tally,
+            q: _Queues) -> list[tuple[JobSpec, str]]:
+    """Count what the store has finished, queue the rest (ready now, or waiting on an attack of this run); the
+    jobs whose attack failed in an earlier run, with its reason, to be failed at once."""
+    status = store.statuses(by_key)
+    todo: list[JobSpec] = []
+    for j in jobs:
+        if status[j.key] in FINISHED and not (j.kind == "attack" and _attack_mesh(store, cfg.store, j.key) is None
+                                              and status[j.key] == "done"):
+            tally.done[_group(j)] += 1
+        else:
+            todo.append(j)
+    todo_keys = {j.key for j in todo}
+    pending_fail: list[tuple[JobSpec, str]] = []
+    for j in todo:
+        if j.depends_on is None:
+            q.release(j)
+        elif j.depends_on in todo_keys:
+            q.waiting.setdefault(j.depends_on, []).append(j)
+        else:
+            rec = store.record(j.depends_on)
+            if rec is not None and rec["status"] == "done" and rec.get("mesh_sha256"):
+                q.mesh_of[j.depends_on] = rec["mesh_sha256"]
+                q.release(j)
+            else:
+                pending_fail.append((j, (rec or {}).get("reason") or "no result"))
+    return pending_fail
+
+
+def _start_ready(executor: Any, q: _Queues, origin: dict[str, str], store: Store) -> None:
+    """Give every idle worker a ready job (of its last scene when there is one)."""
+    for slot, last_scene in executor.idle():
+        j = _pick(last_scene, q.attacks, q.scenes, list(q.running.values()), executor.slots)
+        if j is None:
+            break
+        meshes = {"origin": origin[j.spec["object"]["name"]]}
+        meshes["variant"] = meshes["origin"] if j.depends_on is None else q.mesh_of[j.depends_on]
+        payload = {"kind": j.kind, "spec": j.spec, "label": j.label, "meshes": meshes, "scene": j.scene}
+        store.mark_running(j.key)
+        executor.start(slot, j.key, payload)
+        q.running[j.key] = j
+
+
+def _finished(cfg: RunConfig, q: _Queues, origin: dict[str, str], tally: _Tally, key: str,
+              out: dict[str, Any]) -> None:
+    """Commit a finished job; a finished attack releases the jobs waiting on its mesh, or fails them."""
+    j = q.running.pop(key)
+    mesh_sha = None
+    if j.kind == "attack" and out["status"] == "done":
+        mesh_sha = write_mesh(cfg.store, out.pop("mesh_obj").encode())
+        q.mesh_of[j.key] = mesh_sha
+    elif j.kind != "attack":
+        mesh_sha = origin[j.spec["object"]["name"]] if j.depends_on is None else q.mesh_of.get(j.depends_on)
+    out.pop("mesh_obj", None)
+    tally.commit(j, out, mesh_sha)
+    if j.kind == "attack":
+        for w in q.waiting.pop(j.key, []):
+            if mesh_sha is not None:
+                q.release(w)
+            else:
+                tally.commit(w, {"status": "failed", "reason": f"its attack failed: {out.get('reason')}"}, None)
 
 
 def _attack_mesh(store: Store, path: Path, key: str) -> str | None:

@@ -113,6 +113,23 @@ def _axis_frame(axis: np.ndarray) -> np.ndarray:
     return T
 
 
+def _merged_tree(urdf, base_link: str, by_child: dict) -> tuple[list[str], dict[str, _UrdfLink]]:
+    """The URDF's links breadth first from the base, and where each sits: a fixed joint merges the child into its
+    parent's body (PhysX tendons cannot span a fixed joint)."""
+    order = [base_link]
+    for name in order:
+        order.extend(j.child for j in urdf.joint_map.values() if j.parent == name)
+    where: dict[str, _UrdfLink] = {}
+    for name in order:
+        j = by_child.get(name)
+        if j is not None and j.type == "fixed":
+            up = where[j.parent]
+            where[name] = _UrdfLink(up.body, up.in_body @ np.asarray(j.origin, dtype=float))
+        else:
+            where[name] = _UrdfLink(name, np.eye(4))
+    return order, where
+
+
 class SapienRobotiqBackend(RobotiqHand, SapienBackend):
     """Grasp trials in SAPIEN with the articulated Robotiq 2F-85 or 3-Finger instead of the parametric fingertips."""
 
@@ -195,11 +212,35 @@ class SapienRobotiqBackend(RobotiqHand, SapienBackend):
 
     def _build_hand(self) -> None:
         """Slides as the parametric hand's, the URDF tree (fixed joints merged), then the model's actuation."""
-        s, g = self.settings, self._gripper
         p = self.placement
         assert p is not None
         model = p.model
         urdf = _urdf(model.urdf)
+        root, slides = self._slide_links()
+        by_child = {j.child: j for j in urdf.joint_map.values()}
+        order, where = _merged_tree(urdf, model.base_link, by_child)
+        bodies = [n for n in order if where[n].body == n]
+        self._urdf_where = where
+        self._shape_owner: dict[int, str] = {}
+        self._shape_refs: list[Any] = []  # keeps the Python wrappers alive: contacts then return the same objects
+        comps: dict[str, Any] = {}
+        for b in bodies:
+            j = by_child.get(b)
+            parent = slides[-1] if j is None else comps[where[j.parent].body]
+            comps[b] = self._body_link(parent, b, order, where, urdf, model)
+        links = [root, *slides, *[comps[b] for b in bodies]]
+        self._set_joints(root, slides, comps, bodies, by_child, where, model, p)
+        art = self._add_articulation(links, root, slides)
+        if model.key == "robotiq_2f85":
+            self._couple_2f85(urdf, model, comps, art)
+            self._close_four_bars(urdf, model, comps)
+        else:
+            self._hold_preshape(urdf, comps, p)
+        self._keep_hand(art, links, slides, comps, where, urdf, model, p)
+
+    def _slide_links(self) -> tuple[Any, list[Any]]:
+        """The root and the three slide links (x, y, z), as the parametric hand's."""
+        g = self._gripper
         root = physx.PhysxArticulationLinkComponent(None)
         root.set_mass(g.hand_mass_kg)
         root.set_inertia([1e-3] * 3)
@@ -211,70 +252,57 @@ class SapienRobotiqBackend(RobotiqHand, SapienBackend):
             link.set_inertia([1e-3] * 3)
             slides.append(link)
             parent = link
+        return root, slides
 
-        # URDF links -> PhysX bodies (a fixed joint merges the child into its parent's body)
-        by_child = {j.child: j for j in urdf.joint_map.values()}
-        order = [model.base_link]
-        for name in order:
-            order.extend(j.child for j in urdf.joint_map.values() if j.parent == name)
-        where: dict[str, _UrdfLink] = {}
-        for name in order:
-            j = by_child.get(name)
-            if j is not None and j.type == "fixed":
-                up = where[j.parent]
-                where[name] = _UrdfLink(up.body, up.in_body @ np.asarray(j.origin, dtype=float))
-            else:
-                where[name] = _UrdfLink(name, np.eye(4))
-        bodies = [n for n in order if where[n].body == n]
+    def _body_link(self, parent: Any, b: str, order: list[str], where: dict[str, _UrdfLink], urdf, model) -> Any:
+        """One PhysX link for the merged body `b`: every merged URDF link's collision shapes and combined inertia."""
+        s = self.settings
         material = self._material
-        comps: dict[str, Any] = {}
-        self._urdf_where = where
-        self._shape_owner: dict[int, str] = {}
-        self._shape_refs: list[Any] = []  # keeps the Python wrappers alive: contacts then return the same objects
         twist = self._cm.gamma / self._cm.mu if s.torsion == "min_patch_radius" else 0.0
-        for b in bodies:
-            j = by_child.get(b)
-            link = physx.PhysxArticulationLinkComponent(slides[-1] if j is None else comps[where[j.parent].body])
-            parts = []
-            for name in order:
-                if where[name].body != b:
-                    continue
-                T = where[name].in_body
-                for c in urdf.link_map[name].collisions:
-                    origin = np.asarray(c.origin if c.origin is not None else np.eye(4), dtype=float)
-                    geo = c.geometry
-                    if geo.box is not None:
-                        shape = physx.PhysxCollisionShapeBox((np.asarray(geo.box.size) / 2).tolist(), material)
-                    elif geo.mesh is not None:
-                        verts = np.ascontiguousarray(self._collision_hull(model, c).vertices, dtype=np.float32)
-                        shape = physx.PhysxCollisionShapeConvexMesh(verts, [1.0, 1.0, 1.0], material)
-                    else:  # pragma: no cover - the Robotiq models have boxes and meshes only
-                        raise UserError(f"{model.urdf}: link {name} has a collision shape SAPIEN's hand cannot build")
-                    shape.set_local_pose(_pose(T @ origin))
-                    self._shape_setup(shape, _FINGER_GROUP, _OBJECT_GROUP)
-                    # as the parametric pads: twisting friction gamma*f_n on single-anchor patches (docs/ENGINES.md)
-                    shape.set_patch_radius(0.0)
-                    shape.set_min_patch_radius(twist)
-                    link.attach(shape)
-                    self._shape_owner[id(shape)] = name
-                    self._shape_refs.append(shape)
-                inertial = self._link_inertial(urdf, name, model)
-                if inertial is not None:
-                    mass, com, tensor = inertial
-                    parts.append((mass, T[:3, :3] @ com + T[:3, 3], T[:3, :3] @ tensor @ T[:3, :3].T))
-            total = sum(m for m, _, _ in parts)
-            centre = sum(m * c for m, c, _ in parts) / total
-            inertia = sum(part + m * (float(d @ d) * np.eye(3) - np.outer(d, d))
-                          for m, c, part in parts for d in [c - centre])
-            evals, evecs = np.linalg.eigh(inertia)
-            if np.linalg.det(evecs) < 0:
-                evecs[:, 0] = -evecs[:, 0]
-            link.set_mass(total)
-            link.set_cmass_local_pose(sapien.Pose(centre.tolist(), _wxyz(evecs)))
-            link.set_inertia(np.maximum(evals, 1e-9).tolist())
-            comps[b] = link
+        link = physx.PhysxArticulationLinkComponent(parent)
+        parts = []
+        for name in order:
+            if where[name].body != b:
+                continue
+            T = where[name].in_body
+            for c in urdf.link_map[name].collisions:
+                origin = np.asarray(c.origin if c.origin is not None else np.eye(4), dtype=float)
+                geo = c.geometry
+                if geo.box is not None:
+                    shape = physx.PhysxCollisionShapeBox((np.asarray(geo.box.size) / 2).tolist(), material)
+                elif geo.mesh is not None:
+                    verts = np.ascontiguousarray(self._collision_hull(model, c).vertices, dtype=np.float32)
+                    shape = physx.PhysxCollisionShapeConvexMesh(verts, [1.0, 1.0, 1.0], material)
+                else:  # pragma: no cover - the Robotiq models have boxes and meshes only
+                    raise UserError(f"{model.urdf}: link {name} has a collision shape SAPIEN's hand cannot build")
+                shape.set_local_pose(_pose(T @ origin))
+                self._shape_setup(shape, _FINGER_GROUP, _OBJECT_GROUP)
+                # as the parametric pads: twisting friction gamma*f_n on single-anchor patches (docs/ENGINES.md)
+                shape.set_patch_radius(0.0)
+                shape.set_min_patch_radius(twist)
+                link.attach(shape)
+                self._shape_owner[id(shape)] = name
+                self._shape_refs.append(shape)
+            inertial = self._link_inertial(urdf, name, model)
+            if inertial is not None:
+                mass, com, tensor = inertial
+                parts.append((mass, T[:3, :3] @ com + T[:3, 3], T[:3, :3] @ tensor @ T[:3, :3].T))
+        total = sum(m for m, _, _ in parts)
+        centre = sum(m * c for m, c, _ in parts) / total
+        inertia = sum(part + m * (float(d @ d) * np.eye(3) - np.outer(d, d))
+                      for m, c, part in parts for d in [c - centre])
+        evals, evecs = np.linalg.eigh(inertia)
+        if np.linalg.det(evecs) < 0:
+            evecs[:, 0] = -evecs[:, 0]
+        link.set_mass(total)
+        link.set_cmass_local_pose(sapien.Pose(centre.tolist(), _wxyz(evecs)))
+        link.set_inertia(np.maximum(evals, 1e-9).tolist())
+        return link
 
-        links = [root, *slides, *[comps[b] for b in bodies]]
+    def _set_joints(self, root: Any, slides: list[Any], comps: dict[str, Any], bodies: list[str], by_child: dict,
+                    where: dict[str, _UrdfLink], model, p: HandPlacement) -> None:
+        """The slides prismatic, the base fixed at the placement's pose, every other body on its revolute joint."""
+        s = self.settings
         root.joint.type = "fixed"
         for k, (link, rot) in enumerate(zip(slides, _SLIDE_ROTATIONS)):
             q = _wxyz(rot)
@@ -302,19 +330,20 @@ class SapienRobotiqBackend(RobotiqHand, SapienBackend):
                 link.joint.limit = [[float(j.limit.lower), float(j.limit.upper)]]
             link.joint.set_armature([s.armature_kg_m2])
             link.joint.set_name(j.name)
-        art = self._add_articulation(links, root, slides)
 
-        if model.key == "robotiq_2f85":
-            self._couple_2f85(urdf, model, comps, art)
-            self._close_four_bars(urdf, model, comps)
-        else:
-            for jn, v in p.joints_start.items():  # 3-Finger: everything but joint_1 held where the placement put it
-                if jn not in self._drivers:
-                    joint = comps[urdf.joint_map[jn].child].joint
-                    joint.set_drive_properties(s.hold_stiffness_n_m_rad, s.hold_damping_n_m_s_rad, 1e9, "force")
-                    joint.set_drive_target(float(v))
-                    joint.set_drive_velocity_target(0.0)
+    def _hold_preshape(self, urdf, comps: dict[str, Any], p: HandPlacement) -> None:
+        """3-Finger: every joint but the drivers held where the placement put it."""
+        s = self.settings
+        for jn, v in p.joints_start.items():
+            if jn not in self._drivers:
+                joint = comps[urdf.joint_map[jn].child].joint
+                joint.set_drive_properties(s.hold_stiffness_n_m_rad, s.hold_damping_n_m_s_rad, 1e9, "force")
+                joint.set_drive_target(float(v))
+                joint.set_drive_velocity_target(0.0)
 
+    def _keep_hand(self, art: Any, links: list[Any], slides: list[Any], comps: dict[str, Any],
+                   where: dict[str, _UrdfLink], urdf, model, p: HandPlacement) -> None:
+        """What the trial reads later: the articulation, its dofs and joints, pads, palm, and the start pose."""
         self._art, self._links, self._slides = art, links, slides
         self._fingers = [comps[where[pad].body] for pad in model.pad_links]  # the links carrying the pads
         self._slide_joints = [link.joint for link in slides]
