@@ -18,9 +18,7 @@ import json
 import sys
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +26,7 @@ import numpy as np
 from advgrasp_xsim import __version__, catalog, jsonout
 from advgrasp_xsim.backends.registry import get_backend, is_installed
 from advgrasp_xsim.errors import UserError
+from advgrasp_xsim.executor import run_tasks
 from advgrasp_xsim.metrics.evaluate import evaluate_grasp
 from advgrasp_xsim.models import ContactModel, Grasp, ObjectSpec
 from advgrasp_xsim.objects import RigidObject, load_object
@@ -224,14 +223,8 @@ def build_suite(refs: list[ObjectRef], objects_dir: Path | None, seed: int, sett
         if on_done is not None:
             on_done(name, o, wall)
 
-    if workers <= 1 or len(refs) == 1:
-        for r in refs:
-            finish(r.name, *_build_in_worker(r, objects_dir, seed, sj))
-    else:
-        with ProcessPoolExecutor(max_workers=min(workers, len(refs)), mp_context=get_context("spawn")) as pool:
-            futs = {pool.submit(_build_in_worker, r, objects_dir, seed, sj): r for r in refs}
-            for f in as_completed(futs):
-                finish(futs[f].name, *f.result())
+    run_tasks(_build_in_worker, [(r, objects_dir, seed, sj) for r in refs], workers,
+              on_done=lambda i, out: finish(refs[i].name, *out))
     objects = [done[r.name] for r in refs]
     empty = [o for o in objects if not o.grasps]
     if empty:
