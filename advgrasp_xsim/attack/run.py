@@ -263,6 +263,17 @@ def run_attack(
         if bar is not None:
             bar.stop()
 
+    result, adv = _result(obj, grasp, params, cm, g, evaluator, first, xt, faces, base_pairs, cycles, t_start)
+    result.notes.extend(attack_notes(result))
+    return result, adv
+
+
+def _result(obj: RigidObject, grasp: Grasp, params: AttackParams, cm: ContactModel, g: np.ndarray,
+            evaluator: ShapeEvaluator, first: Evaluation, xt: np.ndarray, faces: np.ndarray,
+            base_pairs: set[tuple[int, int]], cycles: list[CycleStats], t_start: float
+            ) -> tuple[AttackResult, trimesh.Trimesh]:
+    """The attack's record and the adversarial mesh, from the final shape `xt` and the cycles' records."""
+    x0 = np.asarray(obj.mesh.vertices, dtype=float)
     final = evaluator.evaluate(xt, full=True)
     assert not isinstance(final, str)
     assert first.lc is not None and final.lc is not None and first.gs is not None and final.gs is not None
@@ -289,7 +300,6 @@ def run_attack(
         com_before=first.com.tolist(), com_after=final.com.tolist(),
         contacts_before=first.contacts.points.tolist(), contacts_after=final.contacts.points.tolist(),
         mass=obj.mass, gravity=g.tolist(), contact_model=cm, params=params, cycles=cycles)
-    result.notes.extend(attack_notes(result))
     return result, adv
 
 
