@@ -87,7 +87,12 @@ def test_uninterrupted_run_records_every_job(tiny):
         if m.metric == "mingf":
             assert m.value is not None and 5.0 < m.value < 20.0 and m.analytic is not None
         else:
-            assert m.held is True and m.protocol_status == "held" and m.trials == 1
+            assert m.held is not None and m.protocol_status in ("held", "slipped") and m.trials == 1
+            origin_mingf = next(o.value for o in d.measurements if o.metric == "mingf" and o.variant == "origin"
+                                and o.grasp == m.grasp)
+            assert m.hold_force == "origin:1.25" and m.grip_force_n == pytest.approx(1.25 * origin_mingf)
+            if m.variant == "origin":  # 1.25 x its own MinGF lifts the original
+                assert m.held is True and m.protocol_status == "held"
     # a resumed run of a finished store runs nothing and changes nothing
     before = _rows(store)
     r = _run(suite, store)
@@ -148,7 +153,9 @@ def test_crashed_raising_and_hung_jobs_are_failed_with_their_reason_and_rerun_la
                        "measure box dexnet#1 origin pybullet hold:segv",
                        "measure can dexnet#1 origin pybullet mingf:exit",
                        "measure can dexnet#1 origin pybullet hold:hang"])
-    _run(suite, store, "--methods", "origin", "--timeout", "12", env=_env(ADVGRASP_BENCH_FAULT=faults))
+    # an absolute grip: every hold runs whatever its original's MinGF did
+    _run(suite, store, "--methods", "origin", "--timeout", "12", "--hold-force", "50",
+         env=_env(ADVGRASP_BENCH_FAULT=faults))
     d = load_benchmark_data(store)
     by = {(m.grasp.object, m.metric): m for m in d.measurements}
     assert by[("box", "mingf")].status == "failed" and "RuntimeError: injected fault" in by[("box", "mingf")].reason
@@ -162,10 +169,30 @@ def test_crashed_raising_and_hung_jobs_are_failed_with_their_reason_and_rerun_la
     assert data["groups"]["measure|pybullet|origin"] == {"failed": 4}
     assert {f["reason"] for f in data["failures"]} >= {by[("box", "hold")].reason}
     # without the faults, a resumed run re-runs exactly the failed jobs and matches the clean run
-    _run(suite, store, "--methods", "origin")
+    _run(suite, store, "--methods", "origin", "--hold-force", "50")
     again = {k: v for k, v in _rows(store).items()}
     clean = {k: v for k, v in _rows(base).items() if k in again}
-    assert len(again) == 6 and again == clean
+    assert len(again) == 6 and len(clean) == 4 and {k: v for k, v in again.items() if k in clean} == clean
+    assert [m.held for m in load_benchmark_data(store).measurements if m.metric == "hold"] == [True, True]
+
+
+def test_an_origin_rule_hold_waits_on_its_originals_mingf_and_records_why_it_has_none(tiny, tmp_path):
+    suite, base = tiny
+    store = tmp_path / "ref.sqlite"
+    _run(suite, store, "--methods", "origin", "--metrics", "hold",
+         env=_env(ADVGRASP_BENCH_FAULT="measure box dexnet#1 origin pybullet mingf:raise"))
+    d = load_benchmark_data(store)
+    by = {(m.grasp.object, m.metric): m for m in d.measurements}
+    assert set(by) == {(o, k) for o in ("box", "can") for k in ("mingf", "hold")}  # the MinGF it needs was planned
+    assert by[("box", "hold")].status == "failed" and by[("box", "hold")].held is None
+    assert by[("box", "hold")].reason.startswith("its original's MinGF failed: RuntimeError: injected fault")
+    can = by[("can", "hold")]
+    assert can.status == "done" and can.grip_force_n == pytest.approx(1.25 * by[("can", "mingf")].value)
+    # without the fault the resumed run measures the MinGF, then the hold that waited on it
+    _run(suite, store, "--methods", "origin", "--metrics", "hold")
+    box = {m.metric: m for m in load_benchmark_data(store).measurements if m.grasp.object == "box"}
+    assert box["mingf"].status == "done" and box["hold"].status == "done"
+    assert box["hold"].grip_force_n == pytest.approx(1.25 * box["mingf"].value)
 
 
 def test_changing_one_setting_reruns_only_the_affected_jobs(tiny, tmp_path):
@@ -204,6 +231,7 @@ def test_export_round_trips(tiny, tmp_path):
         assert float(r["mu"]) == m.contact_model["mu"] and json.loads(r["contact_model"]) == m.contact_model
         assert (float(r["value"]) if r["value"] else None) == m.value
         assert json.loads(r["result"]) == m.result and r["held"] == ("" if m.held is None else str(m.held))
+        assert r["hold_force"] == ("origin:1.25" if m.metric == "hold" else "")
     try:
         import pyarrow.parquet as pq
     except ImportError:

@@ -12,7 +12,7 @@ import pytest
 
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.runner import run as run_mod
-from advgrasp_xsim.runner.jobs import Selection, Settings, plan
+from advgrasp_xsim.runner.jobs import Selection, Settings, hold_grip, parse_hold_force, plan
 from advgrasp_xsim.runner.store import SCHEMA_VERSION, Store, load_benchmark_data, mesh_path, write_mesh
 from advgrasp_xsim.suite.model import load_suite
 from runner_suite import write_suite
@@ -54,6 +54,47 @@ def test_keys_are_stable_and_change_only_with_the_settings_they_depend_on(suite_
     att = plan(suite, SEL, replace(st, attack={"cycles": 2}))
     assert origin <= _keys(att) and not (_keys(att, "attack") & _keys(base, "attack"))
     assert all(j.depends_on in _keys(att, "attack") for j in att if j.kind == "measure" and j.spec["variant"] != "origin")
+
+
+def test_an_origin_rule_hold_reads_its_originals_mingf_in_the_same_engine(suite_file):
+    suite = load_suite(suite_file)
+    jobs = plan(suite, SEL, Settings())
+    by_key = {j.key: j for j in jobs}
+    holds = [j for j in jobs if j.spec.get("metric") == "hold"]
+    assert len(holds) == 8
+    for h in holds:
+        ref = by_key[h.reference]
+        assert (ref.spec["metric"], ref.spec["variant"], ref.spec["engine"]) == ("mingf", "origin", h.engine)
+        assert ref.spec["grasp"] == h.spec["grasp"] and ref.spec["object"] == h.spec["object"]
+        assert h.spec["options"]["hold_force"] == "origin:1.25" and h.spec["options"]["reference_key"] == ref.key
+    # the rule is in the key of the holds only
+    other = plan(suite, SEL, Settings(hold_force="origin:1.5"))
+    assert _keys(other) - _keys(jobs) and {by_key[k].spec["metric"] for k in _keys(jobs) - _keys(other)} == {"hold"}
+    fixed = [j for j in plan(suite, SEL, Settings(hold_force="50")) if j.spec.get("metric") == "hold"]
+    assert all(j.reference is None and j.spec["options"]["grip_force_n"] == 50.0 for j in fixed)
+    # an adversarial-only, hold-only selection still plans the original's MinGF it needs, once per engine
+    only = plan(suite, replace(SEL, methods=["alc"], metrics=["hold"]), Settings())
+    refs = [j for j in only if j.spec.get("metric") == "mingf"]
+    assert {(j.spec["variant"], j.spec["engine"], j.spec["object"]["name"]) for j in refs} == {
+        ("origin", e, o) for e in SEL.engines for o in SEL.objects} and len(refs) == 4
+    assert {j.reference for j in only if j.spec.get("metric") == "hold"} == _keys(refs)
+
+
+def test_hold_force_rules_parse_and_a_missing_original_grip_is_no_result():
+    assert parse_hold_force("origin:1.25").factor == 1.25 and parse_hold_force(" 50 ").newton == 50.0
+    assert parse_hold_force("origin:2").text == "origin:2" and parse_hold_force("50").text == "50"
+    for bad in ("origin:0", "orign:1.25", "fifty", "-3", "origin:", "1e9"):
+        with pytest.raises(ValueError, match="--hold-force"):
+            parse_hold_force(bad)
+    ok = {"status": "done", "bound": "=", "bound_value": 8.0}
+    assert hold_grip(1.25, ok) == (10.0, "done", None)
+    assert hold_grip(1.25, {"status": "done", "bound": "<=", "bound_value": 0.2})[0] == pytest.approx(0.25)
+    force, status, reason = hold_grip(1.25, {"status": "done", "bound": ">", "bound_value": 50.0})
+    assert force is None and status == "invalid" and "> 50 N" in reason
+    assert hold_grip(1.25, {"status": "invalid", "reason": "ejected"})[1:] == (
+        "invalid", "its original's MinGF is invalid: ejected")
+    assert hold_grip(1.25, {"status": "failed", "reason": "boom"})[1:] == ("failed", "its original's MinGF failed: boom")
+    assert hold_grip(1.25, None)[:2] == (None, "failed")
 
 
 def test_mesh_store_is_content_addressed(tmp_path):

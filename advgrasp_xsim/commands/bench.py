@@ -19,7 +19,7 @@ from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.objects import objects_dir as default_objects_dir
 from advgrasp_xsim.outputs import atomic_file
 from advgrasp_xsim.protocols.sweep import MODES
-from advgrasp_xsim.runner.jobs import METRIC_KINDS, Selection, Settings
+from advgrasp_xsim.runner.jobs import HOLD_FORCE_DEFAULT, METRIC_KINDS, Selection, Settings, parse_hold_force
 from advgrasp_xsim.runner.records import VARIANTS
 from advgrasp_xsim.runner.run import QUICK_OBJECTS, QUICK_RANKS, RunConfig, run_bench
 from advgrasp_xsim.runner.store import load_benchmark_data, open_readonly
@@ -72,6 +72,17 @@ def _ranks(text: str) -> str:
 _ranks.__name__ = "RANKS"
 
 
+def _hold_force(text: str) -> str:
+    """--hold-force, checked at parse time: origin:FACTOR or a force in N."""
+    try:
+        return parse_hold_force(str(text)).text
+    except ValueError as err:
+        raise UserError(str(err)) from None
+
+
+_hold_force.__name__ = "RULE"
+
+
 def _run_store(text: str) -> Path:
     """bench run --store: a file that can be created, or an existing store to resume (not any other file)."""
     return options.check_store_file(str(text), "--store", must_exist=False)
@@ -100,8 +111,11 @@ def run(
     engines: str | None = typer.Option(None, "--engines", parser=_engines,
                                        help="comma-separated engines (default: pybullet, mujoco, sapien)"),
     metrics: str = options.names_option(",".join(METRIC_KINDS), "--metrics", choices=METRIC_KINDS, noun="metric",
-                                        help="mingf, maxlm, maxed and hold (hold: one trial at 50 N with 1 kg, bad "
-                                             "beyond 0.03 m or 10 degrees)"),
+                                        help="mingf, maxlm, maxed and hold (hold: one trial with 1 kg at the "
+                                             "--hold-force grip, bad beyond 0.03 m or 10 degrees)"),
+    hold_force: str = typer.Option(HOLD_FORCE_DEFAULT, "--hold-force", parser=_hold_force,
+                                   help="hold grip: origin:F (F x the original's MinGF in the same engine) or a "
+                                        "force in N"),
     mode: str = options.choice_option("fast", "--mode", choices=MODES, noun="mode", help="fast or paper"),
     fingertip: str = options.choice_option("pad", "--fingertip", choices=FINGERTIPS, noun="fingertip",
                                            help="pad or point"),
@@ -161,8 +175,7 @@ def run(
                     ranks=rank_list, methods=options.check_names(methods, "--methods", VARIANTS), engines=engine_list,
                     metrics=options.check_names(metrics, "--metrics", METRIC_KINDS))
     st = Settings(mu=cm.mu, gamma=cm.gamma, seed=seed, mode=mode, fingertip=fingertip, gripper_model=gripper_model,
-                  attack=attack,
-                  n_directions=directions, classifier=classifier)
+                  attack=attack, n_directions=directions, classifier=classifier, hold_force=hold_force)
     cfg = RunConfig(suite_file=suite, store=store, objects_dir=_objects_root(objects_dir), executor=executor,
                     workers=workers, timeout_s=timeout or None, ray_address=ray_address, progress=progress)
     summary = run_bench(cfg, sel, st)
@@ -217,9 +230,10 @@ def status(store: Path = typer.Option(..., "--store", help="results store (an ex
 
 
 EXPORT_COLUMNS = ("key", "object", "family", "rank", "gripper", "variant", "attack_key", "mesh_sha256", "engine",
-                  "engine_version", "metric", "mode", "fingertip", "gripper_model", "mu", "gamma", "contact_model", "settings_hash",
-                  "seed", "status", "reason", "value", "bound", "bound_value", "protocol_status", "unit",
-                  "resolution", "analytic", "held", "trials", "wall_seconds", "package_version", "result")
+                  "engine_version", "metric", "mode", "fingertip", "gripper_model", "mu", "gamma", "contact_model",
+                  "settings_hash", "seed", "status", "reason", "value", "bound", "bound_value", "protocol_status",
+                  "unit", "resolution", "analytic", "held", "hold_force", "grip_force_n", "trials", "wall_seconds",
+                  "package_version", "result")
 
 
 def export_rows(store: Path) -> list[dict[str, Any]]:

@@ -10,7 +10,9 @@ What the key covers (see docs/BENCHMARK.md):
 - attack: method, seed, the full `AttackParams`, contact model, gravity;
 - measurement: variant and the key of the attack that made its mesh (so all the attack's inputs), engine
   and the engine package's installed version, metric, mode, fingertip, contact model, `MetricOptions`, the
-  trial configuration, and for `hold` its thresholds. The physics is deterministic, so a measurement's
+  trial configuration, and for `hold` its thresholds and its grip-force rule (`--hold-force`: an absolute
+  force, or `origin:F` with the key of the original's MinGF job it scales, so a re-measured original
+  re-runs the holds that used it). The physics is deterministic, so a measurement's
   `seed` is that of the attack that made its mesh (0 on the origin): changing --seed re-runs the attacks and
   the measurements of their meshes, not the origin's;
 - classifier: variant, attack key, classifier name, seed, threshold.
@@ -34,8 +36,13 @@ from advgrasp_xsim.protocols.measure import MetricOptions
 from advgrasp_xsim.suite.model import Suite, SuiteGrasp, SuiteObject
 
 KEY_VERSION = 1
-#: the `hold` verdict (issue 12): one trial at 50 N with 1 kg; bad beyond 0.03 m or 10 degrees in the hand
-HOLD_GRIP_N = 50.0
+#: the `hold` verdict: one trial with 1 kg at the grip of the force rule; bad beyond 0.03 m or 10 degrees in the
+#: hand. The default rule grips every variant with 1.25 x its original's MinGF (in the same engine and settings),
+#: the grip that lifts the original, as the method's physical experiment does; an absolute force stays available.
+HOLD_FORCE_DEFAULT = "origin:1.25"
+HOLD_GRIP_N = 50.0  # the old fixed grip, `--hold-force 50`
+HOLD_MAX_FACTOR = 10.0
+HOLD_MAX_N = 1000.0
 HOLD_MASS_KG = 1.0
 HOLD_DISTANCE_M = 0.03
 HOLD_ROTATION_DEG = 10.0
@@ -51,6 +58,57 @@ def canonical_json(data: Any) -> str:
 
 def sha256_text(text: str) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
+
+
+@dataclass(frozen=True)
+class HoldForce:
+    """A hold grip-force rule: `origin:F` (F x the original's MinGF) or an absolute force in N."""
+
+    factor: float | None = None  # origin:F
+    newton: float | None = None  # absolute
+
+    @property
+    def text(self) -> str:
+        return f"origin:{self.factor:g}" if self.factor is not None else f"{self.newton:g}"
+
+
+def parse_hold_force(text: str) -> HoldForce:
+    """`origin:1.25` or `50` -> the rule; anything else is a ValueError with a one-line message."""
+    t = str(text).strip()
+    head, colon, tail = t.partition(":")
+    try:
+        number = float(tail if colon else t)
+    except ValueError:
+        raise ValueError(f"--hold-force must be origin:FACTOR or a force in N, got {text!r}") from None
+    if colon and head != "origin":
+        raise ValueError(f"--hold-force must be origin:FACTOR or a force in N, got {text!r}")
+    limit = HOLD_MAX_FACTOR if colon else HOLD_MAX_N
+    if not 0.0 < number <= limit:
+        what = "factor" if colon else "force"
+        raise ValueError(f"--hold-force {what} must be in (0, {limit:g}], got {text!r}")
+    return HoldForce(factor=number) if colon else HoldForce(newton=number)
+
+
+def hold_grip(rule_factor: float, reference: dict[str, Any] | None) -> tuple[float | None, str, str | None]:
+    """The grip of an `origin:F` hold from its original's MinGF record: (force N, status, reason).
+
+    A MinGF value (or the `<=` floor bound, which lifted the original) gives F x it and status "done"; no
+    force that lifts the original (MinGF > start), an invalid or unreachable original gives no force and the
+    hold takes the original's status ("invalid" / "unreachable") with the reason; a failed or missing one "failed".
+    """
+    if reference is None:
+        return None, "failed", "its original's MinGF has no result"
+    status = reference.get("status")
+    why = reference.get("reason") or "no reason recorded"
+    if status == "done" and reference.get("bound") in ("=", "<=") and reference.get("bound_value"):
+        return rule_factor * float(reference["bound_value"]), "done", None
+    if status == "done":
+        bound = f"{reference.get('bound')} {reference.get('bound_value'):g} N" if reference.get(
+            "bound_value") is not None else "unknown"
+        return None, "invalid", f"its original's MinGF is {bound}: no grip lifted the original"
+    if status in ("invalid", "unreachable"):
+        return None, status, f"its original's MinGF is {status}: {why}"
+    return None, "failed", f"its original's MinGF failed: {why}"
 
 
 def engine_package_version(engine: str) -> str | None:
@@ -75,6 +133,7 @@ class Settings:
     n_directions: int = MetricOptions.n_directions
     gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
     classifier: str | None = None
+    hold_force: str = HOLD_FORCE_DEFAULT
 
     def contact_model(self) -> ContactModel:
         return ContactModel(mu=self.mu, gamma=self.gamma)
@@ -88,12 +147,14 @@ class Settings:
 
 @dataclass(frozen=True)
 class JobSpec:
-    """One job: its key, kind, the key it waits on (None: none) and its spec (the hashed inputs)."""
+    """One job: its key, kind, the key it waits on (None: none), its spec (the hashed inputs) and the job whose
+    result it reads (`reference`: an `origin:F` hold reads its original's MinGF)."""
 
     key: str
     kind: str
     spec: dict[str, Any]
     depends_on: str | None = None
+    reference: str | None = None
 
     @property
     def engine(self) -> str | None:
@@ -130,9 +191,11 @@ def settings_hash(spec: dict[str, Any]) -> str:
     return sha256_text(canonical_json(rest))[:16]
 
 
-def make_job(kind: str, spec: dict[str, Any], depends_on: str | None = None) -> JobSpec:
+def make_job(kind: str, spec: dict[str, Any], depends_on: str | None = None,
+             reference: str | None = None) -> JobSpec:
     full = {"key_version": KEY_VERSION, "kind": kind, **spec}
-    return JobSpec(key=sha256_text(canonical_json(full)), kind=kind, spec=full, depends_on=depends_on)
+    return JobSpec(key=sha256_text(canonical_json(full)), kind=kind, spec=full, depends_on=depends_on,
+                   reference=reference)
 
 
 def _object_spec(o: SuiteObject) -> dict[str, Any]:
@@ -169,12 +232,38 @@ def _calibration_sha(engine: str, gripper: str) -> str | None:
 
 
 def plan(suite: Suite, sel: Selection, st: Settings) -> list[JobSpec]:
-    """Every job of a run, attacks before the measurements that wait on them."""
+    """Every job of a run, attacks before the measurements that wait on them. An `origin:F` hold needs its
+    original's MinGF in the same engine: that job is planned too when the selection leaves it out."""
     cm = st.contact_model().model_dump(mode="json")
     opts = asdict(st.metric_options())
     trial_cfg = TrialConfig().model_dump(mode="json")
     versions = {e: engine_package_version(e) for e in sel.engines}
-    jobs: list[JobSpec] = []
+    rule = parse_hold_force(st.hold_force)
+    jobs: dict[str, JobSpec] = {}
+
+    def measure_job(base: dict[str, Any], gripper: str, engine: str, metric: str,
+                    reference: JobSpec | None = None) -> JobSpec:
+        variant = base["variant"]
+        options: dict[str, Any] = opts
+        if metric == "hold":
+            options = {"mass_kg": HOLD_MASS_KG, "distance_m": HOLD_DISTANCE_M, "rotation_deg": HOLD_ROTATION_DEG}
+            if reference is None:
+                options["grip_force_n"] = rule.newton
+            else:
+                options.update(hold_force=rule.text, factor=rule.factor, reference_key=reference.key)
+        spec = {**base, "engine": engine, "engine_version": versions[engine], "metric": metric,
+                "mode": st.mode if metric != "hold" else "single", "fingertip": st.fingertip,
+                "contact_model": cm, "trial_config": trial_cfg, "seed": st.seed if variant != "origin" else 0,
+                "options": options}
+        if st.gripper_model != "parametric":
+            spec["gripper_model"] = st.gripper_model
+            # the shipped pad-force calibration is an input: a re-measured curve reruns
+            spec["hand_calibration_sha256"] = _calibration_sha(engine, gripper)
+        return make_job("measure", spec, base["attack_key"], None if reference is None else reference.key)
+
+    def add(j: JobSpec) -> JobSpec:
+        return jobs.setdefault(j.key, j)
+
     for name in sel.objects:
         o = suite.object(name)
         ospec = _object_spec(o)
@@ -183,32 +272,24 @@ def plan(suite: Suite, sel: Selection, st: Settings) -> list[JobSpec]:
                 if sel.ranks is not None and g.rank not in sel.ranks:
                     continue
                 gspec = _grasp_spec(g)
+                gripper = g.grasp.gripper
+                origin_base = {"object": ospec, "grasp": gspec, "variant": "origin", "attack_key": None}
                 for variant in sel.methods:
                     attack_key = None
                     if variant != "origin":
                         params = st.attack_params(variant).model_dump(mode="json")
-                        a = make_job("attack", {"object": ospec, "grasp": gspec, "method": variant, "seed": st.seed,
-                                                "params": params, "contact_model": cm,
-                                                "gravity": list(st.gravity)})
-                        jobs.append(a)
-                        attack_key = a.key
+                        attack_key = add(make_job("attack", {"object": ospec, "grasp": gspec, "method": variant,
+                                                             "seed": st.seed, "params": params, "contact_model": cm,
+                                                             "gravity": list(st.gravity)})).key
                     base = {"object": ospec, "grasp": gspec, "variant": variant, "attack_key": attack_key}
                     for engine in sel.engines:
                         for metric in sel.metrics:
-                            spec = {**base, "engine": engine, "engine_version": versions[engine], "metric": metric,
-                                    "mode": st.mode if metric != "hold" else "single", "fingertip": st.fingertip,
-                                    "contact_model": cm, "trial_config": trial_cfg,
-                                    "seed": st.seed if variant != "origin" else 0,
-                                    "options": opts if metric != "hold" else
-                                    {"grip_force_n": HOLD_GRIP_N, "mass_kg": HOLD_MASS_KG,
-                                     "distance_m": HOLD_DISTANCE_M, "rotation_deg": HOLD_ROTATION_DEG}}
-                            if st.gripper_model != "parametric":
-                                spec["gripper_model"] = st.gripper_model
-                                # the shipped pad-force calibration is an input: a re-measured curve reruns
-                                spec["hand_calibration_sha256"] = _calibration_sha(engine, g.grasp.gripper)
-                            jobs.append(make_job("measure", spec, attack_key))
+                            ref = None
+                            if metric == "hold" and rule.factor is not None:
+                                ref = add(measure_job(origin_base, gripper, engine, "mingf"))
+                            add(measure_job(base, gripper, engine, metric, ref))
                     if st.classifier is not None and (st.classifier not in TWO_FINGER_CLASSIFIERS
-                                                      or g.grasp.gripper == "two_finger"):
-                        jobs.append(make_job("classify", {**base, "classifier": st.classifier, "seed": st.seed,
-                                                          "threshold": CLASSIFIER_THRESHOLD}, attack_key))
-    return jobs
+                                                      or gripper == "two_finger"):
+                        add(make_job("classify", {**base, "classifier": st.classifier, "seed": st.seed,
+                                                  "threshold": CLASSIFIER_THRESHOLD}, attack_key))
+    return list(jobs.values())

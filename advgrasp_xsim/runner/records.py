@@ -19,8 +19,8 @@ RECORDS_VERSION = 1
 Variant = Literal["origin", "alc", "ags", "advgrasp"]
 VARIANTS: tuple[str, ...] = ("origin", "alc", "ags", "advgrasp")
 ATTACK_METHODS: tuple[str, ...] = ("alc", "ags", "advgrasp")
-#: mingf / maxlm / maxed are the protocols; `hold` is the DNN-vs-physics verdict (50 N, 1 kg, bad beyond
-#: 0.03 m or 10 degrees).
+#: mingf / maxlm / maxed are the protocols; `hold` is the DNN-vs-physics verdict (1 kg at the grip of the
+#: `--hold-force` rule, by default 1.25 x the original's MinGF; bad beyond 0.03 m or 10 degrees).
 MeasureKind = Literal["mingf", "maxlm", "maxed", "hold"]
 JobStatus = Literal["pending", "running", "done", "failed", "invalid", "unreachable"]
 
@@ -94,6 +94,9 @@ class MeasurementRecord(BaseModel):
     resolution: float | None = Field(None, description="the protocol's grid step (0.2 N, 0.1 kg, 1 N)")
     analytic: float | None = Field(None, description="the analytic prediction of the same metric")
     held: bool | None = Field(None, description="hold kind only: physics' verdict")
+    hold_force: str | None = Field(None, description="hold kind only: the grip-force rule, 'origin:1.25' (1.25 x "
+                                                     "the original's MinGF) or an absolute force such as '50'")
+    grip_force_n: float | None = Field(None, description="hold kind only: the grip force the trial used, N")
     trials: int | None = None
     wall_seconds: float | None = None
     job_seconds: float | None = Field(None, description="the whole job's wall time in its worker (loading, "

@@ -4,7 +4,9 @@ Flow: load and verify the suite -> copy the origin meshes into the store -> plan
 insert the new ones, reset interrupted ones -> loop: give each idle worker a ready job (one of its last
 scene first, attacks next: they unlock measurements), commit each output in one transaction as it arrives.
 A measurement waits on its attack; when the attack failed, the measurement is recorded failed with the
-attack's reason (nothing asked for is silently dropped).
+attack's reason (nothing asked for is silently dropped). An `origin:F` hold also waits on its original's
+MinGF (`JobSpec.reference`) and is given F x that force; without a usable MinGF it is recorded with the reason
+and is no result (runner.jobs.hold_grip).
 """
 
 from __future__ import annotations
@@ -20,7 +22,8 @@ from typing import Any
 
 from advgrasp_xsim import __version__ as PACKAGE_VERSION
 from advgrasp_xsim.errors import UserError
-from advgrasp_xsim.runner.jobs import JobSpec, Selection, Settings, plan, settings_hash, sha256_text
+from advgrasp_xsim.runner.jobs import (JobSpec, Selection, Settings, hold_grip, plan, settings_hash,
+                                      sha256_text)
 from advgrasp_xsim.runner.store import FINISHED, RECORD_TYPES, Store, mesh_path, write_mesh
 from advgrasp_xsim.suite.model import Suite, load_suite, verify_meshes
 
@@ -98,6 +101,9 @@ def build_record(job: JobSpec, out: dict[str, Any], mesh_sha: str | None) -> dic
         rec.update(variant=s["variant"], attack_key=s["attack_key"], engine=s["engine"], metric=s["metric"],
                    mode=s["mode"], fingertip=s["fingertip"], contact_model=s["contact_model"], mesh_sha256=mesh_sha,
                    gripper_model=s.get("gripper_model", "parametric"))
+        if s["metric"] == "hold":
+            o = s["options"]
+            rec["hold_force"] = o.get("hold_force") or f"{o['grip_force_n']:g}"
         rec.setdefault("engine_version", s.get("engine_version"))
         rec.setdefault("wall_seconds", rec.get("job_seconds"))
     else:
@@ -210,11 +216,14 @@ def _run(cfg: RunConfig, sel: Selection, st: Settings, suite: Suite, jobs: list[
             done[_group(j)] += 1
         else:
             todo.append(j)
-    waiting: dict[str, list[JobSpec]] = {}  # attack key -> jobs waiting on it
+    waiting: dict[str, list[JobSpec]] = {}  # attack or reference key -> jobs waiting on it
+    blockers: dict[str, set[str]] = {}  # job key -> the keys it still waits on
+    grip: dict[str, float] = {}  # origin:F hold key -> its grip force, N
     ready_attacks: deque[JobSpec] = deque()
     ready_scenes: dict[str, deque[JobSpec]] = {}
     todo_keys = {j.key for j in todo}
     mesh_of: dict[str, str] = {}
+    settled: set[str] = set()
 
     def release(j: JobSpec) -> None:
         if j.kind == "attack":
@@ -223,28 +232,46 @@ def _run(cfg: RunConfig, sel: Selection, st: Settings, suite: Suite, jobs: list[
             ready_scenes.setdefault(j.scene or f"classify:{j.key}", deque()).append(j)
 
     def commit(j: JobSpec, out: dict[str, Any], mesh_sha: str | None) -> None:
+        settled.add(j.key)
         rec = build_record(j, out, mesh_sha)
         store.finish(j.key, j.kind, rec)
         done[_group(j)] += 1
         if rec["status"] == "failed":
             failed[_group(j)] += 1
 
-    reporter = _Reporter(cfg.progress, totals, done, failed, cfg.plain_interval_s)
-    pending_fail: list[tuple[JobSpec, str]] = []
-    for j in todo:
-        if j.depends_on is None:
-            release(j)
-        elif j.depends_on in todo_keys:
-            waiting.setdefault(j.depends_on, []).append(j)
+    def resolve(j: JobSpec, dep: str, rec: dict[str, Any] | None) -> None:
+        """`dep` (j's attack or reference) finished with `rec`: record j's failure, or release j when ready."""
+        if j.key in settled:
+            return
+        if dep == j.depends_on:
+            if rec is None or rec["status"] != "done" or not rec.get("mesh_sha256"):
+                why = (rec or {}).get("reason") or "no result"
+                commit(j, {"status": "failed", "reason": f"its attack failed: {why}"}, None)
+                return
+            mesh_of[dep] = rec["mesh_sha256"]
         else:
-            rec = store.record(j.depends_on)
-            if rec is not None and rec["status"] == "done" and rec.get("mesh_sha256"):
-                mesh_of[j.depends_on] = rec["mesh_sha256"]
-                release(j)
-            else:
-                pending_fail.append((j, (rec or {}).get("reason") or "no result"))
-    for j, reason in pending_fail:
-        commit(j, {"status": "failed", "reason": f"its attack failed: {reason}"}, None)
+            force, status, reason = hold_grip(j.spec["options"]["factor"], rec)
+            if force is None:
+                commit(j, {"status": status, "reason": reason}, None)
+                return
+            grip[j.key] = force
+        blockers[j.key].discard(dep)
+        if not blockers[j.key]:
+            release(j)
+
+    reporter = _Reporter(cfg.progress, totals, done, failed, cfg.plain_interval_s)
+    for j in todo:
+        deps = [d for d in (j.depends_on, j.reference) if d is not None]
+        blockers[j.key] = set(deps)
+        for d in deps:
+            if d in todo_keys:
+                waiting.setdefault(d, []).append(j)
+        if not deps:
+            release(j)
+    for j in todo:
+        for d in (j.depends_on, j.reference):
+            if d is not None and d not in todo_keys:
+                resolve(j, d, store.record(d))
 
     executor = _executor(cfg) if ready_attacks or any(ready_scenes.values()) else None
     running: dict[str, JobSpec] = {}
@@ -257,7 +284,9 @@ def _run(cfg: RunConfig, sel: Selection, st: Settings, suite: Suite, jobs: list[
                     break
                 meshes = {"origin": origin[j.spec["object"]["name"]]}
                 meshes["variant"] = meshes["origin"] if j.depends_on is None else mesh_of[j.depends_on]
-                payload = {"kind": j.kind, "spec": j.spec, "label": j.label, "meshes": meshes, "scene": j.scene}
+                spec = j.spec if j.key not in grip else {**j.spec, "options": {**j.spec["options"],
+                                                                               "grip_force_n": grip[j.key]}}
+                payload = {"kind": j.kind, "spec": spec, "label": j.label, "meshes": meshes, "scene": j.scene}
                 store.mark_running(j.key)
                 executor.start(slot, j.key, payload)
                 running[j.key] = j
@@ -273,13 +302,11 @@ def _run(cfg: RunConfig, sel: Selection, st: Settings, suite: Suite, jobs: list[
                                 else mesh_of.get(j.depends_on))
                 out.pop("mesh_obj", None)
                 commit(j, out, mesh_sha)
-                if j.kind == "attack":
-                    for w in waiting.pop(j.key, []):
-                        if mesh_sha is not None:
-                            release(w)
-                        else:
-                            commit(w, {"status": "failed", "reason": f"its attack failed: {out.get('reason')}"},
-                                   None)
+                waiters = waiting.pop(j.key, [])
+                if waiters:
+                    rec = store.record(j.key)
+                    for w in waiters:
+                        resolve(w, j.key, rec)
             reporter.update()
     except KeyboardInterrupt:
         outcome = "interrupted"

@@ -187,12 +187,14 @@ def _measure(spec: dict[str, Any], shas: dict[str, str], meshes: MeshPath, scene
 
 
 def _hold(backend: Any, spec: dict[str, Any]) -> dict[str, Any]:
-    """Issue 12's physics verdict: one fresh trial; held unless released or moved beyond the thresholds."""
+    """The physics verdict: one fresh trial at the grip the driver resolved (`options.grip_force_n`: the
+    absolute force, or F x the original's MinGF); held unless released or moved beyond the thresholds."""
     from advgrasp_xsim.protocols.trial import run_trial
 
     o = spec["options"]
     r = run_trial(backend, o["grip_force_n"], o["mass_kg"])
     record: dict[str, Any] = {"engine_version": backend.version, "unit": "m", "trials": 1,
+                              "grip_force_n": o["grip_force_n"],
                               "wall_seconds": r.wall_seconds, "result": r.model_dump(mode="json")}
     if not r.valid:
         record["protocol_status"] = "invalid"
