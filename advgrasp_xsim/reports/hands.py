@@ -13,6 +13,7 @@ from collections import defaultdict
 from typing import Any
 
 from advgrasp_xsim.runner.records import BenchmarkData, MeasurementRecord
+from advgrasp_xsim.reports.benchmark import kappa
 
 HANDS = ("parametric", "robotiq")
 METRICS = ("mingf", "maxlm")
@@ -36,14 +37,7 @@ def cell(m: MeasurementRecord | None) -> dict[str, Any]:
 
 def cohen_kappa(pairs: list[tuple[bool, bool]]) -> float | None:
     """Cohen's kappa of two binary raters (None when undefined: no pairs, or chance agreement 1)."""
-    n = len(pairs)
-    if n == 0:
-        return None
-    agree = sum(a == b for a, b in pairs) / n
-    pa = sum(a for a, _ in pairs) / n
-    pb = sum(b for _, b in pairs) / n
-    chance = pa * pb + (1 - pa) * (1 - pb)
-    return None if chance >= 1.0 else (agree - chance) / (1 - chance)
+    return kappa.cohen_kappa([a for a, _ in pairs], [b for _, b in pairs])
 
 
 def compare_hands(data: BenchmarkData) -> dict[str, Any]:

@@ -22,8 +22,13 @@ import pytest
 
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.reports.benchmark.build import build_document, write_report
-from advgrasp_xsim.reports.benchmark.document import Details, Document, Figure, Table
+from advgrasp_xsim.reports.benchmark.answers import (Q_AGREEMENT, Q_DNN, Q_PAPER, Q_SUCCESS, Q_SURVIVAL,
+                                                     survival_thresholds)
+from advgrasp_xsim.reports.benchmark.document import Answer, Details, Document, Figure, Table
+from advgrasp_xsim.reports.benchmark.outcomes import outcomes
+from advgrasp_xsim.reports.benchmark.store_index import BenchmarkIndex
 from advgrasp_xsim.reports.benchmark.tables import find_paper_tables
+from advgrasp_xsim.reports.benchmark.transfer import transfer_stats
 from advgrasp_xsim.runner.records import BenchmarkData
 
 from .fixture_store import fixture_data, origin_sha
@@ -97,16 +102,39 @@ def test_table2_bound_and_units(report: tuple[Path, Document]) -> None:
     # three-finger MaxED: ALC known only as a bound (> 40 N), marked *; the strongest (smallest) is AdvGrasp
     assert _row(t, "box_a")[5:9] == ["20.0 (1)", "40.0* (1)", "—", "20.5 (1)"]
     assert "AdvGrasp:20.5 (1)" in _bold(t, "box_a")
-    for name in ("table1_pybullet", "table2_median", "agreement", "deformation", "dnn_confusion"):
+    # the tables carry their units; the provenance is said once, in the appendix
+    for name in ("table1_pybullet", "table2_median", "agreement", "success_mingf", "deformation", "dnn_confusion"):
         note = _table(doc, name).note
-        assert "Units:" in note and "pybullet 3.2.6" in note and "py5e77000000" in note
-        assert "suites/advgrasp20.json" in note and "advgrasp-xsim 0.1.0" in note
+        assert ("Units:" in note or "Counts of" in note) and "py5e77000000" not in note and "3.2.6" not in note
+    appendix = next(s for s in doc.sections if s.anchor == "appendix")
+    prov = " ".join(" ".join(b.items) for b in appendix.blocks if hasattr(b, "items"))
+    assert "pybullet 3.2.6" in prov and "py5e77000000" in prov and "suites/advgrasp20.json" in prov
+    assert "advgrasp-xsim: 0.1.0" in prov
+
+
+def test_narrow_tables_rows_are_engines_and_methods(report: tuple[Path, Document]) -> None:
+    out, doc = report
+    t = _table(doc, "table1_mingf_two_finger")
+    assert t.header == ["object", "variant", "pybullet", "mujoco", "sapien", "engines' median"]
+    rows = {r[1].text: [c.text for c in r] for r in t.rows}
+    assert rows["ALC"][2:] == ["13.10 (2)", "15.10 (2)", "11.40 (2)", "13.20 (2)"]
+    assert rows["AdvGrasp"][4] == "16.00 (1)"  # SAPIEN: dexnet #2 invalid
+    assert "AGS" not in rows  # no value anywhere: no row
+    # the 17-column layout is CSV only
+    assert _table(doc, "table1_pybullet").hidden and (out / "tables" / "table1_pybullet.csv").is_file()
+    assert len(_table(doc, "table1_pybullet").header) == 17 and not _table(doc, "table1_mingf_two_finger").csv
+    with_paper = [t for t in (out / "REPORT.md").read_text().split("**") if t.startswith("Table 1 (counteracting "
+                                                                                         "gravity): two-finger MinGF")]
+    assert with_paper
+    md = (out / "REPORT.md").read_text()
+    assert "| object | variant | pybullet | mujoco | sapien | engines' median | paper |" in md
+    assert "| box_a | ALC | 13.10 (2) | **15.10 (2)** | 11.40 (2) | 13.20 (2) | **21.5** |" in md
 
 
 def test_paper_reference_tables(report: tuple[Path, Document]) -> None:
     out, _ = report
     md = (out / "REPORT.md").read_text()
-    assert "the paper's published values" in md and "AdvGrasp (IJCAI 2025)" in md
+    assert "AdvGrasp (IJCAI 2025)" in md and "| object | variant | pybullet | mujoco | sapien | engines' median | paper |" in md
     rows = list(csv.DictReader(open(out / "tables" / "table1_paper.csv")))
     got = {(r["gripper"], r["metric"], r["variant"]): float(r["mean"]) for r in rows}
     assert got[("two_finger", "mingf", "alc")] == 21.5 and got[("three_finger", "maxlm", "alc")] == 1.5
@@ -197,28 +225,106 @@ def test_deformation_and_dnn(report: tuple[Path, Document]) -> None:
     row = next([c.text for c in r] for r in d.rows if r[0].text == "box_a dexnet #2" and r[1].text == "advgrasp")
     assert row[4] == "2.00" and row[6:] == ["352", "25.0", "30.0", "24.0"]  # Hausdorff mm; evaluations; s
     p = _table(doc, "dnn_proportions")
-    assert [c.text for c in p.rows[0]] == ["pointnetgpd", "original", "3/3 (100 %)", "3/3 (100 %)"]
-    assert [c.text for c in p.rows[1]] == ["pointnetgpd", "adversarial", "1/3 (33 %)", "1/3 (33 %)"]
+    # per engine and grasp group: the originals all good and held (kappa undefined: one answer only); on ALC
+    # the classifier says good for dexnet #1 only, physics holds dexnet #2 only: kappa (1/3 - 5/9) / (4/9) = -0.5
+    assert [c.text for c in p.rows[0]] == ["pointnetgpd", "pybullet", "original", "3/3 (100 %, CI 44-100 %)",
+                                           "3/3 (100 %, CI 44-100 %)", "—"]
+    assert [c.text for c in p.rows[1]] == ["pointnetgpd", "pybullet", "alc", "1/3 (33 %, CI 6-79 %)",
+                                           "1/3 (33 %, CI 6-79 %)", "-0.50"]
+    assert len(p.rows) == 2  # advgrasp has no classifier record
     c = _table(doc, "dnn_confusion")
-    assert [x.text for x in c.rows[1]] == ["pointnetgpd", "adversarial", "pybullet", "0", "1", "1", "1"]
+    assert [x.text for x in c.rows[1]] == ["pointnetgpd", "pybullet", "alc", "0", "1", "1", "1"]
+    assert "hold-force rule of these records: 50" in c.note  # records without a rule were measured at 50 N
     out, _ = report
     assert (out / "figures" / "dnn_vs_physics.png").is_file()  # the method's proportions figure
+
+
+def test_dnn_names_the_hold_force_rule(tmp_path: Path) -> None:
+    data, _ = fixture_data()
+    ruled = [m.model_copy(update={"hold_force": "origin:1.25"}) if m.metric == "hold" else m
+             for m in data.measurements]
+    doc = build_document(data.model_copy(update={"measurements": ruled}), lambda sha: None, tmp_path)
+    assert "hold-force rule of these records: origin:1.25" in _table(doc, "dnn_confusion").note
+    answer = next(b for b in doc.intro if isinstance(b, Answer) and b.question == Q_DNN)
+    assert answer.answer.startswith("With the hold grip 1.25 x the original's MinGF: pybullet: physics held 100 % "
+                                    "of the originals and 33 % of the adversarial grasps")
+
+
+def test_first_screen_answers_with_intervals(report: tuple[Path, Document]) -> None:
+    """The answers are read from the same numbers as the tables: ALC's MinGF changes in PyBullet are +4.0, +0.2
+    and +2.0 N (mean 2.07, every resample's mean above 0); SAPIEN's +0.2, +0.0 and +2.0 N include ~0."""
+    out, doc = report
+    answers = [b for b in doc.intro if isinstance(b, Answer)]
+    assert [a.question for a in answers] == [Q_SUCCESS, Q_SURVIVAL, Q_AGREEMENT, Q_DNN, Q_PAPER]
+    assert answers[0].headline and answers[0].figure is not None
+    first = answers[0].answer
+    assert "alc raised MinGF in pybullet (+2.07 N [" in first and "not resolved with 3 grasps" in first
+    assert "sapien" not in first.split("not resolved")[0].split("alc raised MinGF in mujoco")[0]
+    t = _table(doc, "success_mingf")
+    rows = {(r[0].text, r[1].text): [c.text for c in r] for r in t.rows}
+    assert rows[("alc", "pybullet")][2] == "2/3 (67 %, CI 21-94 %)"
+    assert rows[("alc", "pybullet")][4] == "raised MinGF in pybullet"
+    assert rows[("alc", "sapien")][4] == "not resolved in sapien with 3 grasps"
+    assert rows[("alc", "sapien")][3].startswith("+0.67 N [-0.20, +2.00]")
+    assert rows[("advgrasp", "sapien")][3].endswith("(n 2)")  # the invalid one is not a grasp of the mean
+    assert answers[1].answer.startswith("Median MinGF in N (origin / alc / advgrasp): pybullet 10.0 / 12.2 / 11.0")
+    assert answers[2].answer.startswith("Fleiss' kappa of the attack verdicts over pybullet, mujoco, sapien: "
+                                        "MinGF 0.47 (6 attacks)")
+    assert "MaxLM undefined" in answers[2].answer
+    assert answers[4].figure is None and answers[4].answer.startswith("Not answered: the paper's published values")
+    # with the (made-up) paper values: ALC raises MinGF most there, AdvGrasp in the engines' median here
+    md = (out / "REPORT.md").read_text()
+    assert ("The strongest attack on two-finger grasps (mean over the shared objects; here the engines' median): "
+            "MinGF alc in the paper, advgrasp here;") in md and "figures/reproduction.png" in md
+    # each answer's figure text is at least 10 px even when the page shows it at 75 %
+    figs = [b.figure for b in doc.intro if isinstance(b, Answer) and b.figure is not None]
+    assert len(figs) == 4 and all(f.min_text_px is not None and 0.75 * f.min_text_px >= 10.0 for f in figs)
+
+
+def test_survival_thresholds_and_pairwise_kappa(report: tuple[Path, Document]) -> None:
+    _, doc = report
+    data, _ = fixture_data()
+    idx = BenchmarkIndex.build(data)
+    th = survival_thresholds(idx)
+    assert sorted(th[("pybullet", "origin")]) == [6.0, 10.0, 12.0]
+    assert sorted(th[("sapien", "advgrasp")]) == [6.3, 16.0]  # the invalid measurement is no grasp of the curve
+    ts = transfer_stats(idx, outcomes(idx))
+    # ALC MinGF verdicts (S S N, N S N, S S S): pybullet-mujoco agree on 2 of 3 -> kappa 0 (mujoco one answer)
+    g = ts.group("alc", "mingf")
+    assert g is not None and g.cohen[("pybullet", "mujoco")] == (None, 3) or g.cohen[("pybullet", "mujoco")][0] == 0
+    # pybullet vs sapien: S/N, N/N, S/S -> p_o 2/3, p_e 2/3 * 1/3 + 1/3 * 2/3 = 4/9 -> kappa 0.4
+    assert g.cohen[("pybullet", "sapien")][0] == pytest.approx(0.4) and g.cohen[("pybullet", "sapien")][1] == 3
+    causes = _table(doc, "disagreement_causes")
+    counts = {(r[0].text, r[1].text): int(r[2].text) for r in causes.rows}
+    assert sum(counts.values()) == len(ts.disagreements)
+    assert counts[("convex-hull-fill", "analytic vs engine")] >= 1
+    assert causes.rows[-1][0].text == "unexplained"
 
 
 def test_outputs_self_contained_and_complete(report: tuple[Path, Document]) -> None:
     out, doc = report
     html = (out / "index.html").read_text()
     md = (out / "REPORT.md").read_text()
-    for title in ("1. The paper's tables", "2. Robustness cards", "3. Transfer and agreement",
-                  "4. Deformation and attack cost", "5. DNN vs physics"):
-        assert title in unescape(html) and title in md
+    titles = ("The paper's tables, per engine", "Transfer and agreement", "DNN vs physics",
+              "Deformation and attack cost", "Robustness cards", "Appendix: provenance and store status")
+    for title in titles:
+        assert title in unescape(html) and f"## {title}" in md
+    # the same order in both: the answers, then the sections
+    assert [md.index(f"## {t}") for t in titles] == sorted(md.index(f"## {t}") for t in titles)
+    assert md.index("### " + Q_SUCCESS) < md.index("### " + Q_PAPER) < md.index("## " + titles[0])
+    assert unescape(html).index(Q_SUCCESS) < unescape(html).index(titles[0])
+    # the store's path relative to the report, never absolute; the provenance once
+    assert "/tmp/fixture" not in md and "/tmp/fixture" not in html
+    import os
+    assert f"store: {os.path.relpath('/tmp/fixture/RUN.sqlite', out.resolve())}" in md
+    assert md.count("py5e77000000") == 1
     assert "<script" not in html and "<link" not in html and "http://" not in html and "https://" not in html
     srcs = re.findall(r'src="([^"]*)"', html)
-    assert len(srcs) == 9 and all(s.startswith("data:image/png;base64,") for s in srcs)
+    assert len(srcs) == 12 and all(s.startswith("data:image/png;base64,") for s in srcs)
     assert "unfinished jobs: 4 pending" in md and "method ags has no finished attack" in md
     assert "- attack ags failed: worker crashed (signal 11) (x3)" in md
     assert "- mingf invalid (sapien): object left the gripper's workspace (x1)" in md
-    assert "- alc: attack succeeded in MinGF pybullet 2/3, mujoco 3/3, sapien 1/3; MaxLM pybullet 3/3" in md
+    assert '<details><summary>Every disagreement (' in html and "disagreements_unexplained.csv" in md
     shown = [t for t in doc.tables() if t.csv]
     # (the written report also has the paper's two reference tables; `doc` was built without them)
     assert sorted(p.stem for p in (out / "tables").glob("*.csv")) == sorted(
@@ -239,7 +345,9 @@ def test_partial_and_empty_stores(tmp_path: Path, paper_file: Path) -> None:
     assert "engine mujoco was asked for but has no finished measurement" in md
     assert "method advgrasp has no finished attack" in md
     assert "1 card(s) have no picture" in md
-    assert "5. DNN vs physics" not in md  # neither classifier nor hold records
+    assert "## DNN vs physics" not in md  # neither classifier nor hold records
+    assert "Not answered: the store has no classifier records" in md
+    assert "Not answered yet: no attack has both its original and its adversarial measurement" in md
     assert "No attack has both its original and its adversarial measurement in one engine yet" in md
     assert "Transfer and agreement per method and metric" not in md  # no empty table
     empty = tmp_path / "empty"

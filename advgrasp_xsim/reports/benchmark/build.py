@@ -1,7 +1,9 @@
 """Build the cross-engine robustness report from one BenchmarkData and write it atomically.
 
 `build_document` is a pure function of the records, a mesh loader (sha256 -> trimesh.Trimesh or None) and the
-paper's tables; it writes figures into the folder it is given. `write_report` builds into a temporary folder
+paper's tables; it writes figures into the folder it is given. The page's order: the answers (a figure and a
+sentence per question) first, then the tables, the robustness cards (folded) and an appendix with the
+provenance, said once. `write_report` builds into a temporary folder
 beside the output, writes index.html, REPORT.md, figures/ and tables/, then renames it into place, so a reader
 never sees half a report and a failed build leaves the previous one untouched.
 """
@@ -22,18 +24,20 @@ import trimesh
 
 from advgrasp_xsim import __version__
 from advgrasp_xsim.errors import UserError
+from advgrasp_xsim.reports.benchmark.answers import (agreement_answer, dnn_answer, reproduction_answer,
+                                                     success_answer, survival_answer)
 from advgrasp_xsim.reports.benchmark.cards import cards_section
 from advgrasp_xsim.reports.benchmark.deformation import deformation_section
-from advgrasp_xsim.reports.benchmark.dnn import dnn_section
-from advgrasp_xsim.reports.benchmark.document import DEFAULT_TITLE, Block, Document, ListBlock, Paragraph, Table
+from advgrasp_xsim.reports.benchmark.dnn import dnn_section, dnn_stats
+from advgrasp_xsim.reports.benchmark.document import (DEFAULT_TITLE, Block, Document, ListBlock, Paragraph, Section,
+                                                      Table)
 from advgrasp_xsim.reports.benchmark.html import render_html
 from advgrasp_xsim.reports.benchmark.markdown import render_markdown
 from advgrasp_xsim.reports.benchmark.outcomes import outcomes
-from advgrasp_xsim.reports.benchmark.provenance import (engine_versions, package_versions, provenance_note,
-                                                        settings_hashes)
+from advgrasp_xsim.reports.benchmark.provenance import provenance_items
 from advgrasp_xsim.reports.benchmark.store_index import BenchmarkIndex
 from advgrasp_xsim.reports.benchmark.tables import find_paper_tables, load_paper_tables, paper_section
-from advgrasp_xsim.reports.benchmark.transfer import headline, transfer_section
+from advgrasp_xsim.reports.benchmark.transfer import transfer_section, transfer_stats
 from advgrasp_xsim.runner.records import BenchmarkData
 
 MeshLoader = Callable[[str], "trimesh.Trimesh | None"]
@@ -65,8 +69,26 @@ def _flat(settings: dict[str, Any], prefix: str = "") -> list[str]:
     return out
 
 
-def _status_block(idx: BenchmarkIndex) -> list[Block]:
+def _status_line(idx: BenchmarkIndex) -> Paragraph:
+    """One line under the title: how complete the store is; the details are in the appendix."""
     d = idx.data
+    unfinished = d.jobs_by_status.get("pending", 0) + d.jobs_by_status.get("running", 0)
+    unusable = sum(1 for r in [*d.attacks, *d.measurements, *d.classifications]
+                   if r.status in ("failed", "invalid", "unreachable"))
+    n = (f"{len(d.attacks)} attacks, {len(d.measurements)} measurements, {len(d.classifications)} classifier "
+         f"records")
+    if unfinished:
+        head = f"Partial store ({unfinished} jobs unfinished), the report shows what is there: {n}"
+    else:
+        head = f"Every job the store knows of is finished: {n}"
+    tail = f"; {unusable} not usable as results (see the appendix)." if unusable else "."
+    return Paragraph(head + tail)
+
+
+def _appendix(idx: BenchmarkIndex, store_label: str) -> Section:
+    """Provenance once, the store's status counts, what is missing and why records failed."""
+    d = idx.data
+    sec = Section("Appendix: provenance and store status", "appendix")
     m_status = Counter(m.status for m in d.measurements)
     a_status = Counter(a.status for a in d.attacks)
     # "unreachable" (the articulated hand cannot execute the grasp) only has a column where it occurs
@@ -84,60 +106,47 @@ def _status_block(idx: BenchmarkIndex) -> list[Block]:
         for r in rows:
             r.append("" if r[0] != "all jobs (store)" else
                      f"{d.jobs_by_status.get('pending', 0)} / {d.jobs_by_status.get('running', 0)}")
-    vers = engine_versions(idx)
-    hashes = settings_hashes(idx)
-    prov = [f"store: {d.store}",
-            f"suite file: {d.suite_file or 'unknown'}" + (f" (sha256 {d.suite_sha256})" if d.suite_sha256 else ""),
-            f"advgrasp-xsim: {', '.join(package_versions(idx)) or 'unknown'} (report built by {__version__})",
-            "engines: " + ("; ".join(f"{e} {'/'.join(vers.get(e, [])) or 'version unknown'}, settings "
-                                      f"{', '.join(hashes.get(e, [])) or '—'}" for e in idx.engines) or "none"),
-            "attack settings: " + (", ".join(hashes.get("attack", [])) or "—")]
+    prov = provenance_items(idx, store_label) + [f"report built by advgrasp-xsim {__version__}"]
     if d.run_settings:
         prov.append("run: " + ", ".join(_flat(d.run_settings)))
+    sec.blocks += [Paragraph("Where every number comes from (said once for the whole report):"), ListBlock(prov)]
     missing = idx.missing()
-    unfinished = d.jobs_by_status.get("pending", 0) + d.jobs_by_status.get("running", 0)
-    if missing and unfinished:
-        first = Paragraph("Partial store, the report shows what is there. Missing: " + "; ".join(missing) + ".")
-    elif missing:
-        first = Paragraph("Every job the store knows of is finished. Not shown as results: " + "; ".join(missing)
-                          + ".")
-    else:
-        first = Paragraph("Every job the store knows of is finished.")
-    blocks: list[Block] = [first]
-    blocks += [ListBlock(prov),
-               Table("status", "What the store holds", header, rows,
-                     "Counts of records by status; invalid: the simulation went bad (never counted as a result); "
-                     "failed: the job raised, crashed or timed out; unreachable (robotiq hand): the real hand cannot "
-                     "execute the grasp. " + provenance_note(idx, "counts of records"))]
+    blocks: list[Block] = [Paragraph("Not shown as results: " + "; ".join(missing) + "." if missing else
+                                     "Nothing is missing: every job the store knows of gave a result.")]
+    blocks.append(Table("status", "What the store holds", header, rows,
+                        "Counts of records by status; invalid: the simulation went bad (never counted as a result); "
+                        "failed: the job raised, crashed or timed out; unreachable (robotiq hand): the real hand "
+                        "cannot execute the grasp."))
     reasons = idx.failure_reasons()
     if reasons:
         blocks += [Paragraph("Why records failed or are invalid:"), ListBlock(reasons)]
-    return blocks
+    sec.blocks += blocks
+    return sec
 
 
 def build_document(data: BenchmarkData, load: MeshLoader, figdir: Path, title: str = DEFAULT_TITLE,
                    paper: dict[str, Any] | None = None, paper_path: Path | None = None,
                    origin_shas: dict[str, str] | None = None, shape_svg: bool = True,
-                   gripper_model: str = "parametric") -> Document:
+                   gripper_model: str = "parametric", store_label: str | None = None) -> Document:
     """The report's content; figures are written into `figdir`. `origin_shas` (object -> original mesh sha256)
-    defaults to the store's `origin_meshes`."""
+    defaults to the store's `origin_meshes`; `store_label` is how the appendix names the store (write_report:
+    its path relative to the report; default: the file name)."""
     idx = BenchmarkIndex.build(data, gripper_model)
     outs = outcomes(idx)
-    sections = [paper_section(idx, paper, paper_path),
-                cards_section(idx, outs, figdir, load, origin_shas if origin_shas is not None
-                              else data.origin_meshes, shape_svg),
-                transfer_section(idx, outs, figdir),
-                deformation_section(idx, figdir)]
-    dnn = dnn_section(idx, figdir)
+    ts = transfer_stats(idx, outs)
+    ds = dnn_stats(idx)
+    intro: list[Block] = [_status_line(idx),
+                          success_answer(ts, figdir), survival_answer(idx, figdir), agreement_answer(ts, figdir),
+                          dnn_answer(ds, bool(data.classifications), figdir),
+                          reproduction_answer(idx, paper, figdir)]
+    sections: list[Section] = [paper_section(idx, paper, paper_path), transfer_section(idx, ts)]
+    dnn = dnn_section(idx, ds)
     if dnn is not None:
         sections.append(dnn)
-    status = _status_block(idx)
-    intro = status[:1]
-    glance = headline(outs, idx.measured_engines, idx.methods, idx.metrics)
-    if glance is not None:
-        intro += [Paragraph("At a glance (attacks whose change exceeds the noise band, of those each engine "
-                            "judged; details in section 3):"), glance]
-    intro += status[1:]
+    sections += [deformation_section(idx, figdir),
+                 cards_section(idx, outs, figdir, load, origin_shas if origin_shas is not None
+                               else data.origin_meshes, shape_svg),
+                 _appendix(idx, store_label if store_label is not None else Path(data.store).name)]
     return Document(title, intro, sections)
 
 
@@ -181,7 +190,9 @@ def write_report(data: BenchmarkData, out: Path, load: MeshLoader, title: str = 
         figdir, tabdir = tmp / "figures", tmp / "tables"
         figdir.mkdir()
         tabdir.mkdir()
-        doc = build_document(data, load, figdir, title, paper, paper_path, origin_shas, shape_svg, gripper_model)
+        store_label = os.path.relpath(Path(data.store).resolve(), out.resolve())
+        doc = build_document(data, load, figdir, title, paper, paper_path, origin_shas, shape_svg, gripper_model,
+                             store_label)
         tables = [t for t in doc.tables() if t.csv]
         for t in tables:
             _write_csv(t, tabdir)

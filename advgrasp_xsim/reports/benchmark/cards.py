@@ -1,4 +1,4 @@
-"""Section 2, a robustness card per adversarial object (object, grasp, method).
+"""A robustness card per adversarial object (object, grasp, method).
 
 Per engine and metric: the original's and the adversarial object's value, the change, the noise band (two
 protocol steps) and the verdict; the analytic prediction (LC and GS before and after, and the analytic value of
@@ -16,7 +16,6 @@ import trimesh
 from advgrasp_xsim.reports.benchmark import figures
 from advgrasp_xsim.reports.benchmark.document import Block, Details, Paragraph, Section, Table
 from advgrasp_xsim.reports.benchmark.outcomes import Outcome
-from advgrasp_xsim.reports.benchmark.provenance import provenance_note
 from advgrasp_xsim.reports.benchmark.store_index import BenchmarkIndex, GraspKey, grasp_label
 from advgrasp_xsim.reports.benchmark.verdicts import METRIC_LABELS, METRIC_UNITS, display_value
 from advgrasp_xsim.runner.records import AttackRecord
@@ -76,7 +75,7 @@ def _origin_mesh(origin_shas: dict[str, str], obj: str, load: MeshLoader) -> tri
 
 def cards_section(idx: BenchmarkIndex, outs: list[Outcome], figdir: Path, load: MeshLoader,
                   origin_shas: dict[str, str], shape_svg: bool = True) -> Section:
-    sec = Section("2. Robustness cards", "cards")
+    sec = Section("Robustness cards", "cards")
     groups: dict[tuple[GraspKey, str], list[Outcome]] = {}
     for o in outs:
         groups.setdefault((o.grasp, o.method), []).append(o)
@@ -89,7 +88,7 @@ def cards_section(idx: BenchmarkIndex, outs: list[Outcome], figdir: Path, load: 
         "Values shown as '>x' or '<x' are bounds from the protocol (e.g. above the force cap), compared at the "
         "bound. Pictures are missing where a mesh is not in the store's mesh folder."))
     units = "MinGF N, MaxLM kg, MaxED N, LC and GS dimensionless, deformation mm"
-    note = provenance_note(idx, units)
+    note = f"Units: {units}."
     pictures = missing_pictures = 0
     all_rows: list[list[object]] = []
     cache: dict[str, trimesh.Trimesh | None] = {}

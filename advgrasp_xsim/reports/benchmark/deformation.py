@@ -1,4 +1,4 @@
-"""Section 4, deformation and cost: Chamfer, Hausdorff and l2 per object and method (the paper's bar chart),
+"""Deformation and cost: Chamfer, Hausdorff and l2 per object and method (the paper's bar chart),
 and each attack's evaluations and seconds, as the attack records hold them (metres in the store, shown in mm).
 """
 
@@ -10,7 +10,6 @@ from typing import Any
 
 from advgrasp_xsim.reports.benchmark import figures
 from advgrasp_xsim.reports.benchmark.document import Paragraph, Section, Table
-from advgrasp_xsim.reports.benchmark.provenance import provenance_note
 from advgrasp_xsim.reports.benchmark.store_index import BenchmarkIndex, grasp_label, grasp_key
 
 
@@ -19,7 +18,7 @@ def _mm(x: float | None) -> str:
 
 
 def deformation_section(idx: BenchmarkIndex, figdir: Path) -> Section:
-    sec = Section("4. Deformation and attack cost", "deformation")
+    sec = Section("Deformation and attack cost", "deformation")
     attacks = idx.done_attacks()
     if not attacks:
         sec.blocks.append(Paragraph("No finished attack in the store yet."))
@@ -45,7 +44,7 @@ def deformation_section(idx: BenchmarkIndex, figdir: Path) -> Section:
             summary.append([obj, m, len(group), _mm(vals[0]), _mm(vals[1]), _mm(vals[2]),
                             "—" if vals[3] is None else f"{vals[3]:.0f}", "—" if vals[4] is None else f"{vals[4]:.1f}"])
             csv_summary.append([obj, m, len(group)] + vals)
-    note = provenance_note(idx, "Chamfer, Hausdorff, l2 mm (store: m); time s")
+    note = "Units: Chamfer, Hausdorff, l2 mm (store: m); time s."
     sec.blocks.append(Table("deformation", "Deformation per object and method (mean over attacked grasps)",
                             ["object", "method", "attacks", "Chamfer (mm)", "Hausdorff (mm)", "l2 (mm)",
                              "evaluations", "seconds"], summary, note,

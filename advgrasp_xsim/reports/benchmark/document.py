@@ -1,8 +1,9 @@
 """The report as data: sections of paragraphs, tables and figures, rendered to HTML and Markdown alike.
 
 Builders produce these blocks from the store; the renderers (`html`, `markdown`) only lay them out, so both
-outputs show the same numbers. Every table carries its provenance note (units, engine versions, settings
-hashes, suite file, package version) and is also written as CSV under tables/.
+outputs show the same numbers. The first screen holds the answers (a figure and a sentence per question);
+tables follow, each with its units (the provenance is said once, in the appendix) and written as CSV under
+tables/.
 """
 
 from __future__ import annotations
@@ -52,6 +53,19 @@ class Figure:
     caption: str
     png: Path
     svg: Path | None = None
+    min_text_px: float | None = None  # the smallest text in the PNG, px
+
+
+@dataclass
+class Answer:
+    """A question of the first screen: its figure and the one-sentence answer beside it; `more` links the
+    section with the tables behind it."""
+
+    question: str
+    answer: str
+    figure: Figure | None
+    more: str = ""
+    headline: bool = False
 
 
 @dataclass
@@ -72,7 +86,7 @@ class Details:
     blocks: list[Block]
 
 
-Block = Paragraph | Table | Figure | ListBlock | Details
+Block = Paragraph | Table | Figure | ListBlock | Details | Answer
 
 
 @dataclass

@@ -24,13 +24,31 @@ from PIL import Image  # noqa: E402
 
 from advgrasp_xsim.reports.benchmark.document import Figure  # noqa: E402
 
-DPI = 80
+#: 100 dpi and no text under 10 pt: 13.9 px in the PNG, so the page may scale a figure to 72 % and its text is
+#: still at least 10 px at 100 % zoom (the browser test checks the scale).
+DPI = 100
+FONT_PT = 10.0
+SMALL_PT = 10.0
+plt.rcParams.update({"font.size": FONT_PT, "axes.titlesize": FONT_PT + 1, "axes.labelsize": FONT_PT,
+                     "xtick.labelsize": SMALL_PT, "ytick.labelsize": SMALL_PT, "legend.fontsize": SMALL_PT,
+                     "figure.titlesize": FONT_PT + 1})
+VARIANT_COLOURS = {"origin": "#000000", "alc": "#d62728", "ags": "#9467bd", "advgrasp": "#8c564b"}
+CLASSIFIER_COLOUR = "#9467bd"
 ENGINE_COLOURS = {"pybullet": "#1f77b4", "mujoco": "#ff7f0e", "sapien": "#2ca02c", "analytic": "#7f7f7f"}
+
+
+def min_text_px(fig: Any) -> float | None:
+    """The smallest visible text of a figure in PNG pixels (points x DPI / 72)."""
+    from matplotlib.text import Text
+
+    sizes = [t.get_fontsize() for t in fig.findobj(Text) if t.get_visible() and t.get_text().strip()]
+    return min(sizes) * DPI / 72.0 if sizes else None
 
 
 def _save(fig: Any, figures: Path, name: str, caption: str, svg: bool = True, palette: bool = False) -> Figure:
     """PNG (and SVG); `palette`: a 256-colour PNG, 40 % of the size for the shaded shape pictures."""
     figures.mkdir(parents=True, exist_ok=True)
+    text_px = min_text_px(fig)
     png = figures / f"{name}.png"
     if palette:
         buf = io.BytesIO()
@@ -44,7 +62,7 @@ def _save(fig: Any, figures: Path, name: str, caption: str, svg: bool = True, pa
     if svg_path is not None:
         fig.savefig(svg_path, dpi=DPI, bbox_inches="tight", metadata={"Date": None})
     plt.close(fig)
-    return Figure(name, caption, png, svg_path)
+    return Figure(name, caption, png, svg_path, text_px)
 
 
 def displacement(original: trimesh.Trimesh, adversarial: trimesh.Trimesh) -> np.ndarray | None:
@@ -123,11 +141,11 @@ def shape_figure(figures: Path, name: str, title: str, original: trimesh.Trimesh
     cax = fig.add_subplot(grid[0, 2])
     _draw(ax0, original, None, cb, view, lo, hi)
     _draw(ax1, adversarial, colours, ca, view, lo, hi)
-    ax0.set_title("original", fontsize=9)
-    ax1.set_title(f"adversarial (max {vmax:.2f} mm)", fontsize=9)
+    ax0.set_title("original")
+    ax1.set_title(f"adversarial (max {vmax:.2f} mm)")
     sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(0.0, vmax))
     fig.colorbar(sm, cax=cax, label="displacement (mm)")
-    fig.suptitle(title, fontsize=10)
+    fig.suptitle(title)
     return _save(fig, figures, name, f"{title}: original and adversarial shape, contacts in red, "
                                      "displacement in mm as colour", svg, palette=True)
 
@@ -139,10 +157,10 @@ def deformation_chart(figures: Path, rows: list[dict[str, Any]], methods: list[s
     objects = sorted({r["object"] for r in rows})
     measures = (("chamfer_m", "Chamfer"), ("hausdorff_m", "Hausdorff"), ("l2_m", "l2"))
     if len(objects) <= 4:  # side by side
-        fig, axes = plt.subplots(1, 3, figsize=(max(7.0, 2.2 * len(objects) + 1.0), 3.3))
+        fig, axes = plt.subplots(1, 3, figsize=(min(11.0, max(7.0, 2.2 * len(objects) + 1.0)), 3.6))
     else:  # stacked, one wide panel per measure
-        fig, axes = plt.subplots(3, 1, figsize=(max(7.0, 0.5 * len(objects) * max(1, len(methods)) / 2 + 1.5),
-                                                8.5))
+        fig, axes = plt.subplots(3, 1, figsize=(min(11.0, max(7.0, 0.5 * len(objects) * max(1, len(methods)) / 2
+                                                              + 1.5)), 9.0))
     width = 0.8 / max(1, len(methods))
     x = np.arange(len(objects))
     for ax, (field, label) in zip(axes, measures):
@@ -152,66 +170,154 @@ def deformation_chart(figures: Path, rows: list[dict[str, Any]], methods: list[s
                 v = [r[field] for r in rows if r["object"] == o and r["method"] == m and r[field] is not None]
                 vals.append(1000.0 * float(np.mean(v)) if v else np.nan)
             ax.bar(x + (i - (len(methods) - 1) / 2) * width, vals, width, label=m)
-        ax.set_xticks(x, objects, rotation=45, ha="right", fontsize=7)
-        ax.set_title(f"{label} (mm)", fontsize=9)
-        ax.tick_params(axis="y", labelsize=7)
-    axes[0].legend(fontsize=7)
+        ax.set_xticks(x, objects, rotation=45, ha="right")
+        ax.set_title(f"{label} (mm)")
+    axes[0].legend()
     fig.tight_layout()
     return _save(fig, figures, "deformation", "Deformation per object and method: mean over the object's "
                                               "attacked grasps, in mm")
 
 
-def _fraction_bars(panels: list[str], groups: list[str], series: list[tuple[str, str, str | None]],
-                   counts: Callable[[str, str, str], tuple[int, int]], panel_width: float, ylabel: str,
-                   legend_beside: bool = False) -> Any:
-    """One panel per `panels` entry, grouped bars over `groups`, one bar per (key, label, colour) series, each
-    bar the fraction k / n of `counts(panel, group, key)` (a gap where n is 0)."""
-    fig, axes = plt.subplots(1, len(panels), figsize=(panel_width * len(panels) + 0.5, 3.0), squeeze=False)
-    width = 0.8 / len(series)
+def _rate_bars(ax: Any, groups: list[str], series: list[tuple[str, str, str | None]],
+               rate: Callable[[str, str], Any]) -> None:
+    """Grouped bars of rates (confidence.Rate: k/n with its Wilson interval as an error bar); no bar where n is 0."""
+    width = 0.8 / max(1, len(series))
     x = np.arange(len(groups))
-    for ax, panel in zip(axes[0], panels):
-        for i, (key, label, colour) in enumerate(series):
-            vals = []
-            for g in groups:
-                k, n = counts(panel, g, key)
-                vals.append(k / n if n else np.nan)
-            ax.bar(x + (i - (len(series) - 1) / 2) * width, vals, width, label=label, color=colour)
-        ax.set_xticks(x, groups, fontsize=8)
-        ax.set_ylim(0, 1)
-        ax.set_title(panel, fontsize=9)
-        ax.tick_params(axis="y", labelsize=7)
-    axes[0][0].set_ylabel(ylabel, fontsize=8)
-    if legend_beside:
-        axes[0][-1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
-    else:
-        axes[0][-1].legend(fontsize=7)
-    fig.tight_layout()
-    return fig
+    for i, (key, label, colour) in enumerate(series):
+        vals, lo, hi = [], [], []
+        for g in groups:
+            r = rate(g, key)
+            ok = r is not None and r.n and r.low is not None
+            v = r.k / r.n if ok else np.nan
+            vals.append(v)
+            lo.append(v - r.low if ok else 0.0)
+            hi.append(r.high - v if ok else 0.0)
+        ax.bar(x + (i - (len(series) - 1) / 2) * width, vals, width, label=label, color=colour,
+               yerr=[lo, hi], capsize=3, error_kw={"elinewidth": 1.0, "ecolor": "#333333"})
+    ax.set_xticks(x, groups)
+    ax.set_ylim(0, 1.05)
 
 
-def transfer_chart(figures: Path, fractions: dict[tuple[str, str, str], tuple[int, int]], methods: list[str],
-                   metrics: list[str], engines: list[str]) -> Figure | None:
-    """Fraction of attacks that succeeded, per method, engine (and analytic) and metric."""
-    if not fractions:
+def success_chart(figures: Path, rate: Callable[[str, str, str], Any], methods: list[str], metrics: list[str],
+                  engines: list[str]) -> Figure | None:
+    """Attack success per method and engine (and the analytic prediction), one panel per metric, 95 % Wilson
+    intervals as error bars. `rate(metric, method, engine)` -> Rate or None."""
+    if not methods or not metrics:
         return None
+    from advgrasp_xsim.reports.benchmark.verdicts import METRIC_LABELS
+
+    fig, axes = plt.subplots(1, len(metrics), figsize=(2.3 * len(metrics) + 1.6, 3.1), squeeze=False,
+                             sharey=True)
     series = [(e, e, ENGINE_COLOURS.get(e)) for e in engines + ["analytic"]]
-    fig = _fraction_bars(metrics, methods, series, lambda metric, m, e: fractions.get((m, metric, e), (0, 0)),
-                         3.0, "fraction succeeded")
-    return _save(fig, figures, "transfer", "Fraction of attacks that succeeded, per method, engine and metric "
-                                            "(grey: the analytic prediction)")
+    for ax, metric in zip(axes[0], metrics):
+        _rate_bars(ax, methods, series, lambda m, e, metric=metric: rate(metric, m, e))
+        ax.set_title(METRIC_LABELS[metric])
+    axes[0][0].set_ylabel("attacks that succeeded")
+    axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
+    fig.tight_layout()
+    return _save(fig, figures, "success", "Attack success per method and engine (grey: the analytic prediction), "
+                                           "fraction of the attacks each engine judged, with 95 % Wilson intervals")
 
 
-def dnn_chart(figures: Path, good: dict[tuple[str, str, str], tuple[int, int]], classifiers: list[str],
-              engines: list[str]) -> Figure | None:
-    """The method's DNN-vs-physics figure: the proportion of original and of adversarial grasps judged good by
-    each classifier and held by physics in each engine. `good` maps (classifier, group, judge) to (k, n), judge
-    "classifier" or an engine name."""
-    if not good:
+def survival_chart(figures: Path, thresholds: dict[tuple[str, str], list[float]], engines: list[str],
+                   variants: list[str], max_n: float) -> Figure | None:
+    """MinGF survival: the fraction of grasps held against the grip force, one panel per engine, one curve per
+    variant. `thresholds[(engine, variant)]`: per grasp the force from which it holds (inf: not at `max_n`)."""
+    if not any(thresholds.values()):
         return None
-    series = [("classifier", "classifier", "#9467bd")] + [(e, f"held in {e}", ENGINE_COLOURS.get(e)) for e in engines]
-    fig = _fraction_bars(classifiers, ["original", "adversarial"], series,
-                         lambda clf, g, judge: good.get((clf, g, judge), (0, 0)), 3.4, "fraction judged good",
-                         legend_beside=True)
-    return _save(fig, figures, "dnn_vs_physics", "Original and adversarial grasps judged good by the classifier "
-                                                 "and held by physics in each engine (50 N, 1 kg; bad beyond "
-                                                 "0.03 m or 10 degrees)")
+    fig, axes = plt.subplots(1, len(engines), figsize=(2.4 * len(engines) + 1.4, 3.1), squeeze=False, sharey=True)
+    grid = np.linspace(0.0, max_n, 501)
+    for ax, e in zip(axes[0], engines):
+        for v in variants:
+            t = np.asarray(thresholds.get((e, v), []), dtype=float)
+            if t.size == 0:
+                continue
+            held = (t[None, :] <= grid[:, None]).mean(axis=1)
+            ax.step(grid, held, where="post", color=VARIANT_COLOURS.get(v), lw=2.0 if v == "origin" else 1.4,
+                    label=f"{v} ({t.size})")
+        ax.set_title(e)
+        ax.set_xlabel("grip force per finger (N)")
+        ax.set_xlim(0, max_n)
+        ax.set_ylim(0, 1.02)
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("grasps held (1 kg)")
+    axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
+    fig.tight_layout()
+    return _save(fig, figures, "survival", "MinGF survival: fraction of grasps held against the grip force (a grasp "
+                                            "holds from its MinGF on), original and each method, one panel per "
+                                            "engine; number of grasps in brackets")
+
+
+def kappa_chart(figures: Path, pairs: dict[str, dict[tuple[str, str], tuple[float | None, int]]],
+                fleiss: dict[str, tuple[float | None, int]], engines: list[str]) -> Figure | None:
+    """Engine agreement: pairwise Cohen's kappa per metric (bars), Fleiss' kappa over all engines in the title."""
+    from advgrasp_xsim.reports.benchmark.verdicts import METRIC_LABELS
+
+    metrics = [m for m in pairs if pairs[m]]
+    if not metrics or len(engines) < 2:
+        return None
+    labels = [f"{a[:2]}–{b[:2]}" for a, b in next(iter(pairs.values()))]
+    fig, axes = plt.subplots(1, len(metrics), figsize=(2.3 * len(metrics) + 0.6, 3.1), squeeze=False, sharey=True)
+    for ax, metric in zip(axes[0], metrics):
+        vals = [np.nan if k is None else k for k, _ in pairs[metric].values()]
+        ax.bar(np.arange(len(vals)), vals, 0.6, color="#4c72b0")
+        for i, v in enumerate(vals):
+            ax.text(i, (0 if np.isnan(v) else max(v, 0)) + 0.03, "—" if np.isnan(v) else f"{v:.2f}", ha="center")
+        ax.set_xticks(np.arange(len(vals)), labels)
+        ax.axhline(0, color="#333333", lw=0.8)
+        ax.set_ylim(-0.5, 1.1)
+        k, n = fleiss.get(metric, (None, 0))
+        ax.set_title(f"{METRIC_LABELS[metric]}: Fleiss {'—' if k is None else f'{k:.2f}'} ({n})")
+    axes[0][0].set_ylabel("Cohen's kappa, engine pair")
+    fig.tight_layout()
+    return _save(fig, figures, "agreement", "Engine agreement on the attack verdicts: Cohen's kappa of each engine "
+                                             "pair (py pybullet, mu mujoco, sa sapien) and Fleiss' kappa over all "
+                                             "engines (attacks every engine judged in brackets)")
+
+
+def dnn_chart(figures: Path, rate: Callable[[str, str, str], Any], engines: list[str],
+              groups: list[str]) -> Figure | None:
+    """The method's DNN-vs-physics figure per engine: the proportion judged good by the classifier and held by
+    physics, original and each method's adversarial grasps, with 95 % Wilson intervals.
+    `rate(engine, group, judge)` -> Rate or None, judge 'classifier' or 'physics'."""
+    if not engines or not groups:
+        return None
+    fig, axes = plt.subplots(1, len(engines), figsize=(2.4 * len(engines) + 1.4, 3.1), squeeze=False, sharey=True)
+    for ax, e in zip(axes[0], engines):
+        _rate_bars(ax, groups, [("classifier", "classifier good", CLASSIFIER_COLOUR),
+                                ("physics", "physics held", ENGINE_COLOURS.get(e))],
+                   lambda g, judge, e=e: rate(e, g, judge))
+        ax.set_title(e)
+        ax.tick_params(axis="x", rotation=30)
+    axes[0][0].set_ylabel("grasps judged good")
+    axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
+    fig.tight_layout()
+    return _save(fig, figures, "dnn_vs_physics", "Original and adversarial grasps judged good by the classifier and "
+                                                 "held by physics (the hold trial at the --hold-force grip) in each "
+                                                 "engine, with 95 % Wilson intervals")
+
+
+def reproduction_chart(figures: Path, values: dict[tuple[str, str, str], float], metrics: list[str],
+                       variants: list[str], sets: list[str]) -> Figure | None:
+    """The method's tables reproduced: per metric (two-finger grasps), the mean over the objects both have of
+    each variant, for the paper and the engines. `values[(metric, set, variant)]`."""
+    from advgrasp_xsim.reports.benchmark.verdicts import METRIC_LABELS, METRIC_UNITS
+
+    metrics = [m for m in metrics if any(k[0] == m for k in values)]
+    if not metrics:
+        return None
+    fig, axes = plt.subplots(1, len(metrics), figsize=(2.4 * len(metrics) + 1.6, 3.1), squeeze=False)
+    width = 0.8 / len(sets)
+    x = np.arange(len(variants))
+    colours = {**ENGINE_COLOURS, "paper": "#000000", "median": "#bcbd22"}
+    for ax, metric in zip(axes[0], metrics):
+        for i, name in enumerate(sets):
+            ax.bar(x + (i - (len(sets) - 1) / 2) * width, [values.get((metric, name, v), np.nan) for v in variants],
+                   width, label=name, color=colours.get(name))
+        ax.set_xticks(x, variants, rotation=30)
+        ax.set_title(f"{METRIC_LABELS[metric]} ({METRIC_UNITS[metric]})")
+    axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
+    fig.tight_layout()
+    return _save(fig, figures, "reproduction", "The method's Table 1 and Table 2 reproduced (two-finger grasps): "
+                                               "mean over the objects the paper and the store share, per variant, "
+                                               "the paper's values and each engine's")

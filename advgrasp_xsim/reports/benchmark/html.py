@@ -7,17 +7,22 @@ import base64
 import re
 from html import escape
 
-from advgrasp_xsim.reports.benchmark.document import (Block, Details, Document, Figure, ListBlock, Paragraph,
-                                                      Section, Table)
+from advgrasp_xsim.reports.benchmark.document import (Answer, Block, Details, Document, Figure, ListBlock,
+                                                      Paragraph, Section, Table)
 
 #: Cells that read as numbers ('12.40', '>50.00', '+0.20', '±0.40', '2/3 (67 %)', '—') are right-aligned.
 NUMERIC = re.compile(r"^([<>]?[-+±]?\d[\d.,]*(\*| \(\d+\)|\*? \(\d+\)|/\d+ \(\d+ %\))?|—)$")
 CSS = """
-body{font-family:system-ui,-apple-system,Segoe UI,Roboto,Helvetica,Arial,sans-serif;margin:2em auto;
-max-width:1200px;padding:0 1em;color:#222;line-height:1.4}
-h1{font-size:1.6em}h2{font-size:1.3em;border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:2em}
-table{border-collapse:collapse;margin:.6em 0;font-size:.82em}
-th,td{border:1px solid #ccc;padding:.2em .45em;text-align:left;white-space:nowrap}td.n{text-align:right}
+body{font-family:system-ui,-apple-system,Segoe UI,Roboto,Helvetica,Arial,sans-serif;margin:.8em auto;
+max-width:1220px;padding:0 1em;color:#222;line-height:1.4}
+h1{font-size:1.5em;margin:.2em 0}h2{font-size:1.3em;border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:2em}
+.status{margin:.2em 0 .4em;color:#444}
+.answer{display:flex;gap:1.2em;align-items:center;border-bottom:1px solid #eee;padding:.3em 0}
+.answer figure{margin:0;flex:0 1 auto;max-width:68%}.answer .say{flex:1 1 22em}
+.answer h3{margin:.1em 0 .3em;font-size:1.1em}.answer p{margin:.2em 0}
+table{border-collapse:collapse;margin:.6em 0;font-size:.85em;max-width:100%}
+th,td{border:1px solid #ccc;padding:.2em .45em;text-align:left}th{white-space:nowrap}
+td.n{text-align:right;white-space:nowrap}
 th{background:#f2f2f2}th[colspan]{border-left:2px solid #999}
 caption{caption-side:top;text-align:left;font-weight:600;padding:.3em 0}
 .note{font-size:.75em;color:#555;max-width:1100px;margin:.1em 0 1em}
@@ -55,10 +60,20 @@ def figure_html(f: Figure) -> str:
             f"<figcaption>{escape(f.caption)}</figcaption></figure>")
 
 
+def answer_html(a: Answer) -> str:
+    fig = figure_html(a.figure) if a.figure is not None else ""
+    more = f' <a href="#{escape(a.more)}">The tables behind it.</a>' if a.more else ""
+    ident = ' id="headline"' if a.headline else ""
+    return (f'<div class="answer"{ident}>{fig}<div class="say"><h3>{escape(a.question)}</h3>'
+            f"<p>{escape(a.answer)}{more}</p></div></div>")
+
+
 def blocks_html(blocks: list[Block]) -> list[str]:
     out: list[str] = []
     for b in blocks:
-        if isinstance(b, Paragraph):
+        if isinstance(b, Answer):
+            out.append(answer_html(b))
+        elif isinstance(b, Paragraph):
             out.append(f"<p>{escape(b.text)}</p>")
         elif isinstance(b, ListBlock):
             out.append("<ul>" + "".join(f"<li>{escape(x)}</li>" for x in b.items) + "</ul>")
@@ -81,7 +96,9 @@ def section_html(s: Section, level: int = 2) -> str:
 def render_html(doc: Document, missing_class: bool = True) -> str:
     nav = "<nav><ul>" + "".join(f'<li><a href="#{escape(s.anchor)}">{escape(s.title)}</a></li>'
                                 for s in doc.sections) + "</ul></nav>"
-    intro = "".join(blocks_html(doc.intro))
+    first, rest = doc.intro[:1], doc.intro[1:]
+    intro = "".join(f'<p class="status">{escape(b.text)}</p>' if isinstance(b, Paragraph) else "".join(
+        blocks_html([b])) for b in first) + "".join(blocks_html(rest))
     return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
             f"<title>{escape(doc.title)}</title><style>{CSS}</style></head><body>"
             f"<h1>{escape(doc.title)}</h1>{intro}{nav}"

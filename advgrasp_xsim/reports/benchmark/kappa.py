@@ -1,4 +1,5 @@
-"""Fleiss' kappa: agreement of a fixed number of raters (here the engines) over categorical verdicts.
+"""Fleiss' kappa (a fixed number of raters, here the engines) and Cohen's kappa (two raters: a pair of engines,
+or a classifier and physics) over categorical verdicts.
 
 For N subjects each rated by n raters into k categories with counts n_ij:
 P_i = (sum_j n_ij^2 - n) / (n (n - 1)), P = mean_i P_i, p_j = sum_i n_ij / (N n), P_e = sum_j p_j^2 and
@@ -44,3 +45,23 @@ def fleiss_kappa(ratings: Sequence[Sequence[Hashable]]) -> float | None:
         for r in subject:
             counts[i, pos[r]] += 1
     return fleiss_kappa_counts(counts)
+
+
+def cohen_kappa(a: Sequence[Hashable], b: Sequence[Hashable]) -> float | None:
+    """Cohen's kappa of two raters over the same subjects: (p_o - p_e) / (1 - p_e), p_e from each rater's own
+    category frequencies. None without subjects or when both raters use one and the same category only."""
+    if len(a) != len(b):
+        raise ValueError("both raters need the same subjects")
+    if not a:
+        return None
+    cats = sorted(set(a) | set(b), key=str)
+    pos = {c: i for i, c in enumerate(cats)}
+    table = np.zeros((len(cats), len(cats)))
+    for x, y in zip(a, b):
+        table[pos[x], pos[y]] += 1
+    n = table.sum()
+    p_o = float(np.trace(table)) / n
+    p_e = float((table.sum(axis=1) / n) @ (table.sum(axis=0) / n))
+    if np.isclose(p_e, 1.0):
+        return None
+    return (p_o - p_e) / (1.0 - p_e)

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from advgrasp_xsim.reports.benchmark.document import (Block, Cell, Details, Document, Figure, ListBlock, Paragraph,
-                                                      Section, Table)
+from advgrasp_xsim.reports.benchmark.document import (Answer, Block, Cell, Details, Document, Figure, ListBlock,
+                                                      Paragraph, Section, Table)
 
 
 def _esc(text: str) -> str:
@@ -38,7 +38,12 @@ def table_md(t: Table) -> list[str]:
 def blocks_md(blocks: list[Block], level: int) -> list[str]:
     out: list[str] = []
     for b in blocks:
-        if isinstance(b, Paragraph):
+        if isinstance(b, Answer):
+            more = f" ([the tables behind it](#{b.more}))" if b.more else ""
+            out += [f"{'#' * (level + 2)} {b.question}", "", b.answer + more, ""]
+            if b.figure is not None:
+                out += blocks_md([b.figure], level)
+        elif isinstance(b, Paragraph):
             out += [b.text, ""]
         elif isinstance(b, ListBlock):
             out += [f"- {x}" for x in b.items] + [""]

@@ -1,6 +1,6 @@
 """Where the numbers come from: engine versions, settings hashes, suite file, package version.
 
-Attached to every table so a table copied out of the report still says what produced it.
+Said once, in the report's appendix (the tables carry their units only).
 """
 
 from __future__ import annotations
@@ -35,16 +35,15 @@ def package_versions(idx: BenchmarkIndex) -> list[str]:
     return sorted(v for v in vs if v)
 
 
-def provenance_note(idx: BenchmarkIndex, units: str) -> str:
-    """One line: units; engines with versions and settings hashes; suite file; package version."""
+def provenance_items(idx: BenchmarkIndex, store: str) -> list[str]:
+    """The appendix's lines, said once for the whole report: store (as the caller names it, relative to the
+    report), suite file, package versions, engines with versions and settings hashes, attack settings."""
     vers = engine_versions(idx)
     hashes = settings_hashes(idx)
-    engines = "; ".join(f"{e} {'/'.join(vers[e]) or 'version unknown'} (settings {', '.join(hashes.get(e, [])) or '—'})"
-                        for e in idx.engines) or "no engine"
-    attack = ", ".join(hashes.get("attack", [])) or "—"
-    suite = idx.data.suite_file or "unknown suite file"
-    if idx.data.suite_sha256:
-        suite += f" (sha256 {idx.data.suite_sha256[:12]})"
-    pkg = ", ".join(package_versions(idx)) or "unknown"
-    return (f"Units: {units}. Engines: {engines}. Attack settings {attack}. Suite: {suite}. "
-            f"advgrasp-xsim {pkg}.")
+    d = idx.data
+    return [f"store: {store}",
+            f"suite file: {d.suite_file or 'unknown'}" + (f" (sha256 {d.suite_sha256})" if d.suite_sha256 else ""),
+            f"advgrasp-xsim: {', '.join(package_versions(idx)) or 'unknown'}",
+            "engines: " + ("; ".join(f"{e} {'/'.join(vers.get(e, [])) or 'version unknown'}, settings "
+                                      f"{', '.join(hashes.get(e, [])) or '—'}" for e in idx.engines) or "none"),
+            "attack settings: " + (", ".join(hashes.get("attack", [])) or "—")]

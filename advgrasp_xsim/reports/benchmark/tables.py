@@ -1,9 +1,11 @@
-"""The paper's Table 1 (MinGF N, MaxLM kg) and Table 2 (MaxED N) layout: per engine, for the engines' median
-and for the paper's published values.
+"""The paper's Table 1 (MinGF N, MaxLM kg) and Table 2 (MaxED N): per engine, for the engines' median and for
+the paper's published values.
 
-One row per object; for two-finger and three-finger grasps, columns Origin, ALC, AGS, AdvGrasp. A cell is the
-mean over the object's suite grasps of the store's values (a bound entered at its bound value, marked *), with
-the number of grasps in brackets. The engines' median set takes, for each grasp, the median over the engines
+Shown narrow, one table per metric and gripper: a row per object and variant, a column per engine, the median
+and the paper. The paper's own layout (a row per object; for two-finger and three-finger grasps, columns
+Origin, ALC, AGS, AdvGrasp; 17 columns) is written as CSV per set. A cell is the mean over the object's suite
+grasps of the store's values (a bound entered at its bound value, marked *), with the number of grasps in
+brackets. The engines' median set takes, for each grasp, the median over the engines
 that measured it, then the mean over grasps. As in the paper the strongest attack of each cell group is bold:
 the largest MinGF (the largest increase over the same origin), the smallest MaxLM or MaxED.
 """
@@ -18,7 +20,6 @@ from pathlib import Path
 from typing import Any
 
 from advgrasp_xsim.reports.benchmark.document import Cell, Paragraph, Section, Table
-from advgrasp_xsim.reports.benchmark.provenance import provenance_note
 from advgrasp_xsim.reports.benchmark.store_index import GRIPPERS, BenchmarkIndex
 from advgrasp_xsim.reports.benchmark.verdicts import ATTACK_DIRECTION, METRIC_LABELS, METRIC_UNITS, effective_value
 from advgrasp_xsim.runner.records import VARIANTS
@@ -147,29 +148,62 @@ def _set_table(idx: BenchmarkIndex, which: str, set_name: str, cells: dict[tuple
     else:
         what = "the median over engines" if set_name == MEDIAN else set_name
         note = ("Each cell: mean over the object's suite grasps (number of grasps); * includes values known only "
-                "as a bound, entered at the bound; bold: the strongest attack of the group. "
-                + provenance_note(idx, units))
+                f"as a bound, entered at the bound; bold: the strongest attack of the group. Units: {units}.")
         caption = f"{TABLE_TITLES[which]}: {what}"
     return Table(name=f"{which}_{set_name}", caption=caption, header=header, rows=rows, note=note,
-                 group_header=groups,
+                 group_header=groups, hidden=True,
                  csv_header=["set", "object", "gripper", "metric", "unit", "variant", "mean", "n", "bounded",
                              "strongest"],
                  csv_rows=csv_rows)
 
 
+def _narrow(which: str, metric: str, gripper: str, sets: dict[str, dict[tuple[str, str, str, str], CellValue]],
+            variants: list[str]) -> Table | None:
+    """One metric and gripper: a row per object and variant, a column per set (engines, median, paper)."""
+    names = [n for n, cells in sets.items() if any(k[1] == gripper and k[2] == metric for k in cells)]
+    objects = sorted({k[0] for n in names for k in sets[n] if k[1] == gripper and k[2] == metric
+                      and sets[n][k].mean is not None})
+    rows: list[list[Cell]] = []
+    for obj in objects:
+        if not any((obj, gripper, metric, v) in sets[n] and sets[n][(obj, gripper, metric, v)].mean is not None
+                   for n in names if n != "paper" for v in variants):
+            continue
+        best = {n: strongest(metric, {v: sets[n].get((obj, gripper, metric, v), CellValue(None, 0)).mean
+                                      for v in variants}) for n in names}
+        for v in variants:
+            if all(sets[n].get((obj, gripper, metric, v), CellValue(None, 0)).mean is None for n in names):
+                continue
+            row = [Cell(obj), Cell(VARIANT_LABELS[v])]
+            for n in names:
+                c = sets[n].get((obj, gripper, metric, v), CellValue(None, 0))
+                text = ("—" if c.mean is None else f"{c.mean:.1f}") if n == "paper" else _fmt(metric, c)
+                row.append(Cell(text, bold=v in best[n]))
+            rows.append(row)
+    if not rows:
+        return None
+    unit = METRIC_UNITS[metric]
+    return Table(f"{which}_{metric}_{gripper}", f"{TABLE_TITLES[which].split(':')[0]}: {GRIPPER_LABELS[gripper]} "
+                                                f"{METRIC_LABELS[metric]} ({unit})",
+                 ["object", "variant"] + [("engines' median" if n == MEDIAN else n) for n in names], rows,
+                 f"Units: {METRIC_LABELS[metric]} {unit}. Each cell: mean over the object's suite grasps (number of "
+                 "grasps); * includes values known only as a bound; bold: the strongest attack of the object. The "
+                 f"paper's 17-column layout: tables/{which}_<engine>.csv.", csv=False)
+
+
 def paper_section(idx: BenchmarkIndex, paper: dict[str, Any] | None, paper_path: Path | None) -> Section:
     """Section 1: Table 1 and Table 2 per engine, for the median, and the paper's reference values."""
-    sec = Section("1. The paper's tables, per engine", "tables")
+    sec = Section("The paper's tables, per engine", "tables")
     engines = idx.measured_engines
     variants = [v for v in VARIANTS if v == "origin" or v in idx.methods]
     sec.blocks.append(Paragraph(
-        "The layout of the paper's Table 1 and Table 2. Engines measured: " + (", ".join(engines) or "none")
+        "The paper's Table 1 and Table 2, a table per metric and gripper. Engines measured: " + (", ".join(engines) or "none")
         + ". Grasps are grouped by gripper (two-finger: dexnet and graspnet families; three-finger: gendex)."))
     for which, metrics in TABLE_METRICS.items():
         if not any(m in idx.metrics for m in metrics):
             sec.blocks.append(Paragraph(f"{TABLE_TITLES[which]}: no measurement of "
                                         f"{' or '.join(METRIC_LABELS[m] for m in metrics)} in the store."))
             continue
+        sets: dict[str, dict[tuple[str, str, str, str], CellValue]] = {}
         for e in engines + ([MEDIAN] if len(engines) > 1 else []):
             cells: dict[tuple[str, str, str, str], CellValue] = {}
             for obj in idx.objects:
@@ -180,6 +214,7 @@ def paper_section(idx: BenchmarkIndex, paper: dict[str, Any] | None, paper_path:
                         for v in variants:
                             cells[(obj, g, m, v)] = (median_cell(idx, obj, g, v, m, engines) if e == MEDIAN
                                                      else engine_cell(idx, obj, g, v, m, e))
+            sets[e] = cells
             sec.blocks.append(_set_table(idx, which, e, cells, variants))
         if paper is not None and which in paper:
             cells = {}
@@ -191,7 +226,13 @@ def paper_section(idx: BenchmarkIndex, paper: dict[str, Any] | None, paper_path:
                             if val is not None:
                                 cells[(obj, g, m, v)] = CellValue(float(val), 1)
             if cells:
+                sets["paper"] = {k: c for k, c in cells.items() if k[3] in variants}
                 sec.blocks.append(_set_table(idx, which, "paper", cells, list(VARIANTS), paper=True))
+        for metric in metrics:
+            for g in GRIPPERS:
+                t = _narrow(which, metric, g, sets, variants)
+                if t is not None:
+                    sec.blocks.append(t)
     if paper is None:
         where = f" ({paper_path} not found)" if paper_path is not None else ""
         sec.blocks.append(Paragraph("The paper's published values are absent: pass --paper-tables or set "

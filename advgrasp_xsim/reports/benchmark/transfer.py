@@ -1,11 +1,13 @@
-"""Section 3, transfer and agreement: does an attack made against the analytic metrics work in each engine,
-do the engines agree, and did the analytic change predict the simulated one?
+"""Transfer and agreement: does an attack made against the analytic metrics work in each engine, do the
+engines agree, and did the analytic change predict the simulated one?
 
-Per method and metric: the fraction of attacks that succeeded in each engine (over the attacks that engine
-judged), the fraction where every engine of the run gave the same verdict and Fleiss' kappa over the verdicts
-(attacks judged by all engines only), and per engine the fraction where the analytic verdict equals the
-simulated one. Disagreements are labelled with a documented engine deviation when one explains the direction
-(backends.deviations); the rest are listed as unexplained, for a person to look at.
+Computed once (`transfer_stats`), then rendered (`transfer_section`, and the first screen's answers read the
+same numbers). Per method, metric and engine: the attacks that succeeded over those the engine judged, with a
+95 % Wilson interval, and the mean change over grasps with a seeded bootstrap interval; per method and metric:
+the fraction where every engine gave the same verdict, Fleiss' kappa over the engines and Cohen's kappa of
+each pair (attacks judged by the raters compared; invalid is a category, missing is no judgement), and per
+engine the fraction where the analytic verdict equals the simulated one. Disagreements are labelled with a
+documented engine deviation when one explains the direction (backends.deviations) and grouped by that cause.
 """
 
 from __future__ import annotations
@@ -13,14 +15,14 @@ from __future__ import annotations
 import statistics
 from collections import Counter
 from dataclasses import dataclass
-from pathlib import Path
+
+from itertools import combinations
 
 from advgrasp_xsim.backends.deviations import DEVIATIONS, Deviation, deviations_for
-from advgrasp_xsim.reports.benchmark import figures
-from advgrasp_xsim.reports.benchmark.document import ListBlock, Paragraph, Section, Table
-from advgrasp_xsim.reports.benchmark.kappa import fleiss_kappa
+from advgrasp_xsim.reports.benchmark.confidence import MeanChange, Rate, bootstrap_mean, change_sentence, wilson
+from advgrasp_xsim.reports.benchmark.document import Details, ListBlock, Paragraph, Section, Table
+from advgrasp_xsim.reports.benchmark.kappa import cohen_kappa, fleiss_kappa
 from advgrasp_xsim.reports.benchmark.outcomes import Outcome
-from advgrasp_xsim.reports.benchmark.provenance import provenance_note
 from advgrasp_xsim.reports.benchmark.store_index import BenchmarkIndex, grasp_label
 from advgrasp_xsim.reports.benchmark.verdicts import (ATTACK_DIRECTION, MEASURED, METRIC_LABELS, METRIC_UNITS,
                                                       Verdict, display_value, effective_value)
@@ -108,113 +110,213 @@ def disagreements(outs: list[Outcome], engines: list[str]) -> list[Disagreement]
     return out
 
 
-def headline(outs: list[Outcome], engines: list[str], methods: list[str], metrics: list[str]) -> ListBlock | None:
-    """One line per method: in how many attacks each engine saw the attack work, per metric."""
-    items = []
-    for m in methods:
-        parts = []
-        for metric in metrics:
-            group = [o for o in outs if o.method == m and o.metric == metric and o.judged()]
-            if not group:
-                continue
-            per = []
-            for e in engines:
-                vs = [o.engines[e].verdict for o in group if e in o.engines and o.engines[e].verdict in MEASURED]
-                if vs:
-                    per.append(f"{e} {sum(v is Verdict.SUCCEEDED for v in vs)}/{len(vs)}")
-            if per:
-                parts.append(f"{METRIC_LABELS[metric]} " + ", ".join(per))
-        if parts:
-            items.append(f"{m}: attack succeeded in " + "; ".join(parts))
-    return ListBlock(items) if items else None
-
-
 def _frac(k: int, n: int) -> str:
     return f"{k}/{n} ({100.0 * k / n:.0f} %)" if n else "—"
 
 
-def transfer_section(idx: BenchmarkIndex, outs: list[Outcome], figdir: Path) -> Section:
-    sec = Section("3. Transfer and agreement", "agreement")
-    engines = idx.measured_engines
-    methods, metrics = idx.methods, idx.metrics
-    if not outs or not engines:
-        sec.blocks.append(Paragraph("No attack has a finished measurement yet: nothing to compare."))
-        return sec
-    header = ["method", "metric"] + [f"succeeded in {e}" for e in engines] + ["analytic predicts success",
-                                                                              "all engines agree", "Fleiss' kappa"]
-    header += [f"analytic = {e}" for e in engines]
-    rows, csv_rows = [], []
-    fractions: dict[tuple[str, str, str], tuple[int, int]] = {}
+def _kappa_text(k: float | None) -> str:
+    return "—" if k is None else f"{round(k, 2) + 0.0:.2f}"
+
+
+@dataclass
+class GroupStats:
+    """One method and metric: per engine the success rate and the mean change; agreement of the engines."""
+
+    method: str
+    metric: str
+    success: dict[str, Rate]  # engine or "analytic" -> rate
+    change: dict[str, MeanChange]  # engine -> mean change over grasps (adversarial - origin, metric's unit)
+    all_agree: tuple[int, int]
+    fleiss: float | None
+    cohen: dict[tuple[str, str], tuple[float | None, int]]  # engine pair -> (kappa, attacks both judged)
+    analytic_agree: dict[str, tuple[int, int]]
+
+
+@dataclass
+class TransferStats:
+    engines: list[str]
+    methods: list[str]
+    metrics: list[str]
+    groups: list[GroupStats]
+    pooled_cohen: dict[str, dict[tuple[str, str], tuple[float | None, int]]]  # metric -> pair -> (kappa, n)
+    pooled_fleiss: dict[str, tuple[float | None, int]]  # metric -> (kappa, attacks every engine judged)
+    disagreements: list[Disagreement]
+
+    def group(self, method: str, metric: str) -> GroupStats | None:
+        return next((g for g in self.groups if g.method == method and g.metric == metric), None)
+
+
+def _judged_by(o: Outcome, e: str) -> bool:
+    return e in o.engines and o.engines[e].verdict is not Verdict.MISSING
+
+
+def _pairs(group: list[Outcome], engines: list[str]) -> dict[tuple[str, str], tuple[float | None, int]]:
+    out = {}
+    for a, b in combinations(engines, 2):
+        both = [o for o in group if _judged_by(o, a) and _judged_by(o, b)]
+        out[(a, b)] = (cohen_kappa([o.engines[a].verdict.value for o in both],
+                                   [o.engines[b].verdict.value for o in both]), len(both))
+    return out
+
+
+def _fleiss(group: list[Outcome], engines: list[str]) -> tuple[float | None, list[list[str]]]:
+    full = [[o.engines[e].verdict.value for e in engines] for o in group if all(_judged_by(o, e) for e in engines)]
+    return (fleiss_kappa(full) if len(engines) > 1 else None), full
+
+
+def transfer_stats(idx: BenchmarkIndex, outs: list[Outcome]) -> TransferStats:
+    """Every number of the transfer and agreement section, computed once."""
+    engines, methods, metrics = idx.measured_engines, idx.methods, idx.metrics
+    groups: list[GroupStats] = []
     for m in methods:
         for metric in metrics:
             group = [o for o in outs if o.method == m and o.metric == metric and o.judged()]
             if not group:
                 continue
-            row: list[object] = [m, METRIC_LABELS[metric]]
-            csv: list[object] = [m, metric]
+            success: dict[str, Rate] = {}
+            change: dict[str, MeanChange] = {}
+            agree: dict[str, tuple[int, int]] = {}
             for e in engines:
-                vs = [o.engines[e].verdict for o in group if e in o.engines and o.engines[e].verdict in MEASURED]
-                k = sum(v is Verdict.SUCCEEDED for v in vs)
-                fractions[(m, metric, e)] = (k, len(vs))
-                row.append(_frac(k, len(vs)))
-                csv += [k, len(vs)]
-            av = [o.analytic.verdict for o in group if o.analytic is not None and o.analytic.verdict
-                  is not Verdict.MISSING]
-            ka = sum(v is Verdict.SUCCEEDED for v in av)
-            fractions[(m, metric, "analytic")] = (ka, len(av))
-            row.append(_frac(ka, len(av)))
-            csv += [ka, len(av)]
-            full = [[o.engines[e].verdict.value for e in engines] for o in group
-                    if all(e in o.engines and o.engines[e].verdict is not Verdict.MISSING for e in engines)]
-            same = sum(len(set(r)) == 1 for r in full)
-            row.append(_frac(same, len(full)))
-            kap = fleiss_kappa(full) if len(engines) > 1 else None
-            row.append("—" if kap is None else f"{round(kap, 2) + 0.0:.2f}")
-            csv += [same, len(full), kap]
-            for e in engines:
+                cs = [o.engines[e] for o in group if e in o.engines and o.engines[e].verdict in MEASURED]
+                success[e] = wilson(sum(c.verdict is Verdict.SUCCEEDED for c in cs), len(cs))
+                change[e] = bootstrap_mean([c.change for c in cs if c.change is not None])
                 pairs = [(o.analytic.verdict, o.engines[e].verdict) for o in group if e in o.engines
                          and o.analytic is not None and o.analytic.verdict is not Verdict.MISSING
                          and o.engines[e].verdict in MEASURED]
-                k = sum(a is s for a, s in pairs)
-                row.append(_frac(k, len(pairs)))
-                csv += [k, len(pairs)]
-            rows.append(row)
-            csv_rows.append(csv)
-    if not rows:
+                agree[e] = (sum(a is s for a, s in pairs), len(pairs))
+            av = [o.analytic.verdict for o in group if o.analytic is not None
+                  and o.analytic.verdict is not Verdict.MISSING]
+            success["analytic"] = wilson(sum(v is Verdict.SUCCEEDED for v in av), len(av))
+            kap, full = _fleiss(group, engines)
+            groups.append(GroupStats(m, metric, success, change, (sum(len(set(r)) == 1 for r in full), len(full)),
+                                     kap, _pairs(group, engines), agree))
+    pooled_cohen, pooled_fleiss = {}, {}
+    for metric in metrics:
+        group = [o for o in outs if o.metric == metric and o.judged()]
+        pooled_cohen[metric] = _pairs(group, engines)
+        kap, full = _fleiss(group, engines)
+        pooled_fleiss[metric] = (kap, len(full))
+    return TransferStats(engines, methods, metrics, groups, pooled_cohen, pooled_fleiss,
+                         disagreements(outs, engines))
+
+
+def disagreement_cause(d: Disagreement) -> str:
+    return ", ".join(x.key for x in d.deviations) or "unexplained"
+
+
+def disagreement_groups(dis: list[Disagreement]) -> list[tuple[str, str, int, str]]:
+    """(cause, kind, count, an example grasp) per cause and kind ('engines' / 'analytic vs engine'), largest
+    first."""
+    groups: dict[tuple[str, str], list[Disagreement]] = {}
+    for d in dis:
+        kind = "engines differ" if d.kind == "engines" else "analytic vs engine"
+        groups.setdefault((disagreement_cause(d), kind), []).append(d)
+    rows = [(cause, kind, len(ds), f"{grasp_label(ds[0].outcome.grasp)} {ds[0].outcome.method} "
+             f"{METRIC_LABELS[ds[0].outcome.metric]} ({', '.join(ds[0].engines)})")
+            for (cause, kind), ds in groups.items()]
+    return sorted(rows, key=lambda r: (r[0] == "unexplained", -r[2], r[0], r[1]))
+
+
+def transfer_section(idx: BenchmarkIndex, ts: TransferStats) -> Section:
+    """The tables of transfer and agreement (the figures are on the first screen)."""
+    sec = Section("Transfer and agreement", "agreement")
+    engines, metrics = ts.engines, ts.metrics
+    if not engines:
+        sec.blocks.append(Paragraph("No attack has a finished measurement yet: nothing to compare."))
+        return sec
+    if not ts.groups:
         sec.blocks.append(Paragraph("No attack has both its original and its adversarial measurement in one engine "
                                     "yet: nothing to compare."))
         return sec
-    csv_header = ["method", "metric"] + [f"{e}_{x}" for e in engines for x in ("succeeded", "judged")]
-    csv_header += ["analytic_succeeded", "analytic_judged", "all_agree", "all_judged", "fleiss_kappa"]
-    csv_header += [f"analytic_eq_{e}_{x}" for e in engines for x in ("agree", "pairs")]
-    units = ", ".join(f"{METRIC_LABELS[m]} {METRIC_UNITS[m]}" for m in metrics) + "; fractions of attacks"
     sec.blocks.append(Paragraph(
         "An attack succeeded in an engine when it raised MinGF or lowered MaxLM / MaxED by more than two steps "
-        "of the protocol's grid (0.2 N, 0.1 kg, 1 N); 'succeeded' counts over the attacks the engine judged "
-        "(invalid and missing measurements excluded). 'All engines agree' and Fleiss' kappa use the attacks "
-        f"every engine judged ({', '.join(engines)}), with the four verdicts as categories (invalid included). "
-        "'analytic = engine': the analytic change, judged by the same rule, gives the engine's verdict."))
-    sec.blocks.append(Table("agreement", "Transfer and agreement per method and metric", header, rows,
-                            provenance_note(idx, units), csv_header, csv_rows))
-    fig = figures.transfer_chart(figdir, fractions, methods, metrics, engines)
-    if fig is not None:
-        sec.blocks.append(fig)
-    dis = disagreements(outs, engines)
+        "of the protocol's grid (0.2 N, 0.1 kg, 1 N), counted over the attacks the engine judged (invalid and "
+        "missing excluded), with a 95 % Wilson interval. The mean change (adversarial − original) is over the "
+        "same grasps with a 95 % bootstrap interval (seeded, 9,999 resamples); a direction is stated only where "
+        "the interval excludes zero. 'analytic = engine': the analytic change, judged by the same rule, gives "
+        "the engine's verdict."))
+    for metric in metrics:
+        unit = METRIC_UNITS[metric]
+        rows, csv_rows = [], []
+        for g in (x for x in ts.groups if x.metric == metric):
+            for e in engines:
+                r, c = g.success[e], g.change[e]
+                k, n = g.analytic_agree[e]
+                rows.append([g.method, e, r.text(), c.text(unit), change_sentence(c, ATTACK_DIRECTION[metric],
+                                                                                  METRIC_LABELS[metric], e),
+                             _frac(k, n)])
+                csv_rows.append([g.method, e, r.k, r.n, r.low, r.high, c.mean, c.low, c.high, c.n, k, n])
+            a = g.success["analytic"]
+            rows.append([g.method, "analytic", a.text(), "", "", ""])
+            csv_rows.append([g.method, "analytic", a.k, a.n, a.low, a.high, None, None, None, None, None, None])
+        if rows:
+            sec.blocks.append(Table(
+                f"success_{metric}", f"{METRIC_LABELS[metric]}: attack success and mean change per method and engine",
+                ["method", "engine", "succeeded (95 % CI)", f"mean change, {unit} [95 % CI]", "conclusion",
+                 "analytic = engine"], rows, f"Units: {METRIC_LABELS[metric]} {unit}; counts of attacks.",
+                ["method", "engine", "succeeded", "judged", "rate_low", "rate_high", "mean_change", "change_low",
+                 "change_high", "grasps", "analytic_agree", "analytic_pairs"], csv_rows))
+    pairs = list(combinations(engines, 2))
+    rows = [[g.method, METRIC_LABELS[g.metric], _frac(*g.all_agree), _kappa_text(g.fleiss)]
+            + [f"{_kappa_text(g.cohen[p][0])} ({g.cohen[p][1]})" for p in pairs] for g in ts.groups]
+    sec.blocks.append(Table(
+        "agreement_summary", "Engine agreement per method and metric", ["method", "metric", "all engines agree",
+                                                                        "Fleiss' kappa"]
+        + [f"Cohen {a}–{b}" for a, b in pairs], rows,
+        f"Fleiss' kappa over the attacks every engine judged ({', '.join(engines)}); Cohen's kappa over the "
+        "attacks both engines of the pair judged (count in brackets); the four verdicts are the categories "
+        "(invalid included); '—': undefined (every verdict the same).", csv=False))
+    # the full table of the former layout, as CSV
+    header = ["method", "metric"] + [f"succeeded in {e}" for e in engines] + ["analytic predicts success",
+                                                                              "all engines agree", "Fleiss' kappa"]
+    header += [f"analytic = {e}" for e in engines]
+    full_rows, csv_rows = [], []
+    for g in ts.groups:
+        row: list[object] = [g.method, METRIC_LABELS[g.metric]]
+        csv: list[object] = [g.method, g.metric]
+        for e in engines + ["analytic"]:
+            r = g.success[e]
+            row.append(_frac(r.k, r.n))
+            csv += [r.k, r.n, r.low, r.high]
+        row += [_frac(*g.all_agree), _kappa_text(g.fleiss)]
+        csv += [*g.all_agree, g.fleiss]
+        for e in engines:
+            row.append(_frac(*g.analytic_agree[e]))
+            csv += list(g.analytic_agree[e])
+        csv += [g.cohen[p][0] for p in pairs]
+        full_rows.append(row)
+        csv_rows.append(csv)
+    csv_header = ["method", "metric"] + [f"{e}_{x}" for e in engines + ["analytic"]
+                                         for x in ("succeeded", "judged", "rate_low", "rate_high")]
+    csv_header += ["all_agree", "all_judged", "fleiss_kappa"]
+    csv_header += [f"analytic_eq_{e}_{x}" for e in engines for x in ("agree", "pairs")]
+    csv_header += [f"cohen_{a}_{b}" for a, b in pairs]
+    sec.blocks.append(Table("agreement", "Transfer and agreement per method and metric", header, full_rows,
+                            "Units: fractions of attacks.", csv_header, csv_rows, hidden=True))
+    sec.blocks += _disagreement_blocks(ts)
+    return sec
+
+
+def _disagreement_blocks(ts: TransferStats) -> list:  # type: ignore[type-arg]
+    dis, engines = ts.disagreements, ts.engines
     labelled = [d for d in dis if d.deviations]
-    rest = [d for d in dis if not d.deviations]
-    sec.blocks.append(Paragraph(
+    blocks: list = [Paragraph(  # type: ignore[type-arg]
         f"{len(dis)} disagreements: {len(labelled)} explained by a documented engine deviation "
-        f"(docs/AGREEMENT.md, docs/ENGINES.md), {len(rest)} unexplained, listed for a person to look at."))
+        f"(docs/AGREEMENT.md, docs/ENGINES.md), {len(dis) - len(labelled)} unexplained, for a person to look at "
+        "(every row in tables/disagreements_explained.csv and tables/disagreements_unexplained.csv).")]
+    if not dis:
+        return blocks
     used = sorted({d.key for x in labelled for d in x.deviations})
     if used:
-        sec.blocks.append(ListBlock([f"{d.key} ({', '.join(d.engines)}): {d.summary}; {d.where}"
-                                     for d in DEVIATIONS if d.key in used]))
-    for title, items, name in (("Disagreements explained by a documented deviation", labelled, "disagreements_explained"),
-                               ("Unexplained disagreements", rest, "disagreements_unexplained")):
-        if not items:
-            continue
-        h = ["grasp", "method", "metric", "kind"] + [f"{e} origin → adv." for e in engines] + ["analytic origin → adv."]
-        h += [f"{e} verdict" for e in engines] + ["analytic verdict", "deviation"]
+        blocks.append(ListBlock([f"{d.key} ({', '.join(d.engines)}): {d.summary}; {d.where}"
+                                 for d in DEVIATIONS if d.key in used]))
+    blocks.append(Table("disagreement_causes", "Disagreements by cause", ["cause", "disagreement", "count",
+                                                                          "example"],
+                        [list(r) for r in disagreement_groups(dis)], "Counts of (attack, metric) pairs."))
+    h = ["grasp", "method", "metric", "kind"] + [f"{e} origin → adv." for e in engines] + ["analytic origin → adv."]
+    h += [f"{e} verdict" for e in engines] + ["analytic verdict", "deviation"]
+    for name, items in (("disagreements_explained", labelled),
+                        ("disagreements_unexplained", [d for d in dis if not d.deviations])):
         rs = []
         for d in items:
             o = d.outcome
@@ -227,7 +329,16 @@ def transfer_section(idx: BenchmarkIndex, outs: list[Outcome], figdir: Path) -> 
                      else f"{a.origin:.2f} → {a.adversarial:.2f}")
             r += [o.engines[e].verdict.value if e in o.engines else "—" for e in engines]
             r.append(a.verdict.value if a is not None else "—")
-            r.append(", ".join(x.key for x in d.deviations) or "unexplained")
+            r.append(disagreement_cause(d))
             rs.append(r)
-        sec.blocks.append(Table(name, title, h, rs, provenance_note(idx, units)))
-    return sec
+        if rs:
+            blocks.append(Table(name, name.replace("_", " "), h, rs, "Values in the metric's unit.", hidden=True))
+    items = []
+    for d in dis:
+        o = d.outcome
+        vals = "; ".join(f"{e} {display_value(o.engines[e].origin)} → {display_value(o.engines[e].adversarial)}"
+                         for e in engines if e in o.engines)
+        items.append(f"{disagreement_cause(d)}: {grasp_label(o.grasp)} {o.method} {METRIC_LABELS[o.metric]}, "
+                     f"{d.kind} ({vals})")
+    blocks.append(Details(f"Every disagreement ({len(dis)})", [ListBlock(items)]))
+    return blocks
