@@ -15,7 +15,6 @@ from __future__ import annotations
 import statistics
 from collections import Counter
 from dataclasses import dataclass
-
 from itertools import combinations
 
 from advgrasp_xsim.backends.deviations import DEVIATIONS, Deviation, deviations_for
