@@ -290,3 +290,19 @@ def test_the_robotiq_hand_adds_only_its_own_measurements(tiny, tmp_path, gripper
     con.close()
     assert all(after[k] == t for k, t in stamps.items())  # nothing measured before ran again
     assert all(m.status in ("done", "invalid", "unreachable") and (m.status == "done" or m.reason) for m in new)
+
+
+def test_pose_samples_give_records_the_report_takes_the_median_of(tiny, tmp_path):
+    from advgrasp_xsim.reports.benchmark.store_index import BenchmarkIndex
+
+    suite, _ = tiny
+    store = tmp_path / "poses.sqlite"
+    _run(suite, store, "--methods", "origin", "--metrics", "mingf", "--pose-samples", "2")
+    d = load_benchmark_data(store)
+    assert sorted(m.pose_sample or 0 for m in d.measurements) == [0, 0, 1, 1, 2, 2]
+    idx = BenchmarkIndex.build(d)
+    for obj in ("box", "can"):
+        vals = sorted(m.value for m in d.measurements if m.grasp.object == obj and m.status == "done")
+        slot = ((obj, "dexnet", 1), "origin", "pybullet", "mingf")
+        assert len(vals) == 3 and idx.measurements[slot].value == pytest.approx(vals[1])
+        assert idx.pose_spread[slot][4] == 3

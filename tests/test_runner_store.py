@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import sqlite3
 import subprocess
 import sys
@@ -202,3 +203,30 @@ def test_pointnetgpd_gets_two_finger_grasps_only_a_plugin_gets_every_grasp():
 
     assert grippers("pointnetgpd") == ["two_finger", "two_finger"]  # origin and alc of the dexnet grasp
     assert grippers("runner_fake_classifier:score") == ["three_finger", "three_finger", "two_finger", "two_finger"]
+
+
+def test_pose_samples_are_rigid_paired_perturbations_and_keep_the_nominal_keys(suite_file):
+    import numpy as np
+
+    suite = load_suite(suite_file)
+    base = plan(suite, SEL, Settings())
+    posed = plan(suite, SEL, Settings(pose_samples=2))
+    assert _keys(base) < _keys(posed)
+    extra = [j for j in posed if j.key not in _keys(base)]
+    protocol = [j for j in base if j.kind == "measure" and j.spec["metric"] != "hold"]
+    assert len(extra) == 2 * len(protocol) and all(j.spec["metric"] != "hold" for j in extra)
+    by_slot = {}
+    for j in extra:
+        s = j.spec
+        by_slot.setdefault((s["object"]["name"], s["pose_sample"]["index"]), set()).add(
+            json.dumps(s["grasp"]["grasp"], sort_keys=True))
+        nominal = next(b for b in protocol if b.spec["object"] == s["object"] and b.spec["variant"] == s["variant"]
+                       and b.spec["engine"] == s["engine"] and b.spec["metric"] == s["metric"])
+        a, b = np.asarray(nominal.spec["grasp"]["grasp"]["contacts"]), np.asarray(s["grasp"]["grasp"]["contacts"])
+        # rigid: the contacts keep their distances; the centroid moves by millimetres, not centimetres
+        assert np.allclose(np.linalg.norm(a[0] - a[1]), np.linalg.norm(b[0] - b[1]))
+        assert 0 < np.linalg.norm(a.mean(axis=0) - b.mean(axis=0)) < 0.02
+        assert s["pose_sample"]["sigma_m"] == 0.003 and s["pose_sample"]["sigma_deg"] == 3.0
+    # one pose per (grasp, index), the same for every variant and engine; two indices differ
+    assert all(len(v) == 1 for v in by_slot.values())
+    assert by_slot[("box", 1)] != by_slot[("box", 2)]

@@ -19,7 +19,8 @@ from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.objects import objects_dir as default_objects_dir
 from advgrasp_xsim.outputs import atomic_file
 from advgrasp_xsim.protocols.sweep import MODES
-from advgrasp_xsim.runner.jobs import HOLD_FORCE_DEFAULT, METRIC_KINDS, Selection, Settings, parse_hold_force
+from advgrasp_xsim.runner.jobs import (HOLD_FORCE_DEFAULT, MAX_POSE_SAMPLES, METRIC_KINDS, Selection, Settings,
+                                      parse_hold_force)
 from advgrasp_xsim.runner.records import VARIANTS
 from advgrasp_xsim.runner.run import QUICK_OBJECTS, QUICK_RANKS, RunConfig, run_bench
 from advgrasp_xsim.runner.store import load_benchmark_data, open_readonly
@@ -116,6 +117,9 @@ def run(
     hold_force: str = typer.Option(HOLD_FORCE_DEFAULT, "--hold-force", parser=_hold_force,
                                    help="hold grip: origin:F (F x the original's MinGF in the same engine) or a "
                                         "force in N"),
+    pose_samples: int = options.int_option(0, "--pose-samples", ge=0, le=MAX_POSE_SAMPLES,
+                                           help="also measure MinGF / MaxLM / MaxED under K perturbed grasp poses "
+                                                "(3 mm, 3 degrees sigma); the report uses the per-grasp median"),
     mode: str = options.choice_option("fast", "--mode", choices=MODES, noun="mode", help="fast or paper"),
     fingertip: str = options.choice_option("pad", "--fingertip", choices=FINGERTIPS, noun="fingertip",
                                            help="pad or point"),
@@ -175,7 +179,8 @@ def run(
                     ranks=rank_list, methods=options.check_names(methods, "--methods", VARIANTS), engines=engine_list,
                     metrics=options.check_names(metrics, "--metrics", METRIC_KINDS))
     st = Settings(mu=cm.mu, gamma=cm.gamma, seed=seed, mode=mode, fingertip=fingertip, gripper_model=gripper_model,
-                  attack=attack, n_directions=directions, classifier=classifier, hold_force=hold_force)
+                  attack=attack, n_directions=directions, classifier=classifier, hold_force=hold_force,
+                  pose_samples=pose_samples)
     cfg = RunConfig(suite_file=suite, store=store, objects_dir=_objects_root(objects_dir), executor=executor,
                     workers=workers, timeout_s=timeout or None, ray_address=ray_address, progress=progress)
     summary = run_bench(cfg, sel, st)
@@ -232,8 +237,8 @@ def status(store: Path = typer.Option(..., "--store", help="results store (an ex
 EXPORT_COLUMNS = ("key", "object", "family", "rank", "gripper", "variant", "attack_key", "mesh_sha256", "engine",
                   "engine_version", "metric", "mode", "fingertip", "gripper_model", "mu", "gamma", "contact_model",
                   "settings_hash", "seed", "status", "reason", "value", "bound", "bound_value", "protocol_status",
-                  "unit", "resolution", "analytic", "held", "hold_force", "grip_force_n", "trials", "wall_seconds",
-                  "package_version", "result")
+                  "unit", "resolution", "analytic", "held", "hold_force", "grip_force_n", "pose_sample", "trials",
+                  "wall_seconds", "package_version", "result")
 
 
 def export_rows(store: Path) -> list[dict[str, Any]]:

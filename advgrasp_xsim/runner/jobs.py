@@ -15,6 +15,7 @@ What the key covers (see docs/BENCHMARK.md):
   re-runs the holds that used it). The physics is deterministic, so a measurement's
   `seed` is that of the attack that made its mesh (0 on the origin): changing --seed re-runs the attacks and
   the measurements of their meshes, not the origin's;
+- a pose sample (`--pose-samples`): the perturbed grasp, its index, sigmas and seed;
 - classifier: variant, attack key, classifier name, seed, threshold.
 The package version is NOT in the key (a patch release must not rerun a six-hour benchmark); it is recorded
 with every row instead. Changing what a job computes bumps `KEY_VERSION`.
@@ -43,6 +44,14 @@ HOLD_FORCE_DEFAULT = "origin:1.25"
 HOLD_GRIP_N = 50.0  # the old fixed grip, `--hold-force 50`
 HOLD_MAX_FACTOR = 10.0
 HOLD_MAX_N = 1000.0
+#: `--pose-samples K`: each protocol measurement (MinGF, MaxLM, MaxED) is repeated under K perturbed grasp
+#: poses, a rigid motion of the grasp about its contacts' centroid with a translation of sigma 3 mm per axis
+#: and a rotation vector of sigma 3 degrees per axis (the order of the pose noise of Dex-Net's robust grasp
+#: metrics: a few mm and a few degrees); the same K poses for every variant and engine of a grasp, so the
+#: comparison stays paired. The report uses the per-grasp median over the nominal and the perturbed poses.
+POSE_SIGMA_M = 0.003
+POSE_SIGMA_DEG = 3.0
+MAX_POSE_SAMPLES = 100
 HOLD_MASS_KG = 1.0
 HOLD_DISTANCE_M = 0.03
 HOLD_ROTATION_DEG = 10.0
@@ -134,6 +143,7 @@ class Settings:
     gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
     classifier: str | None = None
     hold_force: str = HOLD_FORCE_DEFAULT
+    pose_samples: int = 0
 
     def contact_model(self) -> ContactModel:
         return ContactModel(mu=self.mu, gamma=self.gamma)
@@ -206,6 +216,27 @@ def _grasp_spec(g: SuiteGrasp) -> dict[str, Any]:
     return {"family": g.family, "rank": g.rank, "grasp": g.grasp.model_dump(mode="json")}
 
 
+def perturbed_grasp(grasp: dict[str, Any], seed_text: str, sigma_m: float = POSE_SIGMA_M,
+                    sigma_deg: float = POSE_SIGMA_DEG) -> dict[str, Any]:
+    """The grasp (JSON) moved rigidly about its contacts' centroid by a random rotation (rotation vector
+    N(0, sigma_deg^2) per axis) and translation (N(0, sigma_m^2) per axis), seeded by `seed_text`."""
+    import numpy as np
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(int(sha256_text(seed_text)[:16], 16))
+    rot = Rotation.from_rotvec(np.radians(sigma_deg) * rng.standard_normal(3))
+    shift = sigma_m * rng.standard_normal(3)
+    c = np.asarray(grasp["contacts"], dtype=float)
+    centre = c.mean(axis=0)
+    out = dict(grasp)
+    out["contacts"] = (rot.apply(c - centre) + centre + shift).tolist()
+    for name in ("closing", "approach"):
+        if grasp.get(name) is not None:
+            v = rot.apply(np.asarray(grasp[name], dtype=float))
+            out[name] = (v / np.linalg.norm(v, axis=-1, keepdims=True)).tolist()
+    return out
+
+
 @dataclass(frozen=True)
 class Selection:
     """Which part of the suite a run covers."""
@@ -242,7 +273,7 @@ def plan(suite: Suite, sel: Selection, st: Settings) -> list[JobSpec]:
     jobs: dict[str, JobSpec] = {}
 
     def measure_job(base: dict[str, Any], gripper: str, engine: str, metric: str,
-                    reference: JobSpec | None = None) -> JobSpec:
+                    reference: JobSpec | None = None, pose: dict[str, Any] | None = None) -> JobSpec:
         variant = base["variant"]
         options: dict[str, Any] = opts
         if metric == "hold":
@@ -255,6 +286,8 @@ def plan(suite: Suite, sel: Selection, st: Settings) -> list[JobSpec]:
                 "mode": st.mode if metric != "hold" else "single", "fingertip": st.fingertip,
                 "contact_model": cm, "trial_config": trial_cfg, "seed": st.seed if variant != "origin" else 0,
                 "options": options}
+        if pose is not None:  # a perturbed pose (--pose-samples); the nominal grasp's keys are unchanged
+            spec["pose_sample"] = pose
         if st.gripper_model != "parametric":
             spec["gripper_model"] = st.gripper_model
             # the shipped pad-force calibration is an input: a re-measured curve reruns
@@ -288,6 +321,14 @@ def plan(suite: Suite, sel: Selection, st: Settings) -> list[JobSpec]:
                             if metric == "hold" and rule.factor is not None:
                                 ref = add(measure_job(origin_base, gripper, engine, "mingf"))
                             add(measure_job(base, gripper, engine, metric, ref))
+                            if metric == "hold":
+                                continue
+                            for i in range(st.pose_samples):
+                                seed_text = canonical_json([name, fam, g.rank, i, st.seed])
+                                moved = {**gspec, "grasp": perturbed_grasp(gspec["grasp"], seed_text)}
+                                add(measure_job({**base, "grasp": moved}, gripper, engine, metric,
+                                                pose={"index": i + 1, "sigma_m": POSE_SIGMA_M,
+                                                      "sigma_deg": POSE_SIGMA_DEG, "seed": st.seed}))
                     if st.classifier is not None and (st.classifier not in TWO_FINGER_CLASSIFIERS
                                                       or gripper == "two_finger"):
                         add(make_job("classify", {**base, "classifier": st.classifier, "seed": st.seed,

@@ -97,6 +97,8 @@ class MeasurementRecord(BaseModel):
     hold_force: str | None = Field(None, description="hold kind only: the grip-force rule, 'origin:1.25' (1.25 x "
                                                      "the original's MinGF) or an absolute force such as '50'")
     grip_force_n: float | None = Field(None, description="hold kind only: the grip force the trial used, N")
+    pose_sample: int | None = Field(None, description="None: the suite's grasp; k >= 1: the k-th perturbed pose "
+                                                      "of `bench run --pose-samples` (runner.jobs.perturbed_grasp)")
     trials: int | None = None
     wall_seconds: float | None = None
     job_seconds: float | None = Field(None, description="the whole job's wall time in its worker (loading, "

@@ -101,6 +101,8 @@ def build_record(job: JobSpec, out: dict[str, Any], mesh_sha: str | None) -> dic
         rec.update(variant=s["variant"], attack_key=s["attack_key"], engine=s["engine"], metric=s["metric"],
                    mode=s["mode"], fingertip=s["fingertip"], contact_model=s["contact_model"], mesh_sha256=mesh_sha,
                    gripper_model=s.get("gripper_model", "parametric"))
+        if "pose_sample" in s:
+            rec["pose_sample"] = s["pose_sample"]["index"]
         if s["metric"] == "hold":
             o = s["options"]
             rec["hold_force"] = o.get("hold_force") or f"{o['grip_force_n']:g}"

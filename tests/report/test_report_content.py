@@ -429,3 +429,20 @@ def test_measurements_with_another_hand_are_left_out_and_said(tmp_path: Path) ->
                           gripper_model="robotiq")
     shifted = _row(_table(only, name), _table(plain, name).rows[0][0].text)
     assert shifted != _row(_table(plain, name), _table(plain, name).rows[0][0].text)
+
+
+def test_pose_samples_enter_as_the_per_grasp_median(tmp_path: Path) -> None:
+    """PyBullet's origin MinGF of dexnet #1 is 10.0 N; two perturbed poses measure 12.0 and 13.0 N, so the report
+    uses their median with the nominal, 12.0 N: Table 1's two-finger origin cell becomes (12.0 + 12.0) / 2."""
+    data, _ = fixture_data()
+    nominal = next(m for m in data.measurements if (m.grasp.family, m.grasp.rank, m.variant, m.engine, m.metric)
+                   == ("dexnet", 1, "origin", "pybullet", "mingf"))
+    samples = [nominal.model_copy(update={"key": f"{nominal.key}-{i}", "pose_sample": i, "value": v,
+                                          "bound_value": v}) for i, v in ((1, 12.0), (2, 13.0))]
+    doc = build_document(data.model_copy(update={"measurements": data.measurements + samples}), lambda sha: None,
+                         tmp_path)
+    assert _row(_table(doc, "table1_pybullet"), "box_a")[1] == "12.00 (2)"
+    poses = _table(doc, "poses")
+    assert [c.text for c in poses.rows[0]] == ["pybullet", "MinGF", "1", "1.50", "1/1", "3"]
+    assert poses.csv_rows == [["box_a dexnet #1", "origin", "pybullet", "mingf", "N", 10.0, 11.0, 12.0, 12.5, 3]]
+    assert "per-grasp medians over up to 3 grasp poses" in doc.intro[0].text  # type: ignore[union-attr]

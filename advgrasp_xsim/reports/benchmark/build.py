@@ -34,6 +34,7 @@ from advgrasp_xsim.reports.benchmark.document import (DEFAULT_TITLE, Block, Docu
 from advgrasp_xsim.reports.benchmark.html import render_html
 from advgrasp_xsim.reports.benchmark.markdown import render_markdown
 from advgrasp_xsim.reports.benchmark.outcomes import outcomes
+from advgrasp_xsim.reports.benchmark.poses import pose_section
 from advgrasp_xsim.reports.benchmark.provenance import provenance_items
 from advgrasp_xsim.reports.benchmark.store_index import BenchmarkIndex
 from advgrasp_xsim.reports.benchmark.tables import find_paper_tables, load_paper_tables, paper_section
@@ -82,6 +83,9 @@ def _status_line(idx: BenchmarkIndex) -> Paragraph:
     else:
         head = f"Every job the store knows of is finished: {n}"
     tail = f"; {unusable} not usable as results (see the appendix)." if unusable else "."
+    if idx.pose_spread:
+        n = max(x[4] for x in idx.pose_spread.values())
+        tail += f" Values are per-grasp medians over up to {n} grasp poses (see Pose robustness)."
     return Paragraph(head + tail)
 
 
@@ -140,9 +144,7 @@ def build_document(data: BenchmarkData, load: MeshLoader, figdir: Path, title: s
                           dnn_answer(ds, bool(data.classifications), figdir),
                           reproduction_answer(idx, paper, figdir)]
     sections: list[Section] = [paper_section(idx, paper, paper_path), transfer_section(idx, ts)]
-    dnn = dnn_section(idx, ds)
-    if dnn is not None:
-        sections.append(dnn)
+    sections += [x for x in (dnn_section(idx, ds), pose_section(idx)) if x is not None]
     sections += [deformation_section(idx, figdir),
                  cards_section(idx, outs, figdir, load, origin_shas if origin_shas is not None
                                else data.origin_meshes, shape_svg),

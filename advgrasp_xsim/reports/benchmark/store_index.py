@@ -1,7 +1,9 @@
 """Lookups over one BenchmarkData: the records by grasp, variant, engine and metric, and what is missing.
 
 The report never recomputes a number the store holds; this module only files the records so every section
-reads the same ones. When the store holds two finished records for one slot (a rerun with other settings in
+reads the same ones. With pose samples (`bench run --pose-samples`) a slot's record is the nominal one with
+its value replaced by the median over the nominal and the perturbed poses that gave a value (`pose_spread`
+keeps the nominal value, the quartiles and the count), so every section uses the per-grasp median. When the store holds two finished records for one slot (a rerun with other settings in
 the same store) the first finished one is used and the duplicates are counted, so the report can say so.
 """
 
@@ -44,6 +46,9 @@ class BenchmarkIndex:
     #: the hand the report is about, and how many measurements with another hand the store holds (left out)
     gripper_model: str = "parametric"
     other_hands: dict[str, int] = field(default_factory=dict)
+    #: slot -> (nominal value, lower quartile, median, upper quartile, poses with a value) under pose samples
+    pose_spread: dict[tuple[GraspKey, str, str, str], tuple[float | None, float, float, float, int]] = field(
+        default_factory=dict)
 
     @classmethod
     def build(cls, data: BenchmarkData, gripper_model: str = "parametric") -> BenchmarkIndex:
@@ -57,13 +62,38 @@ class BenchmarkIndex:
         for a in data.attacks:
             idx._file(idx.attacks, (grasp_key(a), a.method), a, a.status == "done")
             idx.grippers.setdefault(grasp_key(a), a.grasp.gripper)
+        poses: dict[tuple[GraspKey, str, str, str], list[MeasurementRecord]] = {}
         for m in data.measurements:
-            idx._file(idx.measurements, (grasp_key(m), m.variant, m.engine, m.metric), m, m.status != "failed")
+            slot = (grasp_key(m), m.variant, m.engine, m.metric)
+            if m.pose_sample is not None:
+                poses.setdefault(slot, []).append(m)
+                continue
+            idx._file(idx.measurements, slot, m, m.status != "failed")
             idx.grippers.setdefault(grasp_key(m), m.grasp.gripper)
+        for slot, samples in poses.items():
+            idx._pose_median(slot, samples)
         for c in data.classifications:
             idx._file(idx.classifications, (grasp_key(c), c.variant, c.classifier), c, c.status == "done")
             idx.grippers.setdefault(grasp_key(c), c.grasp.gripper)
         return idx
+
+    def _pose_median(self, slot: tuple[GraspKey, str, str, str], samples: list[MeasurementRecord]) -> None:
+        """Replace the nominal record's value with the median over its poses (bounds enter at their bound)."""
+        import numpy as np
+
+        nominal = self.measurements.get(slot)
+        if nominal is None:
+            return
+        recs = [nominal, *samples]
+        vals = [r.value if r.value is not None else r.bound_value for r in recs if r.status == "done"]
+        vals = [v for v in vals if v is not None]
+        if not vals:
+            return
+        q1, med, q3 = (float(x) for x in np.percentile(vals, [25, 50, 75]))
+        nominal_value = nominal.value if nominal.value is not None else nominal.bound_value
+        self.pose_spread[slot] = (nominal_value if nominal.status == "done" else None, q1, med, q3, len(vals))
+        self.measurements[slot] = nominal.model_copy(update={"status": "done", "value": med, "bound": "=",
+                                                             "bound_value": med, "reason": None})
 
     def _file(self, table: dict, key: tuple, rec: object, good: bool) -> None:  # type: ignore[type-arg]
         old = table.get(key)
