@@ -94,7 +94,8 @@ def test_hold_force_rules_parse_and_a_missing_original_grip_is_no_result():
     assert force is None and status == "invalid" and "> 50 N" in reason
     assert hold_grip(1.25, {"status": "invalid", "reason": "ejected"})[1:] == (
         "invalid", "its original's MinGF is invalid: ejected")
-    assert hold_grip(1.25, {"status": "failed", "reason": "boom"})[1:] == ("failed", "its original's MinGF failed: boom")
+    assert hold_grip(1.25, {"status": "failed", "reason": "boom"})[1:] == (
+        "failed", "its original's MinGF failed: boom")
     assert hold_grip(1.25, None)[:2] == (None, "failed")
 
 

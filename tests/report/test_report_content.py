@@ -134,7 +134,8 @@ def test_narrow_tables_rows_are_engines_and_methods(report: tuple[Path, Document
 def test_paper_reference_tables(report: tuple[Path, Document]) -> None:
     out, _ = report
     md = (out / "REPORT.md").read_text()
-    assert "AdvGrasp (IJCAI 2025)" in md and "| object | variant | pybullet | mujoco | sapien | engines' median | paper |" in md
+    assert "AdvGrasp (IJCAI 2025)" in md
+    assert "| object | variant | pybullet | mujoco | sapien | engines' median | paper |" in md
     rows = list(csv.DictReader(open(out / "tables" / "table1_paper.csv")))
     got = {(r["gripper"], r["metric"], r["variant"]): float(r["mean"]) for r in rows}
     assert got[("two_finger", "mingf", "alc")] == 21.5 and got[("three_finger", "maxlm", "alc")] == 1.5

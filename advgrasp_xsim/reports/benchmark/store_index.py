@@ -3,7 +3,8 @@
 The report never recomputes a number the store holds; this module only files the records so every section
 reads the same ones. With pose samples (`bench run --pose-samples`) a slot's record is the nominal one with
 its value replaced by the median over the nominal and the perturbed poses that gave a value (`pose_spread`
-keeps the nominal value, the quartiles and the count), so every section uses the per-grasp median. When the store holds two finished records for one slot (a rerun with other settings in
+keeps the nominal value, the quartiles and the count), so every section uses the per-grasp median. When the
+store holds two finished records for one slot (a rerun with other settings in
 the same store) the first finished one is used and the duplicates are counted, so the report can say so.
 """
 

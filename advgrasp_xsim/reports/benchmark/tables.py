@@ -196,7 +196,8 @@ def paper_section(idx: BenchmarkIndex, paper: dict[str, Any] | None, paper_path:
     engines = idx.measured_engines
     variants = [v for v in VARIANTS if v == "origin" or v in idx.methods]
     sec.blocks.append(Paragraph(
-        "The paper's Table 1 and Table 2, a table per metric and gripper. Engines measured: " + (", ".join(engines) or "none")
+        "The paper's Table 1 and Table 2, a table per metric and gripper. Engines measured: "
+        + (", ".join(engines) or "none")
         + ". Grasps are grouped by gripper (two-finger: dexnet and graspnet families; three-finger: gendex)."))
     for which, metrics in TABLE_METRICS.items():
         if not any(m in idx.metrics for m in metrics):
