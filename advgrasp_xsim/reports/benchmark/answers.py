@@ -58,16 +58,19 @@ def success_answer(ts: TransferStats, figdir: Path) -> Answer:
     if resolved:
         text = f"Beyond the 95 % bootstrap interval of the mean change: {_and(resolved)}"
         text += (f"; the other {len(unresolved)} method and engine pairs are not resolved with "
-                 f"{_grasps(unresolved)} grasps." if unresolved else ".")
+                 f"{_grasps(unresolved)}." if unresolved else ".")
     else:
         text = (f"No method changed {label} beyond the 95 % bootstrap interval of its mean change in any engine: "
-                f"not resolved with {_grasps(unresolved)} grasps.")
+                f"not resolved with {_grasps(unresolved)}.")
     return Answer(Q_SUCCESS, text, fig, "agreement", headline=True)
 
 
 def _grasps(items: list[Any]) -> str:
+    """'3 grasps', '1 grasp', '2-11 grasps' for the counts of the unresolved pairs."""
     ns = sorted({n for _, _, n in items})
-    return "—" if not ns else str(ns[0]) if len(ns) == 1 else f"{ns[0]}-{ns[-1]}"
+    if not ns:
+        return "no grasp"
+    return f"{ns[0]} grasp{'s' if ns[-1] != 1 else ''}" if len(ns) == 1 else f"{ns[0]}-{ns[-1]} grasps"
 
 
 def survival_thresholds(idx: BenchmarkIndex) -> dict[tuple[str, str], list[float]]:
@@ -122,7 +125,7 @@ def agreement_answer(ts: TransferStats, figdir: Path) -> Answer:
         k, n = ts.pooled_fleiss[metric]
         pairs = [(kp, p) for p, (kp, _) in ts.pooled_cohen[metric].items() if kp is not None]
         best = max(pairs) if pairs else None
-        part = f"{METRIC_LABELS[metric]} {'undefined' if k is None else f'{k:.2f}'} ({n} attacks)"
+        part = f"{METRIC_LABELS[metric]} {'undefined' if k is None else f'{k:.2f}'} ({n} attack{'s' * (n != 1)})"
         if best is not None:
             part += f", closest pair {best[1][0]}–{best[1][1]} {best[0]:.2f}"
         parts.append(part)
@@ -147,15 +150,16 @@ def dnn_answer(ds: DnnStats, has_classifier: bool, figdir: Path) -> Answer:
                             ds.engines, ds.groups)
     parts = []
     for e in ds.engines:
-        o, advs = ds.get(clf, e, "original"), [r for r in ds.rows if r.classifier == clf and r.engine == e
-                                               and r.group != "original"]
-        held_adv = sum(r.held.k for r in advs), sum(r.held.n for r in advs)
-        good_adv = sum(r.classifier_good.k for r in advs)
-        ks = [r.kappa for r in ds.rows if r.classifier == clf and r.engine == e and r.kappa is not None]
-        part = f"{e}: physics held {_pc(o.held.k, o.held.n) if o else '—'} of the originals and " \
-               f"{_pc(*held_adv)} of the adversarial grasps, {clf} judged {_pc(good_adv, held_adv[1])} of " \
-               "these good"
-        part += f", kappa {min(ks):.2f} to {max(ks):.2f}" if ks else ", kappa undefined"
+        o = ds.get(clf, e, "original")
+        advs = [r for r in ds.rows if r.classifier == clf and r.engine == e and r.group != "original"]
+        part = f"{e}: physics held {_pc(o.held.k, o.held.n) if o else '—'} of the originals"
+        if advs:
+            n_adv = sum(r.held.n for r in advs)
+            part += (f" and {_pc(sum(r.held.k for r in advs), n_adv)} of the adversarial grasps, {clf} judged "
+                     f"{_pc(sum(r.classifier_good.k for r in advs), n_adv)} of these good")
+        ks = sorted(r.kappa for r in ds.rows if r.classifier == clf and r.engine == e and r.kappa is not None)
+        part += ("" if not ks else f", kappa {ks[0]:.2f}" if ks[0] == ks[-1] else
+                 f", kappa {ks[0]:.2f} to {ks[-1]:.2f}")
         parts.append(part)
     text = f"With the hold grip {' / '.join(rule_text(r) for r in ds.rules)}: " + "; ".join(parts) + "."
     return Answer(Q_DNN, text, fig, "dnn")

@@ -178,6 +178,17 @@ def deformation_chart(figures: Path, rows: list[dict[str, Any]], methods: list[s
                                               "attacked grasps, in mm")
 
 
+def _finish(fig: Any, axes: Any, figures: Path, name: str, caption: str, ylabel: str | None = None,
+            legend: bool = True) -> Figure:
+    """A row of panels: the y label on the first, the legend beside the last, tight layout, saved."""
+    if ylabel is not None:
+        axes[0][0].set_ylabel(ylabel)
+    if legend:
+        axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
+    fig.tight_layout()
+    return _save(fig, figures, name, caption)
+
+
 def _rate_bars(ax: Any, groups: list[str], series: list[tuple[str, str, str | None]],
                rate: Callable[[str, str], Any]) -> None:
     """Grouped bars of rates (confidence.Rate: k/n with its Wilson interval as an error bar); no bar where n is 0."""
@@ -212,11 +223,9 @@ def success_chart(figures: Path, rate: Callable[[str, str, str], Any], methods: 
     for ax, metric in zip(axes[0], metrics):
         _rate_bars(ax, methods, series, lambda m, e, metric=metric: rate(metric, m, e))
         ax.set_title(METRIC_LABELS[metric])
-    axes[0][0].set_ylabel("attacks that succeeded")
-    axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
-    fig.tight_layout()
-    return _save(fig, figures, "success", "Attack success per method and engine (grey: the analytic prediction), "
-                                           "fraction of the attacks each engine judged, with 95 % Wilson intervals")
+    caption = ("Attack success per method and engine (grey: the analytic prediction), fraction of the attacks "
+               "each engine judged, with 95 % Wilson intervals")
+    return _finish(fig, axes, figures, "success", caption, "attacks that succeeded")
 
 
 def survival_chart(figures: Path, thresholds: dict[tuple[str, str], list[float]], engines: list[str],
@@ -240,12 +249,9 @@ def survival_chart(figures: Path, thresholds: dict[tuple[str, str], list[float]]
         ax.set_xlim(0, max_n)
         ax.set_ylim(0, 1.02)
         ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel("grasps held (1 kg)")
-    axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
-    fig.tight_layout()
-    return _save(fig, figures, "survival", "MinGF survival: fraction of grasps held against the grip force (a grasp "
-                                            "holds from its MinGF on), original and each method, one panel per "
-                                            "engine; number of grasps in brackets")
+    caption = ("MinGF survival: fraction of grasps held against the grip force (a grasp holds from its MinGF on), "
+               "original and each method, one panel per engine; number of grasps in brackets")
+    return _finish(fig, axes, figures, "survival", caption, "grasps held (1 kg)")
 
 
 def kappa_chart(figures: Path, pairs: dict[str, dict[tuple[str, str], tuple[float | None, int]]],
@@ -268,11 +274,9 @@ def kappa_chart(figures: Path, pairs: dict[str, dict[tuple[str, str], tuple[floa
         ax.set_ylim(-0.5, 1.1)
         k, n = fleiss.get(metric, (None, 0))
         ax.set_title(f"{METRIC_LABELS[metric]}: Fleiss {'—' if k is None else f'{k:.2f}'} ({n})")
-    axes[0][0].set_ylabel("Cohen's kappa, engine pair")
-    fig.tight_layout()
-    return _save(fig, figures, "agreement", "Engine agreement on the attack verdicts: Cohen's kappa of each engine "
-                                             "pair (py pybullet, mu mujoco, sa sapien) and Fleiss' kappa over all "
-                                             "engines (attacks every engine judged in brackets)")
+    caption = ("Engine agreement on the attack verdicts: Cohen's kappa of each engine pair (py pybullet, mu mujoco, "
+               "sa sapien) and Fleiss' kappa over all engines (attacks every engine judged in brackets)")
+    return _finish(fig, axes, figures, "agreement", caption, "Cohen's kappa, engine pair", legend=False)
 
 
 def dnn_chart(figures: Path, rate: Callable[[str, str, str], Any], engines: list[str],
@@ -289,12 +293,9 @@ def dnn_chart(figures: Path, rate: Callable[[str, str, str], Any], engines: list
                    lambda g, judge, e=e: rate(e, g, judge))
         ax.set_title(e)
         ax.tick_params(axis="x", rotation=30)
-    axes[0][0].set_ylabel("grasps judged good")
-    axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
-    fig.tight_layout()
-    return _save(fig, figures, "dnn_vs_physics", "Original and adversarial grasps judged good by the classifier and "
-                                                 "held by physics (the hold trial at the --hold-force grip) in each "
-                                                 "engine, with 95 % Wilson intervals")
+    caption = ("Original and adversarial grasps judged good by the classifier and held by physics (the hold trial at "
+               "the --hold-force grip) in each engine, with 95 % Wilson intervals")
+    return _finish(fig, axes, figures, "dnn_vs_physics", caption, "grasps judged good")
 
 
 def reproduction_chart(figures: Path, values: dict[tuple[str, str, str], float], metrics: list[str],
@@ -316,8 +317,6 @@ def reproduction_chart(figures: Path, values: dict[tuple[str, str, str], float],
                    width, label=name, color=colours.get(name))
         ax.set_xticks(x, variants, rotation=30)
         ax.set_title(f"{METRIC_LABELS[metric]} ({METRIC_UNITS[metric]})")
-    axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
-    fig.tight_layout()
-    return _save(fig, figures, "reproduction", "The method's Table 1 and Table 2 reproduced (two-finger grasps): "
-                                               "mean over the objects the paper and the store share, per variant, "
-                                               "the paper's values and each engine's")
+    caption = ("The method's Table 1 and Table 2 reproduced (two-finger grasps): mean over the objects the paper and "
+               "the store share, per variant, the paper's values and each engine's")
+    return _finish(fig, axes, figures, "reproduction", caption)
