@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import sqlite3
 import subprocess
 import sys
@@ -12,7 +13,7 @@ import pytest
 
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.runner import run as run_mod
-from advgrasp_xsim.runner.jobs import Selection, Settings, plan
+from advgrasp_xsim.runner.jobs import Selection, Settings, hold_grip, parse_hold_force, plan
 from advgrasp_xsim.runner.store import SCHEMA_VERSION, Store, load_benchmark_data, mesh_path, write_mesh
 from advgrasp_xsim.suite.model import load_suite
 from runner_suite import write_suite
@@ -55,6 +56,48 @@ def test_keys_are_stable_and_change_only_with_the_settings_they_depend_on(suite_
     assert origin <= _keys(att) and not (_keys(att, "attack") & _keys(base, "attack"))
     assert all(j.depends_on in _keys(att, "attack")
                for j in att if j.kind == "measure" and j.spec["variant"] != "origin")
+
+
+def test_an_origin_rule_hold_reads_its_originals_mingf_in_the_same_engine(suite_file):
+    suite = load_suite(suite_file)
+    jobs = plan(suite, SEL, Settings())
+    by_key = {j.key: j for j in jobs}
+    holds = [j for j in jobs if j.spec.get("metric") == "hold"]
+    assert len(holds) == 8
+    for h in holds:
+        ref = by_key[h.reference]
+        assert (ref.spec["metric"], ref.spec["variant"], ref.spec["engine"]) == ("mingf", "origin", h.engine)
+        assert ref.spec["grasp"] == h.spec["grasp"] and ref.spec["object"] == h.spec["object"]
+        assert h.spec["options"]["hold_force"] == "origin:1.25" and h.spec["options"]["reference_key"] == ref.key
+    # the rule is in the key of the holds only
+    other = plan(suite, SEL, Settings(hold_force="origin:1.5"))
+    assert _keys(other) - _keys(jobs) and {by_key[k].spec["metric"] for k in _keys(jobs) - _keys(other)} == {"hold"}
+    fixed = [j for j in plan(suite, SEL, Settings(hold_force="50")) if j.spec.get("metric") == "hold"]
+    assert all(j.reference is None and j.spec["options"]["grip_force_n"] == 50.0 for j in fixed)
+    # an adversarial-only, hold-only selection still plans the original's MinGF it needs, once per engine
+    only = plan(suite, replace(SEL, methods=["alc"], metrics=["hold"]), Settings())
+    refs = [j for j in only if j.spec.get("metric") == "mingf"]
+    assert {(j.spec["variant"], j.spec["engine"], j.spec["object"]["name"]) for j in refs} == {
+        ("origin", e, o) for e in SEL.engines for o in SEL.objects} and len(refs) == 4
+    assert {j.reference for j in only if j.spec.get("metric") == "hold"} == _keys(refs)
+
+
+def test_hold_force_rules_parse_and_a_missing_original_grip_is_no_result():
+    assert parse_hold_force("origin:1.25").factor == 1.25 and parse_hold_force(" 50 ").newton == 50.0
+    assert parse_hold_force("origin:2").text == "origin:2" and parse_hold_force("50").text == "50"
+    for bad in ("origin:0", "orign:1.25", "fifty", "-3", "origin:", "1e9"):
+        with pytest.raises(ValueError, match="--hold-force"):
+            parse_hold_force(bad)
+    ok = {"status": "done", "bound": "=", "bound_value": 8.0}
+    assert hold_grip(1.25, ok) == (10.0, "done", None)
+    assert hold_grip(1.25, {"status": "done", "bound": "<=", "bound_value": 0.2})[0] == pytest.approx(0.25)
+    force, status, reason = hold_grip(1.25, {"status": "done", "bound": ">", "bound_value": 50.0})
+    assert force is None and status == "invalid" and "> 50 N" in reason
+    assert hold_grip(1.25, {"status": "invalid", "reason": "ejected"})[1:] == (
+        "invalid", "its original's MinGF is invalid: ejected")
+    assert hold_grip(1.25, {"status": "failed", "reason": "boom"})[1:] == (
+        "failed", "its original's MinGF failed: boom")
+    assert hold_grip(1.25, None)[:2] == (None, "failed")
 
 
 def test_mesh_store_is_content_addressed(tmp_path):
@@ -163,3 +206,30 @@ def test_pointnetgpd_gets_two_finger_grasps_only_a_plugin_gets_every_grasp():
 
     assert grippers("pointnetgpd") == ["two_finger", "two_finger"]  # origin and alc of the dexnet grasp
     assert grippers("runner_fake_classifier:score") == ["three_finger", "three_finger", "two_finger", "two_finger"]
+
+
+def test_pose_samples_are_rigid_paired_perturbations_and_keep_the_nominal_keys(suite_file):
+    import numpy as np
+
+    suite = load_suite(suite_file)
+    base = plan(suite, SEL, Settings())
+    posed = plan(suite, SEL, Settings(pose_samples=2))
+    assert _keys(base) < _keys(posed)
+    extra = [j for j in posed if j.key not in _keys(base)]
+    protocol = [j for j in base if j.kind == "measure" and j.spec["metric"] != "hold"]
+    assert len(extra) == 2 * len(protocol) and all(j.spec["metric"] != "hold" for j in extra)
+    by_slot = {}
+    for j in extra:
+        s = j.spec
+        by_slot.setdefault((s["object"]["name"], s["pose_sample"]["index"]), set()).add(
+            json.dumps(s["grasp"]["grasp"], sort_keys=True))
+        nominal = next(b for b in protocol if b.spec["object"] == s["object"] and b.spec["variant"] == s["variant"]
+                       and b.spec["engine"] == s["engine"] and b.spec["metric"] == s["metric"])
+        a, b = np.asarray(nominal.spec["grasp"]["grasp"]["contacts"]), np.asarray(s["grasp"]["grasp"]["contacts"])
+        # rigid: the contacts keep their distances; the centroid moves by millimetres, not centimetres
+        assert np.allclose(np.linalg.norm(a[0] - a[1]), np.linalg.norm(b[0] - b[1]))
+        assert 0 < np.linalg.norm(a.mean(axis=0) - b.mean(axis=0)) < 0.02
+        assert s["pose_sample"]["sigma_m"] == 0.003 and s["pose_sample"]["sigma_deg"] == 3.0
+    # one pose per (grasp, index), the same for every variant and engine; two indices differ
+    assert all(len(v) == 1 for v in by_slot.values())
+    assert by_slot[("box", 1)] != by_slot[("box", 2)]

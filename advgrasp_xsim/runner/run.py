@@ -4,7 +4,9 @@ Flow: load and verify the suite -> copy the origin meshes into the store -> plan
 insert the new ones, reset interrupted ones -> loop: give each idle worker a ready job (one of its last
 scene first, attacks next: they unlock measurements), commit each output in one transaction as it arrives.
 A measurement waits on its attack; when the attack failed, the measurement is recorded failed with the
-attack's reason (nothing asked for is silently dropped).
+attack's reason (nothing asked for is silently dropped). An `origin:F` hold also waits on its original's
+MinGF (`JobSpec.reference`) and is given F x that force; without a usable MinGF it is recorded with the reason
+and is no result (runner.jobs.hold_grip).
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from pydantic import BaseModel
 
 from advgrasp_xsim import __version__ as PACKAGE_VERSION
 from advgrasp_xsim.errors import UserError
-from advgrasp_xsim.runner.jobs import JobSpec, Selection, Settings, plan, settings_hash, sha256_text
+from advgrasp_xsim.runner.jobs import JobSpec, Selection, Settings, hold_grip, plan, settings_hash, sha256_text
 from advgrasp_xsim.runner.store import FINISHED, RECORD_TYPES, Store, mesh_path, write_mesh
 from advgrasp_xsim.suite.model import Suite, load_suite, verify_meshes
 
@@ -100,6 +102,11 @@ def build_record(job: JobSpec, out: dict[str, Any], mesh_sha: str | None) -> dic
         rec.update(variant=s["variant"], attack_key=s["attack_key"], engine=s["engine"], metric=s["metric"],
                    mode=s["mode"], fingertip=s["fingertip"], contact_model=s["contact_model"], mesh_sha256=mesh_sha,
                    gripper_model=s.get("gripper_model", "parametric"))
+        if "pose_sample" in s:
+            rec["pose_sample"] = s["pose_sample"]["index"]
+        if s["metric"] == "hold":
+            o = s["options"]
+            rec["hold_force"] = o.get("hold_force") or f"{o['grip_force_n']:g}"
         rec.setdefault("engine_version", s.get("engine_version"))
         rec.setdefault("wall_seconds", rec.get("job_seconds"))
     else:
@@ -192,14 +199,17 @@ def run_bench(cfg: RunConfig, sel: Selection, st: Settings) -> dict[str, Any]:
 
 @dataclass
 class _Queues:
-    """The jobs of one run by state: ready attacks, ready jobs per engine scene, jobs waiting on their attack,
-    the running ones, and the adversarial mesh of every finished attack."""
+    """The jobs of one run by state: ready attacks, ready jobs per engine scene, jobs waiting on their attack or
+    reference, the running ones, the adversarial mesh of every finished attack and the grip of every released
+    `origin:F` hold."""
 
     attacks: deque[JobSpec] = field(default_factory=deque)
     scenes: dict[str, deque[JobSpec]] = field(default_factory=dict)
-    waiting: dict[str, list[JobSpec]] = field(default_factory=dict)  # attack key -> jobs waiting on it
+    waiting: dict[str, list[JobSpec]] = field(default_factory=dict)  # attack or reference key -> jobs waiting on it
+    blockers: dict[str, set[str]] = field(default_factory=dict)  # job key -> the keys it still waits on
     running: dict[str, JobSpec] = field(default_factory=dict)
     mesh_of: dict[str, str] = field(default_factory=dict)
+    grip: dict[str, float] = field(default_factory=dict)  # origin:F hold key -> its grip force, N
 
     def release(self, j: JobSpec) -> None:
         if j.kind == "attack":
@@ -219,8 +229,10 @@ class _Tally:
         self.totals: Counter = Counter(_group(j) for j in jobs)
         self.done: Counter = Counter()
         self.failed: Counter = Counter()
+        self.settled: set[str] = set()  # keys committed in this run
 
     def commit(self, j: JobSpec, out: dict[str, Any], mesh_sha: str | None) -> None:
+        self.settled.add(j.key)
         rec = build_record(j, out, mesh_sha)
         self.store.finish(j.key, j.kind, rec)
         self.done[_group(j)] += 1
@@ -242,10 +254,8 @@ def _run(cfg: RunConfig, sel: Selection, st: Settings, suite: Suite, jobs: list[
     by_key = {j.key: j for j in jobs}
     tally = _Tally(store, jobs)
     q = _Queues()
-    pending_fail = _resume(cfg, store, jobs, by_key, tally, q)
     reporter = _Reporter(cfg.progress, tally.totals, tally.done, tally.failed, cfg.plain_interval_s)
-    for j, reason in pending_fail:
-        tally.commit(j, {"status": "failed", "reason": f"its attack failed: {reason}"}, None)
+    _resume(cfg, store, jobs, by_key, tally, q)
     executor = _executor(cfg) if q.ready() else None
     outcome = "finished"
     try:
@@ -268,9 +278,9 @@ def _run(cfg: RunConfig, sel: Selection, st: Settings, suite: Suite, jobs: list[
 
 
 def _resume(cfg: RunConfig, store: Store, jobs: list[JobSpec], by_key: dict[str, JobSpec], tally: _Tally,
-            q: _Queues) -> list[tuple[JobSpec, str]]:
-    """Count what the store has finished, queue the rest (ready now, or waiting on an attack of this run); the
-    jobs whose attack failed in an earlier run, with its reason, to be failed at once."""
+            q: _Queues) -> None:
+    """Count what the store has finished, queue the rest (ready now, or waiting on an attack or reference of this
+    run); a job whose attack or reference finished in an earlier run is resolved against that record now."""
     status = store.statuses(by_key)
     todo: list[JobSpec] = []
     for j in jobs:
@@ -280,20 +290,39 @@ def _resume(cfg: RunConfig, store: Store, jobs: list[JobSpec], by_key: dict[str,
         else:
             todo.append(j)
     todo_keys = {j.key for j in todo}
-    pending_fail: list[tuple[JobSpec, str]] = []
     for j in todo:
-        if j.depends_on is None:
+        deps = [d for d in (j.depends_on, j.reference) if d is not None]
+        q.blockers[j.key] = set(deps)
+        for d in deps:
+            if d in todo_keys:
+                q.waiting.setdefault(d, []).append(j)
+        if not deps:
             q.release(j)
-        elif j.depends_on in todo_keys:
-            q.waiting.setdefault(j.depends_on, []).append(j)
-        else:
-            rec = store.record(j.depends_on)
-            if rec is not None and rec["status"] == "done" and rec.get("mesh_sha256"):
-                q.mesh_of[j.depends_on] = rec["mesh_sha256"]
-                q.release(j)
-            else:
-                pending_fail.append((j, (rec or {}).get("reason") or "no result"))
-    return pending_fail
+    for j in todo:
+        for dep in (j.depends_on, j.reference):
+            if dep is not None and dep not in todo_keys:
+                _resolve(q, tally, j, dep, store.record(dep))
+
+
+def _resolve(q: _Queues, tally: _Tally, j: JobSpec, dep: str, rec: dict[str, Any] | None) -> None:
+    """`dep` (j's attack or reference) finished with `rec`: record j's failure, or release j when ready."""
+    if j.key in tally.settled:
+        return
+    if dep == j.depends_on:
+        if rec is None or rec["status"] != "done" or not rec.get("mesh_sha256"):
+            why = (rec or {}).get("reason") or "no result"
+            tally.commit(j, {"status": "failed", "reason": f"its attack failed: {why}"}, None)
+            return
+        q.mesh_of[dep] = rec["mesh_sha256"]
+    else:
+        force, status, reason = hold_grip(j.spec["options"]["factor"], rec)
+        if force is None:
+            tally.commit(j, {"status": status, "reason": reason}, None)
+            return
+        q.grip[j.key] = force
+    q.blockers[j.key].discard(dep)
+    if not q.blockers[j.key]:
+        q.release(j)
 
 
 def _start_ready(executor: Any, q: _Queues, origin: dict[str, str], store: Store) -> None:
@@ -304,7 +333,9 @@ def _start_ready(executor: Any, q: _Queues, origin: dict[str, str], store: Store
             break
         meshes = {"origin": origin[j.spec["object"]["name"]]}
         meshes["variant"] = meshes["origin"] if j.depends_on is None else q.mesh_of[j.depends_on]
-        payload = {"kind": j.kind, "spec": j.spec, "label": j.label, "meshes": meshes, "scene": j.scene}
+        spec = j.spec if j.key not in q.grip else {**j.spec, "options": {**j.spec["options"],
+                                                                         "grip_force_n": q.grip[j.key]}}
+        payload = {"kind": j.kind, "spec": spec, "label": j.label, "meshes": meshes, "scene": j.scene}
         store.mark_running(j.key)
         executor.start(slot, j.key, payload)
         q.running[j.key] = j
@@ -312,7 +343,8 @@ def _start_ready(executor: Any, q: _Queues, origin: dict[str, str], store: Store
 
 def _finished(cfg: RunConfig, q: _Queues, origin: dict[str, str], tally: _Tally, key: str,
               out: dict[str, Any]) -> None:
-    """Commit a finished job; a finished attack releases the jobs waiting on its mesh, or fails them."""
+    """Commit a finished job; the jobs waiting on it (on an attack's mesh, or a hold on its reference MinGF) are
+    released or failed."""
     j = q.running.pop(key)
     mesh_sha = None
     if j.kind == "attack" and out["status"] == "done":
@@ -322,12 +354,11 @@ def _finished(cfg: RunConfig, q: _Queues, origin: dict[str, str], tally: _Tally,
         mesh_sha = origin[j.spec["object"]["name"]] if j.depends_on is None else q.mesh_of.get(j.depends_on)
     out.pop("mesh_obj", None)
     tally.commit(j, out, mesh_sha)
-    if j.kind == "attack":
-        for w in q.waiting.pop(j.key, []):
-            if mesh_sha is not None:
-                q.release(w)
-            else:
-                tally.commit(w, {"status": "failed", "reason": f"its attack failed: {out.get('reason')}"}, None)
+    waiters = q.waiting.pop(j.key, [])
+    if waiters:
+        rec = tally.store.record(j.key)
+        for w in waiters:
+            _resolve(q, tally, w, j.key, rec)
 
 
 def _attack_mesh(store: Store, path: Path, key: str) -> str | None:
