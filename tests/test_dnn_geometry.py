@@ -135,8 +135,10 @@ def test_a_grazing_line_on_a_sphere_is_never_force_closure_and_is_bad():
 def test_the_training_data_is_the_same_for_the_same_seed():
     from advgrasp_xsim.dnn.data import build_dataset
 
-    src = ["pybullet_data:random/5"]
-    a = build_dataset(4, src, pool=12, per_class=3)
-    b = build_dataset(4, src, pool=12, per_class=3)
-    assert len(a.labels) > 0 and np.array_equal(a.clouds, b.clouds) and np.array_equal(a.labels, b.labels)
-    assert a.objects[0].candidates > 0 and a.clouds.shape[1:] == (750, 3)
+    src = ["pybullet_data:random/4"]
+    a = build_dataset(4, src, pool=20, per_class=3, views=2)
+    b = build_dataset(4, src, pool=20, per_class=3, views=2)
+    assert len(a.labels) > 0 and np.array_equal(a.clouds, b.clouds, equal_nan=True)
+    assert np.array_equal(a.labels, b.labels)
+    assert a.objects[0].candidates > 0 and a.clouds.shape[1:] == (2, 750, 3)
+    assert not np.array_equal(a.clouds[:, 0], a.clouds[:, 1])  # two views: other poses, other points

@@ -27,6 +27,8 @@ MAX_EPOCHS = 1000
 MAX_RANDOM_OBJECTS = 1000  # pybullet_data's random_urdfs hold 1000 meshes
 MAX_POOL = 10_000
 MAX_PER_CLASS = 10_000
+MAX_PER_FAMILY = 10_000
+MAX_VIEWS = 16
 MAX_THREADS = 256
 
 
@@ -45,19 +47,33 @@ _weights_file.__name__ = "FILE"
 def train(
     out: Path = options.out_file_option(..., "--out", help="weights file to write (.pt); the record goes next to "
                                         "it (.json)"),
-    seed: int = options.seed_option("seed of the data (objects' grasps, camera, resampling) and training"),
-    epochs: int = options.int_option(8, "--epochs", help="passes over the training examples", ge=1, le=MAX_EPOCHS),
-    random_objects: int = options.int_option(48, "--random-objects", help="pybullet_data random meshes used",
-                                             ge=0, le=MAX_RANDOM_OBJECTS),
+    seed: int = options.seed_option("seed of the data (objects' grasps, camera, resampling, split) and training"),
+    epochs: int = options.int_option(30, "--epochs", help="most passes (the cosine schedule's length; early "
+                                     "stopping may end sooner)", ge=1, le=MAX_EPOCHS),
+    random_objects: int = options.int_option(1000, "--random-objects", help="pybullet_data random meshes used "
+                                             "(random/0 .. N-1)", ge=0, le=MAX_RANDOM_OBJECTS),
+    per_family: int = options.int_option(40, "--per-family", help="procedural solids per family (box, cylinder, "
+                                         "sphere, capsule, superquadric)", ge=0, le=MAX_PER_FAMILY),
     pool: int = options.int_option(100, "--pool", help="grasps sampled per object before balancing",
                                    ge=1, le=MAX_POOL),
-    per_class: int = options.int_option(20, "--per-class", help="good and bad examples kept per object (at most)",
+    per_class: int = options.int_option(20, "--per-class", help="good and bad grasps kept per object (at most)",
                                         ge=1, le=MAX_PER_CLASS),
-    threads: int = options.int_option(1, "--threads", help="torch CPU threads", ge=1, le=MAX_THREADS),
+    views: int = options.int_option(2, "--views", help="jittered camera views rendered per grasp", ge=1,
+                                    le=MAX_VIEWS),
+    samples_per_epoch: int = options.int_option(0, "--samples-per-epoch", help="training grasps drawn per epoch "
+                                                "(0: all)", ge=0, le=10_000_000),
+    patience: int = options.int_option(3, "--patience", help="epochs without a better validation loss before "
+                                       "stopping", ge=1, le=MAX_EPOCHS),
+    max_minutes: float = options.float_option(60.0, "--max-minutes", help="wall-time budget of the training "
+                                              "loop (0: none); no epoch starts that would pass it", ge=0.0),
+    threads: int = options.int_option(2, "--threads", help="torch CPU threads", ge=1, le=MAX_THREADS),
+    workers: int = options.int_option(1, "--workers", help="processes building the data", ge=1, le=MAX_THREADS),
     sampler: str = options.choice_option("suite", "--sampler", choices=SAMPLER_NAMES, noun="sampler",
                                          help="training grasps: suite (Dex-Net + GraspNet) or antipodal"),
-    data_cache: Path | None = options.out_file_option(None, "--data-cache", help="examples cache (.npz): reused when "
-                                                      "it holds this run's data settings, else (re)written"),
+    data_cache: Path | None = options.out_dir_option(None, "--data-cache", help="folder caching each object's "
+                                                     "rendered examples (reused for the same data settings)"),
+    figures: Path | None = options.out_dir_option(None, "--figures", help="folder for the learning curves and "
+                                                  "the reliability diagram (PNG)"),
     json: bool = common.JsonOpt,
 ) -> None:
     """Train PointNetGPD on analytic labels (objects disjoint from AdvGrasp-20); write weights and record."""
@@ -76,24 +92,32 @@ def train(
                 tasks["data"] = bar.add_task("data: objects", total=n, info="")
             bar.update(tasks["data"], completed=i, info=source)
 
-        def on_epoch(e: int, n: int, loss: float) -> None:
+        def on_epoch(e: int, n: int, entry: dict) -> None:
             if "train" not in tasks:
                 tasks["train"] = bar.add_task("train: epochs", total=n, info="")
-            bar.update(tasks["train"], completed=e, info=f"loss {loss:.4f}")
+            val = f", validation loss {entry['val_loss']:.4f}" if "val_loss" in entry else ""
+            bar.update(tasks["train"], completed=e, info=f"loss {entry['train_loss']:.4f}{val}")
 
-        record = run_training(out, seed=seed, epochs=epochs, n_random=random_objects, pool=pool,
-                              per_class=per_class, threads=threads, data_progress=on_object, epoch_progress=on_epoch,
-                              data_cache=data_cache, sampler=sampler)
+        record = run_training(out, seed=seed, epochs=epochs, n_random=random_objects, per_family=per_family,
+                              pool=pool, per_class=per_class, views=views, threads=threads,
+                              samples_per_epoch=samples_per_epoch, patience=patience, max_minutes=max_minutes,
+                              workers=workers, data_progress=on_object, epoch_progress=on_epoch,
+                              data_cache=data_cache, sampler=sampler, figures=figures)
     if json:
-        common.print_json({k: record[k] for k in ("data_seed", "counts", "loss_per_epoch", "train", "held_out",
-                                                    "seconds", "weights_sha256")})
+        common.print_json({k: record[k] for k in ("data_seed", "counts", "training", "curves", "temperature",
+                                                    "train", "held_out", "seconds", "weights_sha256")})
         return
     ho = record["held_out"]
-    cm = ho["confusion_matrix"]
-    acc = "n/a" if ho["accuracy"] is None else f"{ho['accuracy']:.3f}"
+
+    def fmt(x: float | None) -> str:
+        return "n/a" if x is None else f"{x:.3f}"
+
     typer.echo(f"wrote {out} and {out.with_suffix('.json')}\n"
-               f"train {record['counts']['train']}, held out {record['counts']['held_out']}\n"
-               f"held-out accuracy {acc}; confusion (rows true bad/good, columns predicted bad/good) {cm}")
+               f"objects {record['split']['objects']}; grasps train {record['counts']['train']}, "
+               f"test {record['counts']['test']}\n"
+               f"test objects: accuracy {fmt(ho['accuracy'])}, balanced accuracy {fmt(ho['balanced_accuracy'])}, "
+               f"ROC AUC {fmt(ho['roc_auc'])}, ECE {fmt(ho['ece'])} (temperature {record['temperature']:.3f}); "
+               f"confusion (rows true bad/good, columns predicted bad/good) {ho['confusion_matrix']}")
 
 
 @app.command("score")

@@ -4,7 +4,8 @@ Input: (B, N, 3) points in the gripper frame, metres (N = 750 in the paper and h
 stroke (42.5 mm) so the coordinates are of order one. A shared per-point MLP 3 -> 64 -> 128 -> 1024 (1 x 1
 convolutions with batch norm, ReLU between), a max pool over the points (order invariance), and a fully
 connected head 1024 -> 512 -> 256 -> 2 (batch norm, ReLU, dropout 0.3 before the second batch norm, as in
-PointNet's classifier). Output: two logits (class 1 = good grasp). No input transform net: PointNetGPD's
+PointNet's classifier). Output: two logits (class 1 = good grasp); P(good) divides them by the fitted
+temperature (a buffer, 1 until `train` calibrates it). No input transform net: PointNetGPD's
 points are already in the gripper frame. About 0.8 M parameters (3.2 MB of float32 weights). CPU only.
 
 Imports torch at module level: import this module only through `advgrasp_xsim.dnn.require_torch()` users.
@@ -34,6 +35,8 @@ class PointNetGPD(nn.Module):
         self.fc1 = nn.Sequential(nn.Linear(1024, 512), nn.BatchNorm1d(512), nn.ReLU())
         self.fc2 = nn.Sequential(nn.Linear(512, 256), nn.Dropout(dropout), nn.BatchNorm1d(256), nn.ReLU())
         self.fc3 = nn.Linear(256, n_classes)
+        # Temperature scaling (fitted after training on validation objects): P = softmax(logits / T).
+        self.register_buffer("temperature", torch.ones(()))
 
     def global_feature(self, points: torch.Tensor) -> torch.Tensor:
         """(B, N, 3) metres -> (B, 1024): the per-point features max-pooled over the points."""
@@ -45,7 +48,7 @@ class PointNetGPD(nn.Module):
 
 
 def good_probability(model: PointNetGPD, clouds: torch.Tensor) -> torch.Tensor:
-    """P(good) per cloud (B,), in eval mode, no gradients."""
+    """Calibrated P(good) per cloud (B,): softmax of the logits over the stored temperature; eval mode."""
     model.eval()
     with torch.no_grad():
-        return torch.softmax(model(clouds), dim=1)[:, 1]
+        return torch.softmax(model(clouds) / model.temperature, dim=1)[:, 1]
