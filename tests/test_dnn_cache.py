@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -66,7 +67,7 @@ def test_the_split_is_by_object_seeded_and_has_the_stated_fractions():
 
 
 def test_objects_are_disjoint_from_advgrasp20_and_smaller_lists_are_prefixes():
-    suite = json.loads(open("suites/advgrasp20.json").read())
+    suite = json.loads(Path("suites/advgrasp20.json").read_text())
     suite_sources = {o["source"] for o in suite["objects"]}
     big, small = data.training_objects(1000, 40), data.training_objects(10, 3)
     assert len(set(big)) == len(big) == 1200 and not suite_sources & set(big)

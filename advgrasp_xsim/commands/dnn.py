@@ -66,7 +66,8 @@ def train(
                                        "stopping", ge=1, le=MAX_EPOCHS),
     max_minutes: float = options.float_option(60.0, "--max-minutes", help="wall-time budget of the training "
                                               "loop (0: none); no epoch starts that would pass it", ge=0.0),
-    threads: int = options.int_option(2, "--threads", help="torch CPU threads", ge=1, le=MAX_THREADS),
+    threads: int = options.int_option(1, "--threads", help="torch CPU threads (on a loaded machine one is "
+                                      "faster: see docs/DNN.md)", ge=1, le=MAX_THREADS),
     workers: int = options.int_option(1, "--workers", help="processes building the data", ge=1, le=MAX_THREADS),
     sampler: str = options.choice_option("suite", "--sampler", choices=SAMPLER_NAMES, noun="sampler",
                                          help="training grasps: suite (Dex-Net + GraspNet) or antipodal"),
@@ -151,3 +152,34 @@ def score(
         return
     typer.echo(f"{obj.name}: P(good) = {scores[0]:.4f} by {classifier} "
                f"({counts[0]} camera points in the closing region, seed {seed})")
+
+
+@app.command("agreement")
+def agreement(
+    suite: Path = options.input_file_option(Path("suites/advgrasp20.json"), "--suite", help="suite file whose "
+                                            "original grasps and stored hold verdicts are compared"),
+    classifier: str = typer.Option("pointnetgpd", "--classifier",
+                                   help="pointnetgpd (shipped weights) or package.module:callable"),
+    seed: int = options.seed_option("seed of the camera noise and the resampling"),
+    weights: Path | None = typer.Option(None, "--weights", parser=_weights_file,
+                                        help="PointNetGPD weights from `dnn train` instead of the shipped ones"),
+    objects_dir: Path | None = common.ObjectsDirOpt,
+    json: bool = common.JsonOpt,
+) -> None:
+    """The classifier's verdict on a suite's original two-finger grasps against each engine's stored hold trial."""
+    from advgrasp_xsim.dnn.agreement import suite_agreement
+
+    if classifier != "pointnetgpd" and weights is not None:
+        raise UserError("--weights applies to --classifier pointnetgpd only")
+    if classifier == "pointnetgpd":
+        require_torch()
+    result = suite_agreement(suite, objects_dir, classifier, seed, weights)
+    if json:
+        common.print_json(result)
+        return
+    typer.echo(f"{result['grasps']} two-finger grasps of {suite}; judged good by {classifier}: "
+               f"{result['judged_good']}")
+    for name, a in [*result["engines"].items(), ("label rule", result["label_rule"])]:
+        agree = "n/a" if a["agreement"] is None else f"{a['agreement']:.3f}"
+        typer.echo(f"  {name:10s} valid {a['valid']:4d}  agreement {agree}  confusion (rows reference bad/good, "
+                   f"columns judged bad/good) {a['confusion_matrix']}")

@@ -3,7 +3,8 @@
 `score_grasps(obj, grasps, classifier, seed)`: for each two-finger grasp, the gripper frame from the resolved
 contacts, the depth camera of the pose rule (`camera.grasp_camera`: 0.5 m, 30 degrees from the approach
 toward finger 0), its points in the closing region, gripper frame (`frame.crop_closing_region`), then
-- `classifier="pointnetgpd"`: that cloud resampled to 750 points and the shipped network's softmax P(good);
+- `classifier="pointnetgpd"`: that cloud resampled to 750 points and the shipped network's softmax P(good),
+  temperature-scaled (the temperature fitted on the validation objects is stored with the weights);
   an empty closing region (no camera point between the pads) scores 0.0 (nothing to grasp);
 - `classifier="package.module:callable"`: `callable(cloud, grasp)` with the cropped cloud itself ((N, 3)
   float64, gripper frame, metres, N >= 0, not resampled) and the Grasp; it must return a number in [0, 1].

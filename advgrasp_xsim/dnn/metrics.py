@@ -69,7 +69,7 @@ def classification_report(labels: np.ndarray, p_good: np.ndarray) -> dict:
     cm = np.zeros((2, 2), dtype=int)
     np.add.at(cm, (y, pred), 1)
     recalls = [cm[k, k] / cm[k].sum() for k in (0, 1) if cm[k].sum()]
-    return {"examples": int(len(y)), "accuracy": float((pred == y).mean()),
+    return {"examples": len(y), "accuracy": float((pred == y).mean()),
             "balanced_accuracy": float(np.mean(recalls)), "roc_auc": roc_auc(y, p),
             "ece": expected_calibration_error(y, p), "confusion_matrix": cm.tolist(),
             "reliability": reliability_bins(y, p)}

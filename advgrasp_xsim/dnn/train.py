@@ -51,6 +51,28 @@ EVAL_BATCH = 64
 EpochProgress = Callable[[int, int, dict], None]
 
 
+def keep_freed_memory() -> bool:
+    """Ask glibc to keep freed blocks instead of returning them to the kernel; True if it could.
+
+    A training step allocates activations of about 100 MB (32 clouds x 1024 channels x 750 points); glibc
+    serves blocks that large by mmap and unmaps them on free, so every step faults them in again: on this
+    machine 40 % of the training CPU was kernel time. With mmap off and no trimming the heap is reused
+    (measured: 2.8 -> 2.0 CPU seconds for five steps).
+    """
+    import ctypes
+    import ctypes.util
+
+    name = ctypes.util.find_library("c")
+    if not name:
+        return False
+    try:
+        libc = ctypes.CDLL(name)
+        m_trim_threshold, m_mmap_max = -1, -4  # glibc's mallopt parameter numbers
+        return bool(libc.mallopt(m_mmap_max, 0)) and bool(libc.mallopt(m_trim_threshold, 2**31 - 1))
+    except (OSError, AttributeError):
+        return False
+
+
 def seed_torch(seed: int, threads: int = 1) -> None:
     """Same seed, same thread count -> the same weights (deterministic CPU kernels)."""
     torch.manual_seed(seed)
@@ -76,7 +98,7 @@ def augment(clouds: np.ndarray, rng: np.random.Generator, drop_range: tuple[floa
     b, n, _ = clouds.shape
     out = np.empty((b, n, 3), dtype=np.float32)
     for i in range(b):
-        keep = max(1, int(round(n * (1.0 - rng.uniform(*drop_range)))))
+        keep = max(1, round(n * (1.0 - rng.uniform(*drop_range))))
         kept = rng.choice(n, size=keep, replace=False)
         out[i] = clouds[i, kept[rng.integers(0, keep, size=n)]]
     return out
@@ -123,6 +145,7 @@ def train_model(train_clouds: np.ndarray, train_labels: np.ndarray, val_clouds: 
     if len(train_clouds) < 2:
         raise UserError("training needs at least two examples")
     seed_torch(seed, threads)
+    keep_freed_memory()
     model = PointNetGPD()
     opt = torch.optim.Adam(model.parameters(), lr=lr, weight_decay=WEIGHT_DECAY)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=epochs, eta_min=lr * 0.02)
