@@ -147,9 +147,11 @@ def test_the_shipped_weights_match_their_training_record():
     assert rec["weights_sha256"] == sha and classifier_id() == f"pointnetgpd@{sha[:12]}"
     assert classifier_id("pkg.mod:fn") == "pkg.mod:fn"
     ho = rec["held_out"]
-    assert sum(map(sum, ho["confusion_matrix"])) == ho["examples"] == sum(rec["counts"]["held_out"].values())
-    # Object-disjoint: no held-out object was trained on, and none is an AdvGrasp-20 object.
-    held = {o["source"] for o in rec["objects"] if o["split"] == "held_out"}
-    train = {o["source"] for o in rec["objects"] if o["split"] == "train"}
-    assert held and train and not held & train
-    assert all(s.startswith(("pybullet_data:random/", "builtin:")) and "banana" not in s for s in held | train)
+    assert sum(map(sum, ho["confusion_matrix"])) == ho["examples"] == rec["counts"]["held_out_views"]
+    assert {"accuracy", "balanced_accuracy", "roc_auc", "ece"} <= set(ho)
+    # Object-disjoint: no test or validation object was trained on, and none is an AdvGrasp-20 object.
+    part = {s: {o["source"] for o in rec["objects"] if o["split"] == s} for s in ("train", "validation", "test")}
+    assert all(part.values()) and not part["test"] & part["train"] and not part["validation"] & part["train"]
+    assert not part["test"] & part["validation"]
+    assert all(s.startswith(("pybullet_data:random/", "builtin:")) and "banana" not in s
+               for s in set().union(*part.values()))
