@@ -122,7 +122,8 @@ def main() -> None:
                   f"score {r['score_cpu_ms_per_grasp']:.1f} ms CPU")
         for s in steps:
             print(f"train step: threads {s['threads']} bf16 {s['bf16']:d} keep-memory {s['keep_freed_memory']:d}  "
-                  f"wall {s['wall_s_per_step']:.2f} s  user {s['user_s_per_step']:.2f} s  sys {s['sys_s_per_step']:.2f} s")
+                  f"wall {s['wall_s_per_step']:.2f} s  user {s['user_s_per_step']:.2f} s  "
+                  f"sys {s['sys_s_per_step']:.2f} s")
 
 
 if __name__ == "__main__":

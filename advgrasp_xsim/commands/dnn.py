@@ -42,6 +42,13 @@ def _weights_file(text: str) -> Path:
 
 _weights_file.__name__ = "FILE"
 
+#: The options `dnn score` and `dnn agreement` share.
+ClassifierOpt = typer.Option("pointnetgpd", "--classifier",
+                             help="pointnetgpd (shipped weights) or package.module:callable")
+ScoreSeedOpt = options.seed_option("seed of the camera noise and the resampling")
+WeightsOpt = typer.Option(None, "--weights", parser=_weights_file,
+                          help="PointNetGPD weights from `dnn train` instead of the shipped ones")
+
 
 @app.command("train")
 def train(
@@ -125,11 +132,9 @@ def train(
 def score(
     object: str = common.ObjectOpt,  # noqa: A002 - the CLI flag is --object
     grasp: Path = options.input_file_option(..., "--grasp", help="two-finger grasp JSON file"),
-    classifier: str = typer.Option("pointnetgpd", "--classifier",
-                                   help="pointnetgpd (shipped weights) or package.module:callable"),
-    seed: int = options.seed_option("seed of the camera noise and the resampling"),
-    weights: Path | None = typer.Option(None, "--weights", parser=_weights_file,
-                                        help="PointNetGPD weights from `dnn train` instead of the shipped ones"),
+    classifier: str = ClassifierOpt,
+    seed: int = ScoreSeedOpt,
+    weights: Path | None = WeightsOpt,
     mass: float | None = common.MassOpt,
     objects_dir: Path | None = common.ObjectsDirOpt,
     json: bool = common.JsonOpt,
@@ -158,11 +163,9 @@ def score(
 def agreement(
     suite: Path = options.input_file_option(Path("suites/advgrasp20.json"), "--suite", help="suite file whose "
                                             "original grasps and stored hold verdicts are compared"),
-    classifier: str = typer.Option("pointnetgpd", "--classifier",
-                                   help="pointnetgpd (shipped weights) or package.module:callable"),
-    seed: int = options.seed_option("seed of the camera noise and the resampling"),
-    weights: Path | None = typer.Option(None, "--weights", parser=_weights_file,
-                                        help="PointNetGPD weights from `dnn train` instead of the shipped ones"),
+    classifier: str = ClassifierOpt,
+    seed: int = ScoreSeedOpt,
+    weights: Path | None = WeightsOpt,
     objects_dir: Path | None = common.ObjectsDirOpt,
     json: bool = common.JsonOpt,
 ) -> None:

@@ -89,7 +89,8 @@ def bf16_supported() -> bool:
     return "avx512_bf16" in flags or "amx_bf16" in flags
 
 
-def augment(clouds: np.ndarray, rng: np.random.Generator, drop_range: tuple[float, float] = DROPOUT_RANGE) -> np.ndarray:
+def augment(clouds: np.ndarray, rng: np.random.Generator,
+            drop_range: tuple[float, float] = DROPOUT_RANGE) -> np.ndarray:
     """Point dropout: drop a fraction in `drop_range` of each cloud's points, refill to N by resampling the rest.
 
     clouds (B, N, 3) -> (B, N, 3) float32. A sensor loses points in patches and at grazing angles; the rule
@@ -152,8 +153,8 @@ def train_model(train_clouds: np.ndarray, train_labels: np.ndarray, val_clouds: 
     gen = torch.Generator().manual_seed(seed)
     rng = np.random.default_rng([seed, 0xA6])
     y_all = torch.from_numpy(np.asarray(train_labels, dtype=np.int64))
-    val_x, val_y = (all_views(val_clouds, val_labels) if val_clouds is not None and len(val_clouds)
-                    else (None, None))
+    val_x, val_y = (all_views(val_clouds, val_labels)
+                    if val_clouds is not None and val_labels is not None and len(val_clouds) else (None, None))
     curves: list[dict] = []
     best, best_loss, since_best = None, math.inf, 0
     t_start, c_start = time.perf_counter(), time.process_time()
@@ -182,7 +183,7 @@ def train_model(train_clouds: np.ndarray, train_labels: np.ndarray, val_clouds: 
         entry = {"epoch": epoch + 1, "lr": opt.param_groups[0]["lr"], "train_loss": total / max(seen, 1),
                  "train_accuracy": correct / max(seen, 1)}
         sched.step()
-        if val_x is not None:
+        if val_x is not None and val_y is not None:
             lg = logits_of(model, val_x)
             entry["val_loss"] = float(F.cross_entropy(torch.from_numpy(lg), torch.from_numpy(val_y)))
             entry["val_balanced_accuracy"] = classification_report(val_y, _softmax1(lg))["balanced_accuracy"]
@@ -216,7 +217,7 @@ def _softmax1(logits: np.ndarray, temperature: float = 1.0) -> np.ndarray:
 def evaluate(model: PointNetGPD, clouds: np.ndarray, labels: np.ndarray) -> dict:
     """The classification report of (clouds (n, N, 3), labels) with the model's calibrated P(good)."""
     lg = logits_of(model, clouds)
-    return classification_report(labels, _softmax1(lg, float(model.temperature)))
+    return classification_report(labels, _softmax1(lg, float(model.get_buffer("temperature").item())))
 
 
 def run_training(out: Path, seed: int = 0, epochs: int = 30, n_random: int = data.N_RANDOM,
@@ -251,7 +252,7 @@ def run_training(out: Path, seed: int = 0, epochs: int = 30, n_random: int = dat
     temperature = fit_temperature(val_logits, val_y) if len(val_y) else 1.0
     test_logits = logits_of(model, test_x)
     uncalibrated = classification_report(test_y, _softmax1(test_logits))
-    model.temperature.fill_(temperature)
+    model.get_buffer("temperature").fill_(temperature)
     train_x, train_y = pick_views(ds.clouds[tr], None), ds.labels[tr]
     t3, c3 = time.perf_counter(), time.process_time()
     evals = {"train": evaluate(model, train_x, train_y), "validation": evaluate(model, val_x, val_y),
