@@ -63,7 +63,7 @@ def test_a_failing_property_prints_the_shrunk_counterexample(pytester):
                                            "no-explain")
     result.assert_outcomes(failed=1)
     out = result.stdout.str()
-    assert "Falsifying example" in out
+    # only this project's own wording: hypothesis words its report differently from one release to the next
     assert "[lift in pybullet] FAILS: simulated MinGF" in out
     # shrunk: the first grasp of the list and the lowest mu of the range
     assert "through (0, 0, 30), (0, 0, -30) mm closing (0, 0, -1), (0, 0, 1); mu 0.5, gamma 300 mm" in out
