@@ -17,6 +17,10 @@ from advgrasp_xsim.errors import UserError
 Vec3 = tuple[float, float, float]
 
 FINGERS_PER_GRIPPER = {"two_finger": 2, "three_finger": 3}
+#: Positions (contacts, CoM, mesh vertices) lie within this distance of the object frame's origin, in metres:
+#: five times the largest object accepted (objects.MAX_EXTENT_M). Farther is a unit or typing mistake, and
+#: 1e308 would overflow every distance computed from it.
+MAX_COORD_M = 10.0
 
 
 def _finite_vec(v: Vec3, what: str) -> Vec3:
@@ -24,6 +28,15 @@ def _finite_vec(v: Vec3, what: str) -> Vec3:
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{what} must be finite, got {list(v)}")
     return tuple(float(x) for x in arr)  # type: ignore[return-value]
+
+
+def _position(v: Vec3, what: str) -> Vec3:
+    """A finite point within MAX_COORD_M of the origin along every axis."""
+    out = _finite_vec(v, what)
+    if max(abs(x) for x in out) > MAX_COORD_M:
+        raise ValueError(f"{what} {list(v)} lies outside the physical range: every coordinate must be within "
+                         f"+-{MAX_COORD_M:g} m of the object frame's origin")
+    return out
 
 
 def _unit_vec(v: Vec3, what: str) -> Vec3:
@@ -74,7 +87,7 @@ class Grasp(BaseModel):
     @field_validator("contacts")
     @classmethod
     def _contacts_finite(cls, v: list[Vec3]) -> list[Vec3]:
-        return [_finite_vec(c, f"contact {i}") for i, c in enumerate(v)]
+        return [_position(c, f"contact {i}") for i, c in enumerate(v)]
 
     @field_validator("closing")
     @classmethod
@@ -153,7 +166,7 @@ class ObjectSpec(BaseModel):
     @field_validator("com")
     @classmethod
     def _com_finite(cls, v: Vec3 | None) -> Vec3 | None:
-        return None if v is None else _finite_vec(v, "com")
+        return None if v is None else _position(v, "com")
 
 
 M = TypeVar("M", bound=BaseModel)

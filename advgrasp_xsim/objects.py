@@ -16,11 +16,15 @@ import numpy as np
 import trimesh
 
 from advgrasp_xsim.errors import UserError
-from advgrasp_xsim.models import ObjectSpec
+from advgrasp_xsim.models import MAX_COORD_M, ObjectSpec
 
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off", ".glb")
 MAX_EXTENT_M = 2.0  # larger than any graspable object: the mesh is probably in millimetres
 MIN_EXTENT_M = 0.002
+#: The thinnest object accepted: below a millimetre no engine resolves the contact (the engines' collision
+#: margins and the 5 mm fingertip are of that order or larger) and no real gripper holds it, so an analytic
+#: answer could be neither executed nor checked; a refusal naming the limit says more than a number would.
+MIN_THICKNESS_M = 0.001
 OBJECTS_ENV = "ADVGRASP_OBJECTS"
 
 
@@ -80,6 +84,10 @@ def validate_mesh(mesh: trimesh.Trimesh, label: str) -> trimesh.Trimesh:
         raise UserError(f"{label}: no triangles in the mesh")
     if not np.all(np.isfinite(mesh.vertices)):
         raise UserError(f"{label}: mesh has non-finite vertex coordinates")
+    reach = float(np.abs(mesh.vertices).max())
+    if reach > MAX_COORD_M:
+        raise UserError(f"{label}: vertices lie up to {reach:.3g} m from the origin, outside the physical range "
+                        f"(+-{MAX_COORD_M:g} m); centre the mesh on its object frame")
     ext = mesh.extents
     if float(ext.max()) > MAX_EXTENT_M:
         raise UserError(
@@ -88,6 +96,10 @@ def validate_mesh(mesh: trimesh.Trimesh, label: str) -> trimesh.Trimesh:
         )
     if float(ext.max()) < MIN_EXTENT_M:
         raise UserError(f"{label}: extents {ext.tolist()} m are below {MIN_EXTENT_M} m; check its units")
+    if float(ext.min()) < MIN_THICKNESS_M:
+        raise UserError(f"{label}: {float(ext.min()) * 1000:.3g} mm thick at its thinnest, below the "
+                        f"{MIN_THICKNESS_M * 1000:g} mm minimum: too thin for any engine's contact or a real "
+                        "gripper")
     mesh = _repair(mesh, label)
     if mesh.volume < 1e-3 * float(np.prod(ext)) or mesh.volume <= 1e-12:
         raise UserError(f"{label}: mesh encloses (almost) no volume; it is degenerate")
@@ -187,9 +199,16 @@ def read_mesh_file(path: Path) -> trimesh.Trimesh:
         raise UserError(f"mesh file not found: {path}")
     if path.suffix.lower() not in MESH_SUFFIXES:
         raise UserError(f"{path}: unsupported mesh format {path.suffix!r}; use one of {', '.join(MESH_SUFFIXES)}")
+    try:  # a real read, not os.access: the loaders below would otherwise raise it as a traceback
+        with open(path, "rb") as fh:
+            fh.read(1)
+    except OSError as err:
+        raise UserError(f"{path}: cannot read the mesh file ({err.strerror or type(err).__name__})") from None
     if path.suffix.lower() == ".obj":
         try:
             check_obj_text(path.read_text(encoding="utf-8"), str(path))
+        except OSError as err:
+            raise UserError(f"{path}: cannot read the mesh file ({err.strerror or type(err).__name__})") from None
         except UnicodeDecodeError:
             raise UserError(f"{path}: not a text OBJ file (it holds bytes that are not UTF-8)") from None
     try:

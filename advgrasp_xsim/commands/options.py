@@ -195,6 +195,11 @@ def check_input_file(text: str | Path, flag: str) -> Path:
         raise UserError(f"{flag} {p}: not a regular file")
     if not os.access(p, os.R_OK):
         raise UserError(f"{flag} {p}: the file is not readable")
+    try:  # a real read as well: os.access says yes to root, and a file can fail to open for other reasons
+        with open(p, "rb") as fh:
+            fh.read(1)
+    except OSError as err:
+        raise UserError(f"{flag} {p}: the file cannot be read ({err.strerror or type(err).__name__})") from None
     return p
 
 
