@@ -7,7 +7,13 @@ block ends normally its files are moved into `path` with `os.replace` (each rena
 every file was written completely), otherwise the staging folder is removed: a failed run (a full disk, an
 exception half-way) leaves nothing behind, never a truncated file. Folders that had to be created for
 `path` are removed again on failure. `check_out_file` / `atomic_file` do the same for a single output file
-(a temporary file beside it, renamed over it at the end).
+(a temporary file beside it, renamed over it at the end); `atomic_files` for several files in different
+places (a weights file and its record).
+
+All or nothing also when `path` already exists: every target is checked before any file moves (a
+directory where a file goes is refused, naming it), the files it replaces are set aside, and if one move
+fails the ones already made are undone and the set-aside files put back, so the folder is left exactly as
+it was. `publish_dir` swaps a whole staged folder into place the same way.
 """
 
 from __future__ import annotations
@@ -37,8 +43,9 @@ def _nearest_existing(path: Path) -> Path:
     return p
 
 
-def check_out_dir(path: str | Path, flag: str = "--out") -> Path:
-    """Validate an output folder without leaving anything behind; returns it as a Path."""
+def check_out_dir(path: str | Path, flag: str = "--out", names: tuple[str, ...] = ()) -> Path:
+    """Validate an output folder without leaving anything behind; returns it as a Path. `names`: the files
+    that will be written into it, each checked not to be a directory already there."""
     if str(path).strip() == "":
         raise UserError(f"{flag} needs a folder name (got an empty string)")
     out = Path(path)
@@ -54,7 +61,60 @@ def check_out_dir(path: str | Path, flag: str = "--out") -> Path:
         os.rmdir(probe)
     except OSError as err:
         raise UserError(f"{flag} {out}: cannot write there ({err.strerror})") from None
+    for name in names:
+        _check_target(out / name, flag)
     return out
+
+
+def _check_target(target: Path, flag: str) -> None:
+    if target.is_dir() and not target.is_symlink():
+        raise UserError(f"{flag}: {target} exists and is a directory, so the output file cannot take its place")
+
+
+def _publish(moves: list[tuple[Path, Path]], flag: str) -> None:
+    """Rename each staged source onto its target, all or none: every target is checked first, replaced files
+    are set aside and restored if a later rename fails."""
+    for _, target in moves:
+        _check_target(target, flag)
+    aside: list[tuple[Path, Path]] = []  # (target, where its old file waits)
+    done: list[Path] = []
+    try:
+        for src, target in moves:
+            if target.exists() or target.is_symlink():
+                old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old-", dir=target.parent)) / target.name
+                os.replace(target, old)
+                aside.append((target, old))
+            os.replace(src, target)
+            done.append(target)
+    except BaseException:
+        for target in done:
+            target.unlink(missing_ok=True)
+        for target, old in aside:
+            os.replace(old, target)
+            old.parent.rmdir()
+        raise
+    for _, old in aside:
+        shutil.rmtree(old.parent, ignore_errors=True)
+
+
+def publish_dir(staged: Path, out: Path, flag: str = "--out") -> None:
+    """Put the staged folder at `out` in one rename, replacing a folder there; if that fails, the old one is
+    put back."""
+    if out.exists() and not out.is_dir():
+        raise UserError(f"{flag} {out} exists and is not a directory")
+    old = None
+    if out.exists():
+        old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent)) / out.name
+        os.rename(out, old)
+    try:
+        os.rename(staged, out)
+    except BaseException:
+        if old is not None:
+            os.rename(old, out)
+            old.parent.rmdir()
+        raise
+    if old is not None:
+        shutil.rmtree(old.parent, ignore_errors=True)
 
 
 @contextmanager
@@ -75,8 +135,7 @@ def atomic_dir(path: str | Path, flag: str = "--out") -> Iterator[Path]:
             os.rename(staging, out)
             created.append(out)
         else:
-            for f in sorted(staging.iterdir()):
-                os.replace(f, out / f.name)
+            _publish([(f, out / f.name) for f in sorted(staging.iterdir())], flag)
             staging.rmdir()
     except OSError as err:
         _cleanup(staging, created)
@@ -86,11 +145,12 @@ def atomic_dir(path: str | Path, flag: str = "--out") -> Iterator[Path]:
         raise
 
 
-def _cleanup(staging: Path, created: list[Path]) -> None:
-    if staging.is_dir():
-        shutil.rmtree(staging, ignore_errors=True)
-    else:
-        staging.unlink(missing_ok=True)
+def _cleanup(staged: Path | list[Path], created: list[Path]) -> None:
+    for path in staged if isinstance(staged, list) else [staged]:
+        if path.is_dir():
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            path.unlink(missing_ok=True)
     for p in reversed(created):
         shutil.rmtree(p, ignore_errors=True)
 
@@ -125,3 +185,32 @@ def atomic_file(path: str | Path, flag: str = "--out") -> Iterator[Path]:
     except BaseException:
         _cleanup(Path(tmp), created)
         raise
+
+
+@contextmanager
+def atomic_files(paths: list[str | Path], flag: str = "--out") -> Iterator[list[Path]]:
+    """`atomic_file` for several files at once: a temporary path beside each; on success all replace their
+    targets together (checked first, undone if one rename fails), else none does."""
+    outs = [check_out_file(p, flag).absolute() for p in paths]
+    created: list[Path] = []
+    for out in outs:
+        for p in reversed(out.parents):
+            if not p.exists():
+                p.mkdir()
+                created.append(p)
+    tmps: list[Path] = []
+    try:
+        for out in outs:
+            fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.partial-", dir=out.parent)
+            os.close(fd)
+            os.chmod(tmp, 0o666 & ~_umask())
+            tmps.append(Path(tmp))
+        yield tmps
+        _publish(list(zip(tmps, outs)), flag)
+    except OSError as err:
+        _cleanup(tmps, created)
+        raise UserError(f"cannot write {', '.join(map(str, outs))}: {err.strerror or err}") from None
+    except BaseException:
+        _cleanup(tmps, created)
+        raise
+

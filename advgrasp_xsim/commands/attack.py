@@ -9,11 +9,12 @@ from rich.console import Console
 from rich.table import Table
 
 from advgrasp_xsim.attack.objective import ATTACK_FINGERTIPS, METHODS, ROBUST_MODES
-from advgrasp_xsim.attack.run import AttackParams, run_attack, save_outputs
+from advgrasp_xsim.attack.run import OUTPUT_FILES, AttackParams, run_attack, save_outputs
 from advgrasp_xsim.backends.registry import ENGINES, available_engines, is_installed
 from advgrasp_xsim.commands import common, options
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.models import parse_model
+from advgrasp_xsim.outputs import check_out_dir
 
 #: Upper limits of the cage options: weights are vertices x active points in float32, cages grow as size^-3.
 MAX_ACTIVE_POINTS = 100_000
@@ -99,6 +100,7 @@ def command(
         raise UserError(f"--t-min ({eff_t_min:g}) must be below --t0 ({eff_t0:g})")
     params = parse_model(AttackParams, {"method": method, "seed": seed,
                                         **{k: v for k, v in overrides.items() if v is not None}}, "attack settings")
+    check_out_dir(out, "--out", names=tuple(OUTPUT_FILES.values()))  # before the long work, every target
     cm = common.contact_model(mu, gamma)
     g = common.parse_gravity(gravity)
     obj = common.object_from_options(object, mass, objects_dir)

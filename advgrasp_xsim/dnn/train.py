@@ -25,7 +25,7 @@ from advgrasp_xsim.dnn.frame import CLOSING_HALF_EXTENTS_M, N_POINTS
 from advgrasp_xsim.dnn.labels import LABEL_RULE
 from advgrasp_xsim.dnn.model import PointNetGPD, good_probability
 from advgrasp_xsim.errors import UserError
-from advgrasp_xsim.outputs import atomic_file, check_out_file
+from advgrasp_xsim.outputs import atomic_files, check_out_file
 
 BATCH_SIZE = 32
 LEARNING_RATE = 1e-3
@@ -125,7 +125,7 @@ def run_training(out: Path, seed: int = 0, epochs: int = 8, n_random: int = data
     model, losses = train_model(train_x, train_y, epochs, seed=seed, threads=threads, progress=epoch_progress)
     t2, c2 = time.perf_counter(), time.process_time()
     # Both files or neither: the weights and their record are staged and renamed into place together.
-    with atomic_file(out) as weights_tmp, atomic_file(record_path) as record_tmp:
+    with atomic_files([out, record_path]) as (weights_tmp, record_tmp):
         with open(weights_tmp, "wb") as fh:
             torch.save(model.state_dict(), fh)
         record = _record(ds, seed, sampler, epochs, threads, losses, model, train_x, train_y, test_x, test_y,

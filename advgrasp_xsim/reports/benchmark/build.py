@@ -22,6 +22,7 @@ import trimesh
 
 from advgrasp_xsim import __version__
 from advgrasp_xsim.errors import UserError
+from advgrasp_xsim.outputs import publish_dir
 from advgrasp_xsim.reports.benchmark.cards import cards_section
 from advgrasp_xsim.reports.benchmark.deformation import deformation_section
 from advgrasp_xsim.reports.benchmark.dnn import dnn_section
@@ -188,13 +189,7 @@ def write_report(data: BenchmarkData, out: Path, load: MeshLoader, title: str = 
         (tmp / "REPORT.md").write_text(render_markdown(doc))
         (tmp / "index.html").write_text(render_html(doc))
         os.chmod(tmp, 0o755)
-        old = None
-        if out.exists():
-            old = parent / f".{out.name}.old.{os.getpid()}"
-            out.rename(old)
-        tmp.rename(out)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
+        publish_dir(tmp, out.resolve())
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
