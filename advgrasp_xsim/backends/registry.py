@@ -48,6 +48,9 @@ def backend_class(name: str):
         raise UserError(f"unknown engine {name!r}; choose from {', '.join(available_engines())}")
     if not is_installed(name):
         raise UserError(f"engine {name!r} is not installed: pip install {entry.package}")
+    from advgrasp_xsim.backends.versions import warn_if_untested
+
+    warn_if_untested(name)
     return getattr(importlib.import_module(entry.module), entry.cls)
 
 

@@ -87,6 +87,17 @@ def load_transmission(engine: str, model: str) -> TransmissionCurve:
         raise UserError(f"{path}: not a calibration file ({str(err).splitlines()[0]})") from err
 
 
+def check_measured_with(curve: TransmissionCurve, engine_version: str) -> None:
+    """Refuse a curve measured with another engine release: a solver change moves the command -> force
+    ratio, so applying it would give pad forces nobody measured. Re-measuring takes minutes per model and
+    belongs to the user (it overwrites the shipped curve), so this says how instead of doing it silently."""
+    if curve.engine_version != engine_version:
+        pin = curve.engine_version.split(" (")[0].replace(" ", "==")  # "sapien 3.0.3 (PhysX 5.3.1)" -> sapien==3.0.3
+        raise UserError(f"the {curve.model} pad-force calibration in {curve.engine} was measured with "
+                        f"{curve.engine_version}, this is {engine_version}: re-measure it with `advgrasp-xsim "
+                        f"gripper calibrate --engine {curve.engine}` or pip install {pin}")
+
+
 def fit(commands: np.ndarray, forces: np.ndarray) -> tuple[float, float, float | None]:
     """Least-squares gain and offset of force = gain x command + offset over the valid points; largest residual."""
     ok = np.isfinite(forces)

@@ -13,7 +13,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from advgrasp_xsim.backends.robotiq.calibration import TransmissionCurve, load_transmission
+from advgrasp_xsim.backends.robotiq.calibration import TransmissionCurve, check_measured_with, load_transmission
 from advgrasp_xsim.backends.robotiq.models import robotiq_model
 from advgrasp_xsim.backends.robotiq.placement import HandPlacement, place_hand
 from advgrasp_xsim.errors import HandUnreachable, UserError
@@ -56,7 +56,9 @@ class RobotiqHand:
         """The shipped command -> pad force curve for this engine and model (UserError when none is shipped)."""
         if self._transmission is None:
             assert self.placement is not None
-            self._transmission = load_transmission(self.name, self.placement.model.key)  # type: ignore[attr-defined]
+            curve = load_transmission(self.name, self.placement.model.key)  # type: ignore[attr-defined]
+            check_measured_with(curve, self.version)  # type: ignore[attr-defined]
+            self._transmission = curve
         return self._transmission
 
     def command_for_force(self, force_n: float) -> float:
