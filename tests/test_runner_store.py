@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sqlite3
 import subprocess
 import sys
@@ -93,7 +94,7 @@ def test_store_refuses_bad_files_and_newer_schemas(tmp_path):
 def test_a_store_has_one_writer(tmp_path):
     s = Store(tmp_path / "a.sqlite")
     try:
-        with pytest.raises(UserError, match="in use by another bench run"):
+        with pytest.raises(UserError, match=rf"being written by another bench run \(pid {os.getpid()}: "):
             Store(tmp_path / "a.sqlite")
     finally:
         s.close()

@@ -6,7 +6,8 @@ encloses at most `CONVEX_TOL` more volume) is its own single piece and needs no 
 are collision geometry only: mass, CoM and inertia always come from the original watertight mesh.
 
 Cache: `$ADVGRASP_CACHE/coacd/` (default `~/.cache/advgrasp_xsim/coacd/`), one `.npz` per mesh hash and
-parameter set, written atomically, so concurrent runs at worst decompose the same shape twice.
+parameter set, written atomically, so concurrent runs at worst decompose the same shape twice. A cache that
+cannot be written (read-only, full) costs only time: the pieces are used uncached (`cache_file` None).
 """
 
 from __future__ import annotations
@@ -72,18 +73,23 @@ def _run_coacd(mesh: trimesh.Trimesh, threshold: float) -> list[tuple[np.ndarray
     return [_hull(v) for v, _ in parts]
 
 
-def _save(path: Path, hulls: list[tuple[np.ndarray, np.ndarray]]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
+def _save(path: Path, hulls: list[tuple[np.ndarray, np.ndarray]]) -> bool:
+    """Cache the pieces; False when the cache cannot be written (nothing half-written is left)."""
     arrays: dict[str, np.ndarray] = {"n": np.array(len(hulls))}
     for i, (v, f) in enumerate(hulls):
         arrays[f"v{i}"], arrays[f"f{i}"] = v, f
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
-    os.close(fd)
+    tmp = None
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
+        os.close(fd)
         np.savez(tmp, **arrays)
         os.replace(tmp, path)
+        return True
+    except OSError:
+        return False
     finally:
-        if os.path.exists(tmp):
+        if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)
 
 
@@ -106,5 +112,5 @@ def convex_pieces(obj: RigidObject, threshold: float = COACD_THRESHOLD, use_cach
         if not hulls:
             raise UserError(f"{obj.name}: convex decomposition produced no pieces")
         if use_cache:
-            _save(path, hulls)
+            use_cache = _save(path, hulls)
     return ConvexPieces(hulls=tuple(hulls), method="coacd", cache_file=str(path) if use_cache else None)

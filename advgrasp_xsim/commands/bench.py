@@ -22,7 +22,7 @@ from advgrasp_xsim.protocols.sweep import MODES
 from advgrasp_xsim.runner.jobs import METRIC_KINDS, Selection, Settings
 from advgrasp_xsim.runner.records import VARIANTS
 from advgrasp_xsim.runner.run import QUICK_OBJECTS, QUICK_RANKS, RunConfig, run_bench
-from advgrasp_xsim.runner.store import load_benchmark_data, open_readonly
+from advgrasp_xsim.runner.store import load_benchmark_data, open_readonly, run_history, store_writer
 from advgrasp_xsim.suite.model import FAMILIES, load_suite
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
@@ -185,6 +185,7 @@ def status_data(store: Path, reasons: int = 20) -> dict[str, Any]:
                            "GROUP BY 1, 2, 3, 4 ORDER BY 1, 2, 3, 4").fetchall()
         fails = con.execute("SELECT kind, reason, count(*), min(label) FROM jobs WHERE status IN ('failed', "
                             "'invalid', 'unreachable') GROUP BY kind, reason ORDER BY 3 DESC LIMIT ?", (reasons,)).fetchall()
+        runs = run_history(con)
     except sqlite3.DatabaseError as err:
         raise UserError(f"{store}: cannot read the store ({err})") from None
     finally:
@@ -192,7 +193,7 @@ def status_data(store: Path, reasons: int = 20) -> dict[str, Any]:
     groups: dict[str, dict[str, int]] = {}
     for kind, engine, variant, status, n in rows:
         groups.setdefault(f"{kind}|{engine}|{variant}", {})[status] = n
-    return {"store": str(store), "groups": groups,
+    return {"store": str(store), "groups": groups, "writer": store_writer(store), "runs": runs,
             "failures": [{"kind": k, "reason": r, "count": n, "example": lbl} for k, r, n, lbl in fails]}
 
 
@@ -214,6 +215,10 @@ def status(store: Path = typer.Option(..., "--store", help="results store (an ex
     out.print(t)
     for f in data["failures"]:
         out.print(f"{f['count']} x {f['kind']}: {f['reason']} (e.g. {f['example']})")
+    for r in data["runs"]:
+        out.print(f"run {r['id']}: {r['end']}")
+    if data["writer"] is not None:
+        out.print(f"being written now by {data['writer']}")
 
 
 EXPORT_COLUMNS = ("key", "object", "family", "rank", "gripper", "variant", "attack_key", "mesh_sha256", "engine",

@@ -111,6 +111,7 @@ class LocalExecutor:
         self.store = str(store)
         self.timeout_s = timeout_s
         self.workers = [_Worker(self.ctx, self.store) for _ in range(workers)]
+        self._unstarted: list[tuple[str, dict[str, Any]]] = []  # jobs whose worker died as they were handed over
 
     @property
     def slots(self) -> int:
@@ -139,12 +140,12 @@ class LocalExecutor:
         w = self.workers[slot]
         try:
             w.conn.send(payload)
-        except OSError:  # the idle worker died: its replacement takes the job once it has started
+        except OSError:  # the idle worker died: the job fails (a resume runs it again), a new worker starts
+            exitcode = w.proc.exitcode
             self._replace(slot)
-            w = self.workers[slot]
-            w.conn.recv()  # "ready"
-            w.ready = True
-            w.conn.send(payload)
+            self._unstarted.append((key, _failed(f"{death_reason(exitcode)} before the job started",
+                                                 time.monotonic())))
+            return
         w.key, w.started, w.scene = key, time.monotonic(), payload.get("scene")
 
     def _replace(self, slot: int) -> None:
@@ -154,7 +155,7 @@ class LocalExecutor:
     def wait(self, timeout: float) -> list[tuple[str, dict[str, Any]]]:
         """Outputs of the jobs that finished (or died, or timed out) within `timeout` seconds."""
         watch = [w for w in self.workers if w.key is not None or not w.ready]
-        done: list[tuple[str, dict[str, Any]]] = []
+        done, self._unstarted = self._unstarted, []
         if not watch:
             time.sleep(min(timeout, 0.05))
             return done

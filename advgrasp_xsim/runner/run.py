@@ -21,7 +21,7 @@ from typing import Any
 from advgrasp_xsim import __version__ as PACKAGE_VERSION
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.runner.jobs import JobSpec, Selection, Settings, plan, settings_hash, sha256_text
-from advgrasp_xsim.runner.store import FINISHED, RECORD_TYPES, Store, mesh_path, write_mesh
+from advgrasp_xsim.runner.store import FINISHED, RECORD_TYPES, Store, StoreWriteError, mesh_path, write_mesh
 from advgrasp_xsim.suite.model import Suite, load_suite, verify_meshes
 
 QUICK_OBJECTS: tuple[str, ...] = ("mustard_bottle", "tomato_soup_can", "banana", "potted_meat_can")
@@ -283,10 +283,18 @@ def _run(cfg: RunConfig, sel: Selection, st: Settings, suite: Suite, jobs: list[
             reporter.update()
     except KeyboardInterrupt:
         outcome = "interrupted"
+    except StoreWriteError as err:  # the run cannot go on; what it committed stays, the same command resumes
+        stopped: StoreWriteError | None = err
+    else:
+        stopped = None
     finally:
         if executor is not None:
             executor.close()
         reporter.close()
+    if outcome == "interrupted" or stopped is not None:
+        store.note_stop(run_id, "interrupted" if stopped is None else str(stopped))
+    if stopped is not None:
+        raise stopped
     store.end_run(run_id)
     counts = Counter(s for k, s in store.statuses(by_key).items())
     return {"outcome": outcome, "store": str(cfg.store), "jobs": len(jobs), "by_status": dict(counts),

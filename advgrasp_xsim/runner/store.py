@@ -17,6 +17,12 @@ Tables (schema version `SCHEMA_VERSION`, docs/BENCHMARK.md):
 
 Meshes: `mesh_path(store, sha)` = `<store>.meshes/<sha256>.obj`, the sha256 of the file's bytes: every
 adversarial mesh, and a copy of each origin mesh (so a report can draw both without the objects directory).
+
+Faults: one writer at a time (an exclusive lock on `<store>.lock`, which names the holder's process, so a
+second run is refused naming it). A store that cannot be written any more (its file system full, an I/O
+error, the mesh directory read-only) raises `StoreWriteError`, one line: the run stops there, every job
+committed before stays, and the same command resumes once the cause is fixed. Why a run stopped is kept in
+`meta` (`stop:<run id>`) when the store still takes that one small write; `bench status` shows each run's end.
 """
 
 from __future__ import annotations
@@ -68,24 +74,40 @@ def mesh_path(store_path: str | Path, sha256: str) -> Path:
     return mesh_dir(store_path) / f"{sha256}.obj"
 
 
+class StoreWriteError(UserError):
+    """The store (database or mesh directory) cannot be written: a run cannot go on, but keeps what it has."""
+
+
+RESUME_HINT = "every finished job is kept; fix that and run the same command to resume"
+
+
+def _write_error(what: Path, err: BaseException) -> StoreWriteError:
+    why = getattr(err, "strerror", None) or " ".join(str(err).split()) or type(err).__name__
+    return StoreWriteError(f"cannot write the store {what}: {why}; {RESUME_HINT}")
+
+
 def write_mesh(store_path: str | Path, data: bytes) -> str:
-    """Store mesh bytes content-addressed (atomic, fsynced); returns their sha256."""
+    """Store mesh bytes content-addressed (atomic, fsynced); returns their sha256. StoreWriteError if the
+    mesh directory cannot take it (full, read-only)."""
     import hashlib
 
     sha = hashlib.sha256(data).hexdigest()
     target = mesh_path(store_path, sha)
     if target.is_file():
         return sha
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=target.parent, suffix=".tmp")
+    tmp = None
     try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=target.parent, suffix=".tmp")
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, target)
+    except OSError as err:
+        raise _write_error(target.parent, err) from None
     finally:
-        if os.path.exists(tmp):
+        if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)
     return sha
 
@@ -131,12 +153,26 @@ class Store:
         _check_sqlite(self.path)
         if not self.path.parent.is_dir():
             raise UserError(f"cannot create the store {self.path}: directory {self.path.parent} does not exist")
-        self._lock = open(self.path.with_name(self.path.name + ".lock"), "w")
+        lock_path = self.path.with_name(self.path.name + ".lock")
+        try:
+            self._lock = open(lock_path, "a+")
+        except OSError as err:
+            raise _write_error(lock_path, err) from None
         try:
             fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
+            self._lock.seek(0)
+            holder = " ".join(self._lock.read().split()) or "a process that did not say which"
             self._lock.close()
-            raise UserError(f"{self.path} is in use by another bench run") from None
+            raise UserError(f"{self.path} is being written by another bench run ({holder}); wait for it to "
+                            "finish or stop it, then run again") from None
+        try:
+            self._lock.seek(0)
+            self._lock.truncate()
+            self._lock.write(f"pid {os.getpid()}: {_command_line()}\n")
+            self._lock.flush()
+        except OSError:
+            pass  # a full disk: the lock holds all the same, only the refusal cannot name this process
         try:
             self.con = sqlite3.connect(self.path, isolation_level=None, timeout=60.0)
             _check_schema(self.con, self.path, writable=True)
@@ -152,7 +188,7 @@ class Store:
             raise UserError(f"{self.path} is not a benchmark store ({err})") from None
 
     def transaction(self):
-        return _Transaction(self.con)
+        return _Transaction(self.con, self.path)
 
     def close(self) -> None:
         con = getattr(self, "con", None)
@@ -173,13 +209,27 @@ class Store:
         row = self.con.execute("SELECT value FROM meta WHERE name = ?", (name,)).fetchone()
         return default if row is None else json.loads(row[0])
 
+    def _write(self, sql: str, args: tuple) -> sqlite3.Cursor:
+        try:
+            return self.con.execute(sql, args)
+        except sqlite3.OperationalError as err:
+            raise _write_error(self.path, err) from None
+
     def begin_run(self, package_version: str, settings: dict[str, Any]) -> int:
-        cur = self.con.execute("INSERT INTO runs (started_at, package_version, settings) VALUES (?, ?, ?)",
+        cur = self._write("INSERT INTO runs (started_at, package_version, settings) VALUES (?, ?, ?)",
                                (time.time(), package_version, canonical_json(settings)))
         return int(cur.lastrowid)  # type: ignore[arg-type]
 
     def end_run(self, run_id: int) -> None:
-        self.con.execute("UPDATE runs SET finished_at = ? WHERE id = ?", (time.time(), run_id))
+        self._write("UPDATE runs SET finished_at = ? WHERE id = ?", (time.time(), run_id))
+
+    def note_stop(self, run_id: int, reason: str) -> bool:
+        """Keep why run `run_id` stopped early, if the store still takes the write (False when it does not)."""
+        try:
+            self.set_meta({f"stop:{run_id}": {"at": time.time(), "reason": reason}})
+        except StoreWriteError:
+            return False
+        return True
 
     def add_jobs(self, jobs: Iterable[JobSpec]) -> None:
         """Insert the planned jobs not yet known; jobs left `running` by a dead run go back to pending."""
@@ -205,7 +255,7 @@ class Store:
         return None if row is None else json.loads(row[0])
 
     def mark_running(self, key: str) -> None:
-        self.con.execute("UPDATE jobs SET status = 'running', attempts = attempts + 1, started_at = ?, "
+        self._write("UPDATE jobs SET status = 'running', attempts = attempts + 1, started_at = ?, "
                          "finished_at = NULL, reason = NULL WHERE key = ?", (time.time(), key))
 
     def finish(self, key: str, kind: str, record: dict[str, Any]) -> None:
@@ -223,15 +273,42 @@ class Store:
 
 
 class _Transaction:
-    def __init__(self, con: sqlite3.Connection):
-        self.con = con
+    """BEGIN IMMEDIATE ... COMMIT; a write the store cannot take becomes StoreWriteError (rolled back)."""
+
+    def __init__(self, con: sqlite3.Connection, path: Path):
+        self.con, self.path = con, path
 
     def __enter__(self) -> sqlite3.Connection:
-        self.con.execute("BEGIN IMMEDIATE")
+        try:
+            self.con.execute("BEGIN IMMEDIATE")
+        except sqlite3.OperationalError as err:
+            raise _write_error(self.path, err) from None
         return self.con
 
-    def __exit__(self, exc_type, *_: object) -> None:
-        self.con.execute("COMMIT" if exc_type is None else "ROLLBACK")
+    def __exit__(self, exc_type, exc, _tb: object) -> bool:
+        if exc_type is None:
+            try:
+                self.con.execute("COMMIT")
+                return False
+            except sqlite3.OperationalError as err:
+                self._rollback()
+                raise _write_error(self.path, err) from None
+        self._rollback()
+        if isinstance(exc, sqlite3.OperationalError):
+            raise _write_error(self.path, exc) from None
+        return False
+
+    def _rollback(self) -> None:
+        try:
+            self.con.execute("ROLLBACK")
+        except sqlite3.OperationalError:
+            pass  # SQLite already rolled back (it does on a full disk)
+
+
+def _command_line() -> str:
+    import sys
+
+    return " ".join(["advgrasp-xsim" if a.endswith(("cli.py", "advgrasp-xsim")) else a for a in sys.argv])[:300]
 
 
 def open_readonly(store_path: str | Path) -> sqlite3.Connection:
@@ -264,3 +341,36 @@ def load_benchmark_data(store_path: Path) -> BenchmarkData:
                          run_settings=meta.get("run_settings", {}), jobs_by_status=by_status,
                          attacks=lists["attack"], measurements=lists["measure"], classifications=lists["classify"],
                          origin_meshes=meta.get("origin_meshes", {}), mesh_dir=str(mesh_dir(store_path)))
+
+
+def store_writer(store_path: str | Path) -> str | None:
+    """The process writing the store now (what its lock file says), or None when no run holds the lock."""
+    lock_path = Path(store_path).with_name(Path(store_path).name + ".lock")
+    try:
+        with open(lock_path) as f:
+            try:
+                fcntl.flock(f, fcntl.LOCK_SH | fcntl.LOCK_NB)
+            except BlockingIOError:
+                return " ".join(f.read().split()) or "another process"
+            fcntl.flock(f, fcntl.LOCK_UN)
+    except OSError:
+        return None
+    return None
+
+
+def run_history(con: sqlite3.Connection) -> list[dict[str, Any]]:
+    """Each `bench run` of the store and how it ended: finished, stopped with its reason, or no end recorded."""
+    stops = {name.removeprefix("stop:"): json.loads(v) for name, v in
+             con.execute("SELECT name, value FROM meta WHERE name LIKE 'stop:%'")}
+    out = []
+    for rid, started, finished in con.execute("SELECT id, started_at, finished_at FROM runs ORDER BY id"):
+        stop = stops.get(str(rid))
+        if finished is not None:
+            end = f"finished after {finished - started:.0f} s"
+        elif stop is not None:
+            end = f"stopped after {stop['at'] - started:.0f} s: {stop['reason']}"
+        else:
+            end = ("no end recorded (still running, killed, or its store could not take the note; jobs it left "
+                   "running run again on resume)")
+        out.append({"id": rid, "started_at": started, "finished_at": finished, "end": end})
+    return out
