@@ -76,14 +76,15 @@ def _publish(moves: list[tuple[Path, Path]], flag: str) -> None:
     are set aside and restored if a later rename fails."""
     for _, target in moves:
         _check_target(target, flag)
-    aside: list[tuple[Path, Path]] = []  # (target, where its old file waits)
+    holds: list[Path] = []  # one folder per replaced file, beside it, where its old version waits
+    aside: list[tuple[Path, Path]] = []  # (target, its old version)
     done: list[Path] = []
     try:
         for src, target in moves:
             if target.exists() or target.is_symlink():
-                old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old-", dir=target.parent)) / target.name
-                os.replace(target, old)
-                aside.append((target, old))
+                holds.append(Path(tempfile.mkdtemp(prefix=f".{target.name}.old-", dir=target.parent)))
+                os.replace(target, holds[-1] / target.name)
+                aside.append((target, holds[-1] / target.name))
             os.replace(src, target)
             done.append(target)
     except BaseException:
@@ -91,10 +92,11 @@ def _publish(moves: list[tuple[Path, Path]], flag: str) -> None:
             target.unlink(missing_ok=True)
         for target, old in aside:
             os.replace(old, target)
-            old.parent.rmdir()
+        for hold in holds:
+            shutil.rmtree(hold, ignore_errors=True)
         raise
-    for _, old in aside:
-        shutil.rmtree(old.parent, ignore_errors=True)
+    for hold in holds:
+        shutil.rmtree(hold, ignore_errors=True)
 
 
 def publish_dir(staged: Path, out: Path, flag: str = "--out") -> None:

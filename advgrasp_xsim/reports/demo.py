@@ -39,6 +39,8 @@ DEFAULT_OBJECT = "builtin:box"
 SHORT_SCHEDULE = {"cycles": 2, "alpha": 0.9}
 SHORT_DIRECTIONS = 16
 OBJECTS = ("original", "adversarial")
+#: every file the demo writes into its folder
+DEMO_FILES = (*OUTPUT_FILES.values(), "original.obj", "original.stl", "results.json", "SUMMARY.md")
 
 
 @dataclass
@@ -105,7 +107,7 @@ def run_demo(opts: DemoOptions, cb: DemoCallbacks | None = None) -> dict[str, An
     for e in engines:
         if e not in ENGINES:
             raise UserError(f"--engines: unknown {e!r}; choose from {', '.join(available_engines())}")
-    check_out_dir(opts.out)
+    check_out_dir(opts.out, names=DEMO_FILES)  # every target, before the attack and the trials run
 
     def timed(label: str, fn: Callable[[], Any]) -> Any:
         cb.stage(label)

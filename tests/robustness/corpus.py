@@ -26,6 +26,13 @@ def box_obj(vertex_lines: dict[int, str] | None = None, extra: str = "", scale: 
     return "\n".join(lines) + "\n" + extra
 
 
+def box_lines(sx: float, sy: float, sz: float, offset: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> str:
+    """A closed box sx x sy x sz metres centred at `offset`, as OBJ text."""
+    half = (sx / 0.06, sy / 0.1, sz / 0.06)
+    lines = {i: "v " + " ".join(f"{c * k + o:.7f}" for c, k, o in zip(v, half, offset)) for i, v in enumerate(BOX_V)}
+    return box_obj(lines)
+
+
 def _file(name: str, content: str | bytes) -> Callable[[Path], str]:
     def make(tmp: Path) -> str:
         p = tmp / name
@@ -91,6 +98,8 @@ MESHES: list[tuple[str, Callable[[Path], str]]] = [
     ("pybullet-data-unknown", _value("pybullet_data:teapot")),
     ("pybullet-data-random-1000", _value("pybullet_data:random/1000")),
     ("objects-without-directory", _value("objects:banana")),
+    ("needle-0.1mm", _file("needle.obj", box_lines(0.0001, 0.1, 0.0001))),
+    ("vertices-50m-away", _file("far.obj", box_lines(0.06, 0.1, 0.06, offset=(50.0, 0.0, 0.0)))),
 ]
 
 
@@ -127,6 +136,10 @@ GRASPS: list[tuple[str, Callable[[Path], str]]] = [
     ("closing-points-away", _json("away.json", {**G2, "closing": [[1, 0, 0], [-1, 0, 0]]})),
     ("line-misses-object", _json("miss.json", {"gripper": "two_finger", "contacts": [[0.03, 0.5, 0], [-0.03, 0.5, 0]]})),
     ("huge-coordinates", _json("huge.json", {"gripper": "two_finger", "contacts": [[1e300, 0, 0], [-1e300, 0, 0]]})),
+    ("contacts-1e308", _json("e308.json", {"gripper": "two_finger", "contacts": [[1e308, 0, 0], [-1e308, 0, 0]],
+                                           "closing": [[-1, 0, 0], [1, 0, 0]]})),
+    ("contact-11m-away", _json("far.json", {"gripper": "two_finger", "contacts": [[11.0, 0, 0], [-0.03, 0, 0]],
+                                            "closing": [[-1, 0, 0], [1, 0, 0]]})),
     ("unknown-key", _json("key.json", {**G2, "force": 50})),
     ("unknown-gripper", _json("five.json", {**G2, "gripper": "five_finger"})),
     ("three-contacts-two-finger", _json("three.json", {"gripper": "two_finger", "contacts": [[0.03, 0, 0], [-0.03, 0, 0], [0, 0.05, 0]]})),
