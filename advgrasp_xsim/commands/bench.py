@@ -216,9 +216,9 @@ def status(store: Path = typer.Option(..., "--store", help="results store (an ex
     for f in data["failures"]:
         out.print(f"{f['count']} x {f['kind']}: {f['reason']} (e.g. {f['example']})")
     for r in data["runs"]:
-        out.print(f"run {r['id']}: {r['end']}")
+        out.print(f"run {r['id']}: {r['end']}", soft_wrap=True)
     if data["writer"] is not None:
-        out.print(f"being written now by {data['writer']}")
+        out.print(f"being written now by {data['writer']}", soft_wrap=True)
 
 
 EXPORT_COLUMNS = ("key", "object", "family", "rank", "gripper", "variant", "attack_key", "mesh_sha256", "engine",

@@ -11,12 +11,14 @@ import os
 import sys
 from pathlib import Path
 
+import typer
 from rich.console import Console
 from rich.table import Table
 
 from advgrasp_xsim import __version__
 from advgrasp_xsim.backends.registry import available_engines
-from advgrasp_xsim.backends.versions import TESTED, installed_version, version_note
+from advgrasp_xsim.backends import versions
+from advgrasp_xsim.backends.versions import TESTED, version_note
 from advgrasp_xsim.commands import common
 from advgrasp_xsim.errors import UserError
 
@@ -24,7 +26,7 @@ from advgrasp_xsim.errors import UserError
 def _engines() -> list[dict]:
     rows = []
     for name in available_engines():
-        v = installed_version(name)
+        v = versions.installed_version(name)
         status = "not installed" if v is None else ("untested" if version_note(name, v) else "tested")
         rows.append({"engine": name, "installed": v, "tested": TESTED.get(name), "status": status})
     return rows
@@ -35,7 +37,7 @@ def _calibrations() -> list[dict]:
 
     rows = []
     for name in available_engines():
-        v = installed_version(name)
+        v = versions.installed_version(name)
         for model in ("robotiq_2f85", "robotiq_3f"):
             try:
                 measured = load_transmission(name, model).engine_version
@@ -118,4 +120,4 @@ def command(json: bool = common.JsonOpt) -> None:
     out.print(f"cache:    {k['path']}: {state}, {'writable' if k['writable'] else 'NOT writable'}")
     for r in data["engines"]:
         if r["status"] == "untested":
-            common.console.print(f"warning: {version_note(r['engine'], r['installed'])}")
+            typer.echo(f"warning: {version_note(r['engine'], r['installed'])}", err=True)
