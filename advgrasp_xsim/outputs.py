@@ -76,6 +76,9 @@ def _publish(moves: list[tuple[Path, Path]], flag: str) -> None:
     are set aside and restored if a later rename fails."""
     for _, target in moves:
         _check_target(target, flag)
+    if len(moves) == 1:  # one rename is atomic by itself: readers never see the file missing
+        os.replace(*moves[0])
+        return
     holds: list[Path] = []  # one folder per replaced file, beside it, where its old version waits
     aside: list[tuple[Path, Path]] = []  # (target, its old version)
     done: list[Path] = []
@@ -171,22 +174,8 @@ def check_out_file(path: str | Path, flag: str = "--out") -> Path:
 @contextmanager
 def atomic_file(path: str | Path, flag: str = "--out") -> Iterator[Path]:
     """Yield a temporary path beside `path`; on success it replaces `path` in one rename, else it is removed."""
-    out = check_out_file(path, flag).absolute()
-    created = [p for p in reversed(out.parents) if not p.exists()]
-    for p in created:
-        p.mkdir()
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.partial-", dir=out.parent)
-    os.close(fd)
-    os.chmod(tmp, 0o666 & ~_umask())
-    try:
-        yield Path(tmp)
-        os.replace(tmp, out)
-    except OSError as err:
-        _cleanup(Path(tmp), created)
-        raise UserError(f"cannot write {out}: {err.strerror or err}") from None
-    except BaseException:
-        _cleanup(Path(tmp), created)
-        raise
+    with atomic_files([path], flag) as (tmp,):
+        yield tmp
 
 
 @contextmanager

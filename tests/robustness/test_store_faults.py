@@ -43,20 +43,20 @@ def _one_line(o, args: list[str]) -> str:
     return lines[0]
 
 
-def _states(store: Path) -> dict[str, int]:
+def _query(store: Path, sql: str) -> dict:
     con = sqlite3.connect(store)
     try:
-        return dict(con.execute("SELECT status, count(*) FROM jobs GROUP BY status").fetchall())
+        return dict(con.execute(sql).fetchall())
     finally:
         con.close()
+
+
+def _states(store: Path) -> dict[str, int]:
+    return _query(store, "SELECT status, count(*) FROM jobs GROUP BY status")
 
 
 def _results(store: Path) -> dict[str, str]:
-    con = sqlite3.connect(store)
-    try:
-        return dict(con.execute("SELECT key, record FROM results").fetchall())
-    finally:
-        con.close()
+    return _query(store, "SELECT key, record FROM results")
 
 
 @pytest.fixture
