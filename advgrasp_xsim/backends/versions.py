@@ -9,6 +9,7 @@ Versions are read from the installed distributions' metadata, so checking import
 
 from __future__ import annotations
 
+import sys
 import warnings
 from importlib import metadata
 
@@ -50,13 +51,30 @@ def version_note(engine: str, version: str) -> str | None:
             f"calibrations and figures were measured with {engine} {tested}): pip install {engine}=={tested}")
 
 
+def installed_note(engine: str) -> str | None:
+    """The warning for the installed release of `engine`, None when it is tested or not installed."""
+    version = installed_version(engine)
+    return None if version is None else version_note(engine, version)
+
+
 def warn_if_untested(engine: str) -> None:
     """Warn once per process when the installed engine is outside the tested range (the CLI prints it as one
     `warning:` line)."""
-    version = installed_version(engine)
-    if engine in _warned or version is None:
-        return
-    note = version_note(engine, version)
+    note = None if engine in _warned else installed_note(engine)
     if note is not None:
         _warned.add(engine)
         warnings.warn(note, EngineVersionWarning, stacklevel=2)
+
+
+def say_once_now(engine: str) -> None:
+    """For a long run: print the warning line on stderr at its start (not when it ends), once per process; the
+    run's worker processes keep quiet (`quiet_in_this_process`)."""
+    note = None if engine in _warned else installed_note(engine)
+    if note is not None:
+        _warned.add(engine)
+        sys.stderr.write(f"warning: {note}\n")
+
+
+def quiet_in_this_process() -> None:
+    """A worker of a run whose driver has already said it."""
+    _warned.update(TESTED)

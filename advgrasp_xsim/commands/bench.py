@@ -165,6 +165,10 @@ def run(
                   n_directions=directions, classifier=classifier)
     cfg = RunConfig(suite_file=suite, store=store, objects_dir=_objects_root(objects_dir), executor=executor,
                     workers=workers, timeout_s=timeout or None, ray_address=ray_address, progress=progress)
+    from advgrasp_xsim.backends.versions import say_once_now
+
+    for engine in engine_list:
+        say_once_now(engine)  # at the start of a long run, not at its end
     summary = run_bench(cfg, sel, st)
     if json_out:
         common.print_json(summary)

@@ -38,7 +38,10 @@ def _die_with_parent() -> None:
 def _worker_main(conn: Connection, store: str) -> None:
     _die_with_parent()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the driver's to handle
+    from advgrasp_xsim.backends.versions import quiet_in_this_process
     from advgrasp_xsim.runner.work import execute
+
+    quiet_in_this_process()  # the driver said it once for the run
 
     def meshes(sha: str) -> Path:
         return mesh_path(store, sha)

@@ -115,3 +115,20 @@ def test_doctor_warns_once_about_an_untested_engine(untested_pybullet, tmp_path)
     assert "untested" in o.stdout
     warnings = [ln for ln in o.stderr.splitlines() if ln.startswith("warning: ")]
     assert len(warnings) == 1 and "pybullet 3.2.7" in warnings[0]
+
+
+@pytest.mark.engine
+def test_a_bench_run_says_it_once_at_its_start(untested_pybullet, tmp_path):
+    import sys
+
+    sys.path.insert(0, str(REPO / "tests"))
+    from runner_suite import write_suite
+
+    suite = write_suite(tmp_path / "suite", names=("box",))
+    args = ["bench", "run", "--suite", str(suite), "--store", str(tmp_path / "run.sqlite"), "--objects-dir",
+            str(suite.parent / "objects"), "--engines", "pybullet", "--metrics", "hold", "--fingertip", "point",
+            "--methods", "origin", "--workers", "1", "--progress", "off"]
+    o = invoke(args, tmp_path)
+    assert o.code == 0, o.stderr
+    lines = [ln for ln in o.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("warning: pybullet 3.9.0 is outside the tested range")
