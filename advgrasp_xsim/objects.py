@@ -84,16 +84,16 @@ def validate_mesh(mesh: trimesh.Trimesh, label: str) -> trimesh.Trimesh:
         raise UserError(f"{label}: no triangles in the mesh")
     if not np.all(np.isfinite(mesh.vertices)):
         raise UserError(f"{label}: mesh has non-finite vertex coordinates")
-    reach = float(np.abs(mesh.vertices).max())
-    if reach > MAX_COORD_M:
-        raise UserError(f"{label}: vertices lie up to {reach:.3g} m from the origin, outside the physical range "
-                        f"(+-{MAX_COORD_M:g} m); centre the mesh on its object frame")
     ext = mesh.extents
     if float(ext.max()) > MAX_EXTENT_M:
         raise UserError(
             f"{label}: extents {np.round(ext, 3).tolist()} m exceed {MAX_EXTENT_M} m; "
             "the mesh looks like millimetres: scale it to metres"
         )
+    reach = float(np.abs(mesh.vertices).max())
+    if reach > MAX_COORD_M:
+        raise UserError(f"{label}: vertices lie up to {reach:.3g} m from the origin, outside the physical range "
+                        f"(+-{MAX_COORD_M:g} m); centre the mesh on its object frame")
     if float(ext.max()) < MIN_EXTENT_M:
         raise UserError(f"{label}: extents {ext.tolist()} m are below {MIN_EXTENT_M} m; check its units")
     if float(ext.min()) < MIN_THICKNESS_M:
