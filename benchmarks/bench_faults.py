@@ -193,7 +193,9 @@ def main() -> None:
         resume_s = time.monotonic() - t1
         final = results(store)
         final_status = status(store, env)
-        unchanged = all(final.get(k) == v for k, v in (before_fill if filled_at is not None else {}).items())
+        finished_before = {k: v for k, v in (before_fill if filled_at is not None else {}).items()
+                           if json.loads(v)["status"] != "failed"}  # failed jobs are run again, by design
+        unchanged = all(final.get(k) == v for k, v in finished_before.items())
         out = {
             "command": " ".join(cmd[1:]).replace(str(REPO) + "/", ""),
             "load_average_start_end": [load_start, os.getloadavg()],
@@ -205,7 +207,8 @@ def main() -> None:
             "integrity": integrity, "second_run": second,
             "status_after_stop": {k: after_stop.get(k) for k in ("groups", "runs", "writer", "failures")},
             "resume": {"exit": r.returncode, "seconds": round(resume_s, 1), "stderr_tail": r.stderr.strip().splitlines()[-2:],
-                       "committed": len(final), "records_before_fill_unchanged": unchanged,
+                       "committed": len(final), "finished_before_fill": len(finished_before),
+                       "their_records_unchanged": unchanged,
                        "groups": final_status.get("groups"), "runs": final_status.get("runs")},
         }
         if a.json:
