@@ -127,12 +127,13 @@ def main() -> None:
     try:
         store = mount / "run.sqlite"
         env = {**os.environ, "PYTHONPATH": str(REPO), "ADVGRASP_CACHE": str(cache)}
-        cmd = [sys.executable, "-m", "advgrasp_xsim.cli", "bench", "run", "--suite", str(REPO / "suites" / "advgrasp20.json"),
+        suite = str(REPO / "suites" / "advgrasp20.json")
+        cmd = [sys.executable, "-m", "advgrasp_xsim.cli", "bench", "run", "--suite", suite,
                "--store", str(store), "--objects-dir", objects_dir, *DEFAULT_SELECTION, "--ranks", a.ranks,
                "--workers", "2", "--progress", "plain", "--timeout", "600",
                *(["--objects", a.objects] if a.objects else [])]
         if a.warm_cache:
-            warm = [sys.executable, "-c", WARM, str(REPO / "suites" / "advgrasp20.json"), objects_dir, a.objects or ""]
+            warm = [sys.executable, "-c", WARM, suite, objects_dir, a.objects or ""]
             subprocess.run(warm, check=True, env=env)
         rng = random.Random(a.seed)
         load_start = os.getloadavg()
@@ -206,7 +207,8 @@ def main() -> None:
             "exit": p.returncode, "error_lines": err_lines, "other_stderr_lines": other[:5],
             "integrity": integrity, "second_run": second,
             "status_after_stop": {k: after_stop.get(k) for k in ("groups", "runs", "writer", "failures")},
-            "resume": {"exit": r.returncode, "seconds": round(resume_s, 1), "stderr_tail": r.stderr.strip().splitlines()[-2:],
+            "resume": {"exit": r.returncode, "seconds": round(resume_s, 1),
+                       "stderr_tail": r.stderr.strip().splitlines()[-2:],
                        "committed": len(final), "finished_before_fill": len(finished_before),
                        "their_records_unchanged": unchanged,
                        "groups": final_status.get("groups"), "runs": final_status.get("runs")},

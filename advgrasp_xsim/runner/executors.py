@@ -69,7 +69,8 @@ def death_reason(exitcode: int | None) -> str:
             name = signal.Signals(-exitcode).name
         except ValueError:
             name = f"signal {-exitcode}"
-        hint = " (segmentation fault)" if name == "SIGSEGV" else " (killed: out of memory, or by another process?)" if name == "SIGKILL" else ""
+        hint = {"SIGSEGV": " (segmentation fault)",
+                "SIGKILL": " (killed: out of memory, or by another process?)"}.get(name, "")
         return f"worker process died from {name}{hint}"
     return f"worker process exited with code {exitcode}"
 
