@@ -26,6 +26,7 @@ import argparse
 import json
 import os
 import random
+import shutil
 import signal
 import sqlite3
 import subprocess
@@ -221,7 +222,8 @@ def main() -> None:
     finally:
         if ro_cache:
             subprocess.run(["umount", str(cache)], capture_output=True)
-        subprocess.run(["umount", str(mount)], capture_output=True)
+        if subprocess.run(["umount", str(mount)], capture_output=True).returncode == 0:
+            shutil.rmtree(work, ignore_errors=True)
 
 
 if __name__ == "__main__":
