@@ -81,9 +81,16 @@ def read_mesh_file(path: Path) -> trimesh.Trimesh:
         raise UserError(f"mesh file not found: {path}")
     if path.suffix.lower() not in MESH_SUFFIXES:
         raise UserError(f"{path}: unsupported mesh format {path.suffix!r}; use one of {', '.join(MESH_SUFFIXES)}")
+    try:  # a real read, not os.access: the loaders below would otherwise raise it as a traceback
+        with open(path, "rb") as fh:
+            fh.read(1)
+    except OSError as err:
+        raise UserError(f"{path}: cannot read the mesh file ({err.strerror or type(err).__name__})") from None
     if path.suffix.lower() == ".obj":
         try:
             check_obj_text(path.read_text(encoding="utf-8"), str(path))
+        except OSError as err:
+            raise UserError(f"{path}: cannot read the mesh file ({err.strerror or type(err).__name__})") from None
         except UnicodeDecodeError:
             raise UserError(f"{path}: not a text OBJ file (it holds bytes that are not UTF-8)") from None
     try:

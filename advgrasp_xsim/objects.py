@@ -16,12 +16,16 @@ import trimesh
 from advgrasp_xsim import catalog
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.meshfiles import MAX_EXTENT_M, objects_dir, read_mesh_file
-from advgrasp_xsim.models import ObjectSpec
+from advgrasp_xsim.models import MAX_COORD_M, ObjectSpec
 
 __all__ = ["RigidObject", "from_mesh", "load_object", "mass_properties", "objects_dir", "read_mesh_file",
            "validate_mesh"]
 
 MIN_EXTENT_M = 0.002
+#: The thinnest object accepted: below a millimetre no engine resolves the contact (the engines' collision
+#: margins and the 5 mm fingertip are of that order or larger) and no real gripper holds it, so an analytic
+#: answer could be neither executed nor checked; a refusal naming the limit says more than a number would.
+MIN_THICKNESS_M = 0.001
 
 
 @dataclass
@@ -86,8 +90,16 @@ def validate_mesh(mesh: trimesh.Trimesh, label: str) -> trimesh.Trimesh:
             f"{label}: extents {np.round(ext, 3).tolist()} m exceed {MAX_EXTENT_M} m; "
             "the mesh looks like millimetres: scale it to metres"
         )
+    reach = float(np.abs(mesh.vertices).max())
+    if reach > MAX_COORD_M:
+        raise UserError(f"{label}: vertices lie up to {reach:.3g} m from the origin, outside the physical range "
+                        f"(+-{MAX_COORD_M:g} m); centre the mesh on its object frame")
     if float(ext.max()) < MIN_EXTENT_M:
         raise UserError(f"{label}: extents {ext.tolist()} m are below {MIN_EXTENT_M} m; check its units")
+    if float(ext.min()) < MIN_THICKNESS_M:
+        raise UserError(f"{label}: {float(ext.min()) * 1000:.3g} mm thick at its thinnest, below the "
+                        f"{MIN_THICKNESS_M * 1000:g} mm minimum: too thin for any engine's contact or a real "
+                        "gripper")
     mesh = _repair(mesh, label)
     if mesh.volume < 1e-3 * float(np.prod(ext)) or mesh.volume <= 1e-12:
         raise UserError(f"{label}: mesh encloses (almost) no volume; it is degenerate")

@@ -58,6 +58,9 @@ def backend_class(name: str):
     if entry is None:
         raise UserError(f"unknown engine {name!r}; choose from {', '.join(available_engines())}")
     require_installed(name)
+    from advgrasp_xsim.backends.versions import warn_if_untested
+
+    warn_if_untested(name)
     return getattr(importlib.import_module(entry.module), entry.cls)
 
 

@@ -23,7 +23,7 @@ from advgrasp_xsim.runner.jobs import (HOLD_FORCE_DEFAULT, MAX_POSE_SAMPLES, MET
                                       parse_hold_force)
 from advgrasp_xsim.runner.records import VARIANTS
 from advgrasp_xsim.runner.run import QUICK_OBJECTS, QUICK_RANKS, RunConfig, run_bench
-from advgrasp_xsim.runner.store import load_benchmark_data, open_readonly
+from advgrasp_xsim.runner.store import load_benchmark_data, open_readonly, run_history, store_writer
 from advgrasp_xsim.suite.model import FAMILIES, load_suite
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
@@ -181,6 +181,10 @@ def run(
                   pose_samples=pose_samples)
     cfg = RunConfig(suite_file=suite, store=store, objects_dir=_objects_root(objects_dir), executor=executor,
                     workers=workers, timeout_s=timeout or None, ray_address=ray_address, progress=progress)
+    from advgrasp_xsim.backends.versions import say_once_now
+
+    for engine in engine_list:
+        say_once_now(engine)  # at the start of a long run, not at its end
     summary = run_bench(cfg, sel, st)
     if json_out:
         common.print_json(summary)
@@ -202,6 +206,7 @@ def status_data(store: Path, reasons: int = 20) -> dict[str, Any]:
         fails = con.execute("SELECT kind, reason, count(*), min(label) FROM jobs WHERE status IN ('failed', "
                             "'invalid', 'unreachable') GROUP BY kind, reason ORDER BY 3 DESC LIMIT ?",
                             (reasons,)).fetchall()
+        runs = run_history(con)
     except sqlite3.DatabaseError as err:
         raise UserError(f"{store}: cannot read the store ({err})") from None
     finally:
@@ -209,7 +214,7 @@ def status_data(store: Path, reasons: int = 20) -> dict[str, Any]:
     groups: dict[str, dict[str, int]] = {}
     for kind, engine, variant, status, n in rows:
         groups.setdefault(f"{kind}|{engine}|{variant}", {})[status] = n
-    return {"store": str(store), "groups": groups,
+    return {"store": str(store), "groups": groups, "writer": store_writer(store), "runs": runs,
             "failures": [{"kind": k, "reason": r, "count": n, "example": lbl} for k, r, n, lbl in fails]}
 
 
@@ -231,6 +236,10 @@ def status(store: Path = typer.Option(..., "--store", help="results store (an ex
     out.print(t)
     for f in data["failures"]:
         out.print(f"{f['count']} x {f['kind']}: {f['reason']} (e.g. {f['example']})")
+    for r in data["runs"]:
+        out.print(f"run {r['id']}: {r['end']}", soft_wrap=True)
+    if data["writer"] is not None:
+        out.print(f"being written now by {data['writer']}", soft_wrap=True)
 
 
 EXPORT_COLUMNS = ("key", "object", "family", "rank", "gripper", "variant", "attack_key", "mesh_sha256", "engine",

@@ -36,7 +36,7 @@ from advgrasp_xsim.dnn.labels import LABEL_RULE
 from advgrasp_xsim.dnn.metrics import classification_report, fit_temperature
 from advgrasp_xsim.dnn.model import PointNetGPD
 from advgrasp_xsim.errors import UserError
-from advgrasp_xsim.outputs import atomic_file, check_out_file
+from advgrasp_xsim.outputs import atomic_files, check_out_file
 
 BATCH_SIZE = 32
 LEARNING_RATE = 1e-3
@@ -259,7 +259,7 @@ def run_training(out: Path, seed: int = 0, epochs: int = 30, n_random: int = dat
              "held_out": classification_report(test_y, _softmax1(test_logits, temperature))}
     evals["held_out_uncalibrated"] = uncalibrated
     # Both files or neither: the weights and their record are staged and renamed into place together.
-    with atomic_file(out) as weights_tmp, atomic_file(record_path) as record_tmp:
+    with atomic_files([out, record_path]) as (weights_tmp, record_tmp):
         with open(weights_tmp, "wb") as fh:
             torch.save(model.state_dict(), fh)
         record = _record(ds, seed, sampler, (pool, per_class, views), epochs, threads, bf16, samples_per_epoch,

@@ -38,7 +38,10 @@ def _die_with_parent() -> None:
 def _worker_main(conn: Connection, store: str) -> None:
     _die_with_parent()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the driver's to handle
+    from advgrasp_xsim.backends.versions import quiet_in_this_process
     from advgrasp_xsim.runner.work import execute
+
+    quiet_in_this_process()  # the driver said it once for the run
 
     def meshes(sha: str) -> Path:
         return mesh_path(store, sha)
@@ -66,7 +69,8 @@ def death_reason(exitcode: int | None) -> str:
             name = signal.Signals(-exitcode).name
         except ValueError:
             name = f"signal {-exitcode}"
-        hint = {"SIGSEGV": " (segmentation fault)", "SIGKILL": " (killed: out of memory?)"}.get(name, "")
+        hint = {"SIGSEGV": " (segmentation fault)",
+                "SIGKILL": " (killed: out of memory, or by another process?)"}.get(name, "")
         return f"worker process died from {name}{hint}"
     return f"worker process exited with code {exitcode}"
 
@@ -111,6 +115,7 @@ class LocalExecutor:
         self.store = str(store)
         self.timeout_s = timeout_s
         self.workers = [_Worker(self.ctx, self.store) for _ in range(workers)]
+        self._unstarted: list[tuple[str, dict[str, Any]]] = []  # jobs whose worker died as they were handed over
 
     @property
     def slots(self) -> int:
@@ -139,12 +144,12 @@ class LocalExecutor:
         w = self.workers[slot]
         try:
             w.conn.send(payload)
-        except OSError:  # the idle worker died: its replacement takes the job once it has started
+        except OSError:  # the idle worker died: the job fails (a resume runs it again), a new worker starts
+            exitcode = w.proc.exitcode
             self._replace(slot)
-            w = self.workers[slot]
-            w.conn.recv()  # "ready"
-            w.ready = True
-            w.conn.send(payload)
+            self._unstarted.append((key, _failed(f"{death_reason(exitcode)} before the job started",
+                                                 time.monotonic())))
+            return
         w.key, w.started, w.scene = key, time.monotonic(), payload.get("scene")
 
     def _replace(self, slot: int) -> None:
@@ -154,7 +159,7 @@ class LocalExecutor:
     def wait(self, timeout: float) -> list[tuple[str, dict[str, Any]]]:
         """Outputs of the jobs that finished (or died, or timed out) within `timeout` seconds."""
         watch = [w for w in self.workers if w.key is not None or not w.ready]
-        done: list[tuple[str, dict[str, Any]]] = []
+        done, self._unstarted = self._unstarted, []
         if not watch:
             time.sleep(min(timeout, 0.05))
             return done
