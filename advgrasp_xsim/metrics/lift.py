@@ -12,6 +12,17 @@ torsion bounds |tau| <= gamma f_n.
 
 The problem is assembled once per number of contacts (fixed sparsity, CSC arrays built once) and only its
 numeric entries are refreshed per call, so a call costs one Clarabel solve and no modelling overhead.
+
+Before any SOCP is built, geometry decides what geometry decides (`axis_structure`): when every contact lies on
+one line and no contact's torsion has a component along it (no torsion, or normals all perpendicular to the line),
+no contact force can exert a moment about that line. An external moment about it larger than `MOMENT_RTOL` m g L
+(m g the external force, L the grasp width) then means no balance at any mu (LC 0, no grip force); a smaller one is
+taken as zero and the row is dropped, so the solver never sees an equation it can only meet to its tolerance.
+The SOCP is scaled (`Units`): forces in units of the external force (m g), lengths in units of the grasp width,
+so its tolerances mean the same for a 5 cm and a 50 cm object. Every solution is checked against the unscaled
+constraints (`VERIFY_TOL`); a solve that stalls, or returns forces that fail the check, is retried looser and
+longer, then decided by `_beyond_reach` (the edge of feasibility reads as no balance), else it raises
+BalanceSolverError with one line that says why. No value leaves here unchecked.
 """
 
 from __future__ import annotations
@@ -40,6 +51,16 @@ _INFEASIBLE = {clarabel.SolverStatus.PrimalInfeasible, clarabel.SolverStatus.Alm
 #: Relative decrease of mu that tells a stall on the edge of feasibility from a badly scaled problem
 #: (`_Template._beyond_reach`).
 BOUNDARY_REL_MU = 1e-6
+#: Contacts within LINE_RTOL L of one line are collinear, and a torsion whose moment arm along the line (gamma |n . a|)
+#: is below LINE_RTOL L has no component along it (L: the grasp width, the largest distance between two contacts).
+LINE_RTOL = 1e-9
+#: An external moment about that line above MOMENT_RTOL m g L (N m) cannot be balanced; below it, it is taken as 0.
+#: For a 1 kg object held across 6 cm: 5.9e-10 N m, the moment of the weight 60 pm off the line.
+MOMENT_RTOL = 1e-9
+#: A solution is accepted when the balance residual is below VERIFY_TOL (in units of m g and m g L) and the cones and
+#: torsion bounds hold to VERIFY_TOL relative to the normal force.
+VERIFY_TOL = 1e-7
+_EYE6 = np.eye(6)
 
 
 @dataclass(frozen=True)
@@ -52,31 +73,33 @@ class ForceSolution:
 
 
 class _Template:
-    """Fixed sparsity structure of the balance SOCP for n contacts and one objective kind.
+    """Fixed sparsity structure of the (scaled) balance SOCP for n contacts, one objective kind and `rows` balance
+    equations (6, or 5 when geometry has removed the moment about the contact line).
 
-    Variables z = (f_n, f_t1, f_t2, tau) per contact, then a scalar t. Clarabel form: A z + s = b, s in cones.
+    Variables z = (f_n, f_t1, f_t2, s) per contact (torsion tau = gamma s, |s| <= f_n), then a scalar t.
+    Clarabel form: A z + s = b, s in cones.
     - "l2": minimise t with (t, f_n) in SOC(n + 1)              -> t = min ||f_n||_2
     - "max": minimise t with t - f_n,i >= 0                      -> t = min max_i f_n,i
     - "disturbance": maximise t with f_n,i <= F and the contacts balancing gravity plus a force t d at the CoM
                                                                  -> t = largest resisted force along d
-    Entries are (row, column, kind, index): kind "G" takes G[contact, row, comp], "mu"/"gamma" the contact
-    model, "dir" the disturbance direction, "const" a fixed value; only values change between calls.
+    Entries are (row, column, kind, index): kind "G" takes G[contact, row, comp], "mu" the friction coefficient,
+    "dir" the disturbance direction, "const" a fixed value; only values change between calls.
     """
 
-    def __init__(self, n: int, objective: Objective):
-        self.n, self.objective = n, objective
+    def __init__(self, n: int, objective: Objective, rows: int = 6):
+        self.n, self.objective, self.rows = n, objective, rows
         self.nv = 4 * n + 1
         t = 4 * n
         entries: list[tuple[int, int, str, float]] = []
         for i in range(n):
             for comp in range(4):
-                for k in range(6):
-                    entries.append((k, 4 * i + comp, "G", (i * 6 + k) * 4 + comp))
+                for k in range(rows):
+                    entries.append((k, 4 * i + comp, "G", (i * rows + k) * 4 + comp))
         if objective == "disturbance":
-            for k in range(6):
+            for k in range(rows):
                 entries.append((k, t, "dir", k))
-        cones: list = [clarabel.ZeroConeT(6)]
-        r = 6
+        cones: list = [clarabel.ZeroConeT(rows)]
+        r = rows
         self._grip_rows: list[int] = []
         if objective == "l2":
             entries.append((r, t, "const", -1.0))
@@ -98,25 +121,26 @@ class _Template:
             entries += [(r, 4 * i, "mu", 0), (r + 1, 4 * i + 1, "const", -1.0), (r + 2, 4 * i + 2, "const", -1.0)]
             cones.append(clarabel.SecondOrderConeT(3))
             r += 3
-        for i in range(n):  # gamma f_n - tau >= 0, gamma f_n + tau >= 0
-            entries += [(r, 4 * i, "gamma", 0), (r, 4 * i + 3, "const", 1.0),
-                        (r + 1, 4 * i, "gamma", 0), (r + 1, 4 * i + 3, "const", -1.0)]
+        for i in range(n):  # f_n - s >= 0, f_n + s >= 0
+            entries += [(r, 4 * i, "const", -1.0), (r, 4 * i + 3, "const", 1.0),
+                        (r + 1, 4 * i, "const", -1.0), (r + 1, 4 * i + 3, "const", -1.0)]
             cones.append(clarabel.NonnegativeConeT(2))
             r += 2
         self.m, self.cones = r, cones
-        rows = np.array([e[0] for e in entries])
+        rows_ = np.array([e[0] for e in entries])
         cols = np.array([e[1] for e in entries])
         kinds = np.array([e[2] for e in entries])
-        order = np.lexsort((rows, cols))  # CSC order
-        self._indices = rows[order].astype(np.int64)
+        order = np.lexsort((rows_, cols))  # CSC order
+        self._indices = rows_[order].astype(np.int64)
         self._indptr = np.searchsorted(cols[order], np.arange(self.nv + 1)).astype(np.int64)
         kinds = kinds[order]
         idx = np.array([e[3] for e in entries], dtype=float)[order]
-        self._values = np.where(kinds == "const", idx, 0.0)
+        values = np.where(kinds == "const", idx, 0.0)
+        self._A = sp.csc_matrix((values, self._indices, self._indptr), shape=(self.m, self.nv))
+        assert self._A.has_canonical_format and len(self._A.data) == len(values)
         self._g_pos = np.flatnonzero(kinds == "G")
         self._g_idx = idx[self._g_pos].astype(np.int64)
         self._mu_pos = np.flatnonzero(kinds == "mu")
-        self._gamma_pos = np.flatnonzero(kinds == "gamma")
         self._dir_pos = np.flatnonzero(kinds == "dir")
         self._dir_idx = idx[self._dir_pos].astype(np.int64)
         self.P = sp.csc_matrix((self.nv, self.nv))
@@ -135,42 +159,55 @@ class _Template:
         self._fallback_settings.tol_gap_abs = self._fallback_settings.tol_gap_rel = 1e-7
         self._fallback_settings.tol_feas = 1e-7
 
-    def matrix(self, G: np.ndarray, mu: float, gamma: float, direction: np.ndarray | None = None) -> sp.csc_matrix:
-        vals = self._values.copy()
+    def matrix(self, G: np.ndarray, mu: float, direction: np.ndarray | None = None) -> sp.csc_matrix:
+        """A with these numbers, written into the template's one CSC matrix (Clarabel copies it on construction)."""
+        vals = self._A.data
         vals[self._g_pos] = G.reshape(-1)[self._g_idx]  # equality rows carry +G: G x = b
         vals[self._mu_pos] = -mu
-        vals[self._gamma_pos] = -gamma
         if direction is not None:
             vals[self._dir_pos] = direction[self._dir_idx]
-        return sp.csc_matrix((vals, self._indices, self._indptr), shape=(self.m, self.nv))
+        return self._A
 
-    def solve(self, G: np.ndarray, mu: float, gamma: float | np.ndarray, w_ext: np.ndarray,
-              direction: np.ndarray | None = None, grip_n: float = 0.0) -> ForceSolution | None:
-        # Torsion as a fraction of the normal force (tau = gamma * s, |s| <= f_n): the problem stays well scaled
-        # for any gamma, including tiny ones where |tau| <= gamma f_n made the interior-point method stall.
-        G = G.copy()
-        G[:, 3:, 3] *= np.reshape(gamma, (-1, 1))  # a scalar, or one torsional length per contact
-        A = self.matrix(G, mu, 1.0, direction)
+    def solve(self, G: np.ndarray, mu: float, w_ext: np.ndarray, direction: np.ndarray | None = None,
+              grip: float = 0.0) -> np.ndarray | None:
+        """The optimal z (scaled units) of the problem with maps G (n, rows, 4) (torsion column already times
+        gamma), or None when no forces balance `w_ext` (rows,). Raises BalanceSolverError when Clarabel neither
+        solves it (to `VERIFY_TOL`) nor proves it infeasible."""
+        A = self.matrix(G, mu, direction)
         b = np.zeros(self.m)
-        b[:6] = -w_ext
-        b[self._grip_rows] = grip_n
-        sol = clarabel.DefaultSolver(self.P, self.q, A, b, self.cones, self.settings).solve()
-        if sol.status not in _SOLVED and sol.status not in _INFEASIBLE:
+        b[: self.rows] = -w_ext
+        b[self._grip_rows] = grip
+        status = None
+        for settings in (self.settings, self._fallback_settings):
             # Rare borderline cases stall at the tight default tolerances: retry once, looser and longer.
-            sol = clarabel.DefaultSolver(self.P, self.q, A, b, self.cones, self._fallback_settings).solve()
-        if sol.status not in _SOLVED and sol.status not in _INFEASIBLE and self._beyond_reach(G, mu, b, direction):
+            sol = clarabel.DefaultSolver(self.P, self.q, A, b, self.cones, settings).solve()
+            status = sol.status
+            if status in _INFEASIBLE:
+                return None
+            if status in _SOLVED:
+                z = np.asarray(sol.x)
+                if self._verified(G, mu, w_ext, z, direction, grip):
+                    return z
+                status = "a solution that does not balance the load to 1e-7 m g"
+        if self._beyond_reach(G, mu, b, direction):
             return None
-        if sol.status in _INFEASIBLE:
-            return None
-        if sol.status not in _SOLVED:
-            raise BalanceSolverError(f"the conic solver (Clarabel) could not solve the force-balance problem "
-                                     f"({sol.status}); the inputs are probably badly scaled (gravity, mass, "
-                                     "mu and gamma far from everyday values)")
-        z = np.asarray(sol.x)
-        local = z[: 4 * self.n].reshape(self.n, 4).copy()
-        local[:, 3] *= gamma  # back to N m
-        return ForceSolution(normal_forces=local[:, 0].copy(), local=local, value=float(z[-1]))
+        raise BalanceSolverError(f"the conic solver (Clarabel) could not solve the force-balance problem "
+                                 f"({status}); the inputs are probably badly scaled (gravity, mass, "
+                                 "mu and gamma far from everyday values)")
 
+    def _verified(self, G: np.ndarray, mu: float, w_ext: np.ndarray, z: np.ndarray, direction: np.ndarray | None,
+                  grip: float) -> bool:
+        """Do the forces z balance the load and keep inside the cones, to `VERIFY_TOL`?"""
+        local = z[: 4 * self.n].reshape(self.n, 4)
+        residual = np.einsum("irc,ic->r", G, local) + w_ext
+        if direction is not None:
+            residual = residual + z[-1] * direction
+        fn = local[:, 0]
+        slack = VERIFY_TOL * np.maximum(1.0, np.abs(fn))
+        cones_ok = (np.hypot(local[:, 1], local[:, 2]) <= mu * fn + slack).all() and \
+            (np.abs(local[:, 3]) <= fn + slack).all()
+        grip_ok = direction is None or bool((fn <= grip + slack).all())
+        return bool(np.abs(residual).max() <= VERIFY_TOL and cones_ok and grip_ok and np.isfinite(z).all())
 
     def _beyond_reach(self, G: np.ndarray, mu: float, b: np.ndarray, direction: np.ndarray | None) -> bool:
         """Is a stalled problem on the edge of feasibility? Exactly where the friction cones just stop reaching
@@ -178,14 +215,119 @@ class _Template:
         attained and the interior-point method fails instead of certifying anything. If the same problem with mu
         smaller by a relative `BOUNDARY_REL_MU` is certified infeasible, the grasp is on that edge and is treated as
         unable to balance (LC 0, no finite grip force), which is the limit of the values from below."""
-        A = self.matrix(G, mu * (1.0 - BOUNDARY_REL_MU), 1.0, direction)
+        A = self.matrix(G, mu * (1.0 - BOUNDARY_REL_MU), direction)
         sol = clarabel.DefaultSolver(self.P, self.q, A, b, self.cones, self.settings).solve()
         return sol.status in _INFEASIBLE
 
 
-@lru_cache(maxsize=16)
-def _template(n: int, objective: Objective) -> _Template:
-    return _Template(n, objective)
+@lru_cache(maxsize=32)
+def _template(n: int, objective: Objective, rows: int = 6) -> _Template:
+    return _Template(n, objective, rows)
+
+
+@dataclass(frozen=True)
+class Units:
+    """The SOCP's units: forces in `force_n` (the external force, m g), lengths in `length_m` (the grasp width)."""
+
+    force_n: float
+    length_m: float
+
+
+def grasp_units(points: np.ndarray, w_ext: np.ndarray, grip_n: float = 0.0) -> Units:
+    """m g (else the grip force, else 1 N) and the largest distance between two contacts (else 1 m)."""
+    f = float(np.linalg.norm(w_ext[:3]))
+    if not f > 0:
+        f = float(grip_n) if grip_n > 0 else 1.0
+    if len(points) == 2:
+        d = points[1] - points[0]
+        width = float(np.sqrt(d @ d))
+    else:
+        d = points[:, None, :] - points[None, :, :]
+        width = float(np.sqrt(np.einsum("ijk,ijk->ij", d, d).max())) if len(points) > 1 else 0.0
+    return Units(force_n=f, length_m=width if width > 0 else 1.0)
+
+
+def axis_structure(points: np.ndarray, normals: np.ndarray, gamma: np.ndarray, units: Units
+                   ) -> tuple[np.ndarray, np.ndarray] | None:
+    """(a point on the line, its unit direction) when every contact lies on one line (to LINE_RTOL L) and no
+    torsion acts along it (gamma_i |n_i . a| <= LINE_RTOL L): then no contact force has a moment about that line.
+    None otherwise (or for a single contact)."""
+    if len(points) < 2:
+        return None
+    tol = LINE_RTOL * units.length_m
+    d = points - points[0]
+    if len(points) == 2:  # two contacts are always on one line
+        a = d[1] / np.sqrt(d[1] @ d[1])
+    else:
+        far = int(np.argmax(np.einsum("ij,ij->i", d, d)))
+        a = d[far] / np.sqrt(d[far] @ d[far])
+        off = d - np.outer(d @ a, a)
+        if np.sqrt(np.einsum("ij,ij->i", off, off)).max() > tol:
+            return None
+    if (np.abs(gamma * (normals @ a)) > tol).any():
+        return None
+    return points[0], a
+
+
+def _line_frame(a: np.ndarray) -> np.ndarray:
+    """(3, 3): rows a, b1, b2, an orthonormal frame whose first axis is a."""
+    helper = np.array([1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    b1 = np.cross(a, helper)
+    b1 /= np.linalg.norm(b1)
+    return np.stack([a, b1, np.cross(a, b1)])
+
+
+@dataclass(frozen=True)
+class _Scaled:
+    """A balance problem in SOCP units: maps G (n, rows, 4) from contact forces in units of m g, external wrench w
+    (rows,), and the rows' transform T (rows, 6) from a wrench about the CoM in N, N m to them (a disturbance
+    direction goes through it too)."""
+
+    G: np.ndarray
+    w: np.ndarray
+    T: np.ndarray
+    units: Units
+    on_line: bool  # the contacts are on one line without torsion along it: row 3 (if kept) is the moment about it
+    unbalanceable: bool  # geometry has decided: the external moment about the contact line cannot be balanced
+
+
+def _scaled_problem(points: np.ndarray, normals: np.ndarray, com: np.ndarray, w_ext: np.ndarray,
+                    gamma: float | np.ndarray, grip_n: float = 0.0, keep_axis_row: bool = False) -> _Scaled:
+    """Scale the problem (`Units`) and, where the contacts are on one line without torsion along it, replace the
+    torque rows by moments about that line's point in the frame (a, b1, b2) and drop the a row (or, with
+    `keep_axis_row`, keep it with its contact coefficients exactly zero)."""
+    n = len(points)
+    gam = np.full(n, gamma, dtype=float) if np.ndim(gamma) == 0 else np.asarray(gamma, dtype=float)
+    units = grasp_units(points, w_ext, grip_n)
+    G = contact_maps(points, normals, com)
+    G[:, 3:, 3] *= gam[:, None]  # torsion tau = gamma s
+    diag = np.array([1.0 / units.force_n] * 3 + [1.0 / (units.force_n * units.length_m)] * 3)
+    line = axis_structure(points, normals, gam, units)
+    if line is None:
+        return _Scaled(G * (units.force_n * diag)[None, :, None], w_ext * diag, diag[:, None] * _EYE6, units, False,
+                       False)
+    p0, a = line
+    R = _line_frame(a)
+    shift = np.zeros((6, 6))  # moments about p0 in the frame (a, b1, b2): M' = R (M + (com - p0) x F)
+    shift[:3, :3] = np.eye(3)
+    shift[3:, 3:] = R
+    r = com - p0
+    shift[3:, :3] = R @ np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+    T = diag[:, None] * shift
+    Gs = np.einsum("rk,ikc->irc", units.force_n * T, G)  # the forces z are in units of m g too
+    ws = T @ w_ext
+    Gs[:, 3, :] = 0.0  # exactly: forces through points of the line have no moment about it
+    unbalanceable = bool(abs(ws[3]) > MOMENT_RTOL)
+    if not keep_axis_row:
+        keep = [0, 1, 2, 4, 5]
+        Gs, ws, T = Gs[:, keep], ws[keep], T[keep]
+    return _Scaled(np.ascontiguousarray(Gs), ws, T, units, True, unbalanceable)
+
+
+def _solution(z: np.ndarray, n: int, sc: _Scaled, gamma: float | np.ndarray, value_scale: float) -> ForceSolution:
+    local = z[: 4 * n].reshape(n, 4) * sc.units.force_n
+    local[:, 3] *= gamma  # back to N m (gamma a scalar or one per contact)
+    return ForceSolution(normal_forces=local[:, 0].copy(), local=local, value=float(z[-1]) * value_scale)
 
 
 def balancing_forces(
@@ -199,9 +341,14 @@ def balancing_forces(
 ) -> ForceSolution | None:
     """Contact forces balancing the external wrench `w_ext` (6,), minimising ||f_n||_2 or max f_n.
 
-    `gamma` is one torsional length (m) for every contact or one per contact (n,)."""
-    G = contact_maps(points, normals, com)
-    return _template(len(points), objective).solve(G, mu, gamma, np.asarray(w_ext, dtype=float))
+    `gamma` is one torsional length (m) for every contact or one per contact (n,). None when no forces balance
+    it (decided by geometry where it can be, else by the solver)."""
+    sc = _scaled_problem(points, normals, com, np.asarray(w_ext, dtype=float), gamma)
+    if sc.unbalanceable:
+        return None
+    n = len(points)
+    z = _template(n, objective, len(sc.w)).solve(sc.G, mu, sc.w)
+    return None if z is None else _solution(z, n, sc, gamma, sc.units.force_n)
 
 
 def gravity_wrench(mass: float, gravity: np.ndarray) -> np.ndarray:
@@ -229,11 +376,20 @@ def max_disturbance(points, normals, com, mass, gravity, mu, gamma, grip_n: floa
     """Per unit direction (k, 3): the largest force (N) at the CoM that forces with every f_n <= grip_n resist
     on top of gravity (static). Negative when gravity alone is not held at that grip force (then minus the
     help needed along d), -inf when no force along d makes it holdable."""
-    G = contact_maps(points, normals, com)
-    tpl = _template(len(points), "disturbance")
     w = gravity_wrench(mass, gravity)
+    sc = _scaled_problem(points, normals, com, w, gamma, grip_n, keep_axis_row=True)
+    n = len(points)
+    grip = grip_n / sc.units.force_n
     out = np.empty(len(directions))
     for k, d in enumerate(np.asarray(directions, dtype=float)):
-        sol = tpl.solve(G, mu, gamma, w, direction=np.concatenate([d, np.zeros(3)]), grip_n=grip_n)
-        out[k] = -np.inf if sol is None else sol.value
+        dvec = sc.T @ np.concatenate([d, np.zeros(3)]) * sc.units.force_n  # t in units of m g
+        G, wv, dv = sc.G, sc.w, dvec
+        if sc.on_line and abs(dvec[3]) <= MOMENT_RTOL:  # d has no moment about the line either: geometry decides
+            if sc.unbalanceable:
+                out[k] = -np.inf
+                continue
+            keep = [0, 1, 2, 4, 5]
+            G, wv, dv = np.ascontiguousarray(G[:, keep]), wv[keep], dv[keep]
+        z = _template(n, "disturbance", len(wv)).solve(G, mu, wv, direction=dv, grip=grip)
+        out[k] = -np.inf if z is None else float(z[-1]) * sc.units.force_n
     return out

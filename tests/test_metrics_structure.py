@@ -1,0 +1,152 @@
+"""What geometry decides before the SOCP (metrics.lift: axis_structure, MOMENT_RTOL), the SOCP's units, and what a
+stalled or unverifiable solve gives: the edge cases the monotonicity property found, as regression tests."""
+
+from __future__ import annotations
+
+import clarabel
+import numpy as np
+import pytest
+
+from advgrasp_xsim.contacts import Contacts
+from advgrasp_xsim.metrics import lift, metrics_for_contacts
+from advgrasp_xsim.metrics.lift import (
+    MOMENT_RTOL,
+    BalanceSolverError,
+    axis_structure,
+    grasp_units,
+    gravity_wrench,
+    lift_capability,
+    max_disturbance,
+    min_grip_force,
+)
+from advgrasp_xsim.metrics.reference import reference_lift_capability, reference_min_grip_force
+from advgrasp_xsim.models import ContactModel
+
+GRAV = np.array([0.0, 0.0, -9.81])
+PTS = np.array([[0.03, 0.0, 0.0], [-0.03, 0.0, 0.0]])
+
+
+def tilted(tan: float = 0.25) -> np.ndarray:
+    """Inward normals across x, the second tilted in y so that tan(tilt) = `tan` (the friction angle at mu = tan)."""
+    nrm = np.array([[-1.0, 0.0, 0.0], [1.0, tan, 0.0]])
+    return nrm / np.linalg.norm(nrm, axis=1, keepdims=True)
+
+
+def test_the_found_case_com_12_nm_off_the_axis_at_the_friction_angle():
+    """The example `test_lc_and_gs_do_not_decrease_with_mu` found: tilt exactly at the friction angle, CoM 12 nm off
+    the contact axis, gamma 0. Without torsion nothing resists gravity's moment about the axis (m g 12 nm), so no mu
+    balances it: LC 0 at mu 0.25, at 0.2500001 (a hair above the edge, where Clarabel used to stall) and at 0.5,
+    where Clarabel used to return a 2,100 N 'balance' at 0.25 and prove infeasibility at 0.5."""
+    com = np.array([0.0, 12e-9, 0.0])
+    for mu in (0.25, 0.2500001, 0.5):
+        m = metrics_for_contacts(Contacts(points=PTS, normals=tilted(), faces=np.arange(2)), com, 1.0,
+                                 ContactModel(mu=mu, gamma=0.0))
+        assert m.lc == 0.0 and m.min_grip_force_n is None and m.gs == 0.0, mu
+    # along y a push has no moment about the axis either: nothing helps; along z only a push of exactly m g at the
+    # CoM (which removes gravity and its moment) balances, so that is the largest one
+    side, up = max_disturbance(PTS, tilted(), com, 1.0, GRAV, 0.5, 0.0, 50.0, np.array([[0, 1.0, 0], [0, 0, 1.0]]))
+    assert side == -np.inf and up == pytest.approx(9.81, rel=1e-6)
+
+
+def test_geometry_decides_before_any_solve(monkeypatch):
+    def no_solver(*args, **kwargs):
+        raise AssertionError("a solver was built for a case geometry decides")
+
+    monkeypatch.setattr(clarabel, "DefaultSolver", no_solver)
+    for com in ([0.0, 12e-9, 0.0], [0.01, 0.002, -0.003]):
+        assert lift_capability(PTS, tilted(0.1), np.array(com), 1.0, GRAV, 0.8, 0.0)[0] == 0.0
+        assert min_grip_force(PTS, tilted(0.1), np.array(com), 1.0, GRAV, 0.8, 0.0)[0] == np.inf
+
+
+@pytest.mark.parametrize("width", [0.05, 0.5])
+def test_the_moment_tolerance_is_relative_to_weight_and_width(width):
+    """The same relative offset of the CoM from the axis is decided the same way for a 5 cm and a 50 cm grasp:
+    above MOMENT_RTOL L no balance, below it the offset counts as zero (LC as on the axis)."""
+    pts = PTS * width / 0.06
+    nrm = np.array([[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    on_axis, _ = lift_capability(pts, nrm, np.zeros(3), 2.0, GRAV, 0.6, 0.0)
+    assert on_axis == pytest.approx(np.sqrt(2) * 0.6, rel=1e-6)
+    below, _ = lift_capability(pts, nrm, np.array([0.0, 0.3 * MOMENT_RTOL * width, 0.0]), 2.0, GRAV, 0.6, 0.0)
+    above, _ = lift_capability(pts, nrm, np.array([0.0, 3 * MOMENT_RTOL * width, 0.0]), 2.0, GRAV, 0.6, 0.0)
+    assert below == on_axis and above == 0.0
+
+
+def test_a_moment_along_gravity_is_not_about_the_axis():
+    """A CoM off the axis along gravity has no moment about it: still balanced (and equal to the reference)."""
+    com = np.array([0.0, 0.0, 0.01])
+    lc, _ = lift_capability(PTS, tilted(0.1), com, 1.0, GRAV, 0.6, 0.0)
+    assert lc == pytest.approx(reference_lift_capability(PTS, tilted(0.1), com, 1.0, GRAV, 0.6, 0.0), rel=1e-6)
+    assert lc > 0
+
+
+def test_structure_cases():
+    units = grasp_units(PTS, gravity_wrench(1.0, GRAV))
+    assert units.force_n == pytest.approx(9.81) and units.length_m == pytest.approx(0.06)
+    axial = np.array([[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    in_plane = np.array([[0.0, 1.0, 0.0], [0.0, -0.6, 0.8]])  # both normal to the contact line
+    assert axis_structure(PTS, axial, np.zeros(2), units) is not None  # two contacts without torsion
+    assert axis_structure(PTS, axial, np.full(2, 0.01), units) is None  # torsion along the line resists it
+    assert axis_structure(PTS, in_plane, np.full(2, 0.01), units) is not None  # normals in the normal plane
+    three = np.array([[0.03, 0.0, 0.0], [0.0, 0.0, 0.0], [-0.03, 0.0, 0.0]])
+    assert axis_structure(three, np.tile([0.0, 1.0, 0.0], (3, 1)), np.zeros(3), units) is not None  # collinear
+    bent = three + np.array([[0.0, 0.0, 0.0], [0.0, 1e-6, 0.0], [0.0, 0.0, 0.0]])
+    assert axis_structure(bent, np.tile([0.0, 1.0, 0.0], (3, 1)), np.zeros(3), units) is None
+
+
+def test_normals_in_one_plane_cannot_hold_a_moment_about_the_line_even_with_torsion():
+    """Normals all perpendicular to the contact line: torsion acts about those normals, never about the line."""
+    pts = np.array([[0.03, 0.0, 0.0], [-0.03, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    nrm = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [0.0, 0.0, 1.0]])  # all pushing up, normal to x
+    com_off = np.array([0.0, 0.005, 0.0])  # gravity's moment about the x line: m g 5 mm
+    assert lift_capability(pts, nrm, com_off, 1.0, GRAV, 0.5, 0.05)[0] == 0.0
+    on = lift_capability(pts, nrm, np.zeros(3), 1.0, GRAV, 0.5, 0.05)[0]
+    assert on == pytest.approx(reference_lift_capability(pts, nrm, np.zeros(3), 1.0, GRAV, 0.5, 0.05), rel=1e-6)
+
+
+@pytest.mark.parametrize("mu", [0.25, 0.2500001])
+def test_at_and_a_hair_above_the_friction_angle_on_the_axis(mu):
+    """CoM on the axis: exactly at the edge (a stall) reads as its limit from below (no balance); a hair above,
+    the huge but finite force the reference finds (or the same edge answer if the solver cannot tell), never an
+    error or an unverified value."""
+    f, sol = min_grip_force(PTS, tilted(), np.zeros(3), 1.0, GRAV, mu, 0.0)
+    if mu == 0.25:
+        assert f == np.inf and sol is None
+    else:
+        assert f == np.inf or f == pytest.approx(reference_min_grip_force(PTS, tilted(), np.zeros(3), 1.0, GRAV, mu,
+                                                                          0.0), rel=1e-5)
+
+
+def test_scaling_makes_lc_independent_of_size_and_weight():
+    nrm = tilted(0.1)
+    com = np.array([0.002, 0.004, -0.001])
+    base, _ = lift_capability(PTS, nrm, com, 1.0, GRAV, 0.6, 0.002)
+    for k, mass in ((10.0, 0.05), (0.1, 40.0)):
+        lc, _ = lift_capability(PTS * k, nrm, com * k, mass, GRAV, 0.6, 0.002 * k)
+        assert lc == pytest.approx(base, rel=1e-7)
+        f, _ = min_grip_force(PTS * k, nrm, com * k, mass, GRAV, 0.6, 0.002 * k)
+        assert f == pytest.approx(mass * min_grip_force(PTS, nrm, com, 1.0, GRAV, 0.6, 0.002)[0], rel=1e-7)
+
+
+def test_an_unverifiable_solution_is_never_returned(monkeypatch):
+    """A 'solved' status whose forces do not balance the load is not a value: with both attempts returning one
+    and the edge test failing, the one-line error says why."""
+
+    class Fake:
+        status = clarabel.SolverStatus.Solved
+        x = np.ones(9)
+
+    class FakeSolver:
+        def __init__(self, *args):
+            pass
+
+        def solve(self):
+            return Fake()
+
+    monkeypatch.setattr(clarabel, "DefaultSolver", FakeSolver)
+    lift._template.cache_clear()
+    try:
+        with pytest.raises(BalanceSolverError, match="does not balance the load") as err:
+            lift_capability(PTS, tilted(0.1), np.zeros(3), 1.0, GRAV, 0.6, 0.01)
+        assert "\n" not in str(err.value)
+    finally:
+        lift._template.cache_clear()
