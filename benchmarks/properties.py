@@ -7,7 +7,7 @@ only (the agreement properties' CI settings are derandomised shares of the profi
 per property the examples run, the examples rejected by `assume` and the outcome. The engine properties
 (`tests/agreement/test_{lift,order,closure,attack}.py`) run simulations: `--engine-files` adds them.
 
-    python benchmarks/properties.py --json --out out/properties.json           # analytic core + generators
+    python benchmarks/properties.py --jobs 2 --json --out out/properties.json  # analytic core + generators
     python benchmarks/properties.py --engine-files --seeds 1 --examples 10     # the simulation properties too
 """
 
@@ -18,6 +18,7 @@ import json
 import os
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 import tempfile
 import time
 from pathlib import Path
@@ -82,7 +83,8 @@ class PropertyPlugin:
             rec["outcome"] = report.outcome
             rec["seconds"] = round(report.duration, 2)
             if report.failed:
-                rec["failure"] = str(report.longrepr).splitlines()[-1][:300]
+                crash = getattr(report.longrepr, "reprcrash", None)
+                rec["failure"] = (crash.message if crash is not None else str(report.longrepr))[:500]
 
     def pytest_sessionfinish(self, session):
         self.report.write_text(json.dumps({k: v for k, v in self.counts.items() if "outcome" in v}, indent=1))
@@ -111,6 +113,7 @@ def main() -> None:
     ap.add_argument("--examples", type=int, default=300)
     ap.add_argument("--engine-files", action="store_true", help="also the simulation properties (slow)")
     ap.add_argument("--files", nargs="*", help="these test files instead of the default set")
+    ap.add_argument("--jobs", type=int, default=1, help="seeds run at once (one pytest process each)")
     ap.add_argument("--json", action="store_true", help="print the summary as JSON")
     ap.add_argument("--out", type=Path, help="write every seed's per-property record here (JSON)")
     args = ap.parse_args()
@@ -122,18 +125,25 @@ def main() -> None:
     files = list(args.files or (ANALYTIC_FILES + (ENGINE_FILES if args.engine_files else ())))
     t0 = time.perf_counter()
     runs = {}
-    for s in seeds:
+
+    def one(s: int) -> None:
         t = time.perf_counter()
         runs[s] = run_seed(s, files, args.examples)
         failed = [k for k, v in runs[s].items() if v["outcome"] == "failed"]
         print(f"seed {s}: {len(runs[s])} properties, {len(failed)} failed ({time.perf_counter() - t:.0f} s)"
-              + "".join(f"\n  FAILED {k}: {runs[s][k].get('failure', '')}" for k in failed), file=sys.stderr)
+              + "".join(f"\n  FAILED {k}: {runs[s][k].get('failure', '')}" for k in failed), file=sys.stderr,
+              flush=True)
+
+    with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+        list(pool.map(one, seeds))
+    runs = dict(sorted(runs.items()))
     summary: dict[str, dict] = {}
     for s, recs in runs.items():
         for k, v in recs.items():
             row = summary.setdefault(k, {"runs": 0, "passed": 0, "failed": 0, "skipped": 0, "calls": 0,
-                                         "rejected": 0, "failed_seeds": []})
+                                         "rejected": 0, "seconds": 0.0, "failed_seeds": []})
             row["runs"] += 1
+            row["seconds"] = round(row["seconds"] + v.get("seconds", 0.0), 1)
             row[v["outcome"]] += 1
             row["calls"] += v["calls"]
             row["rejected"] += v["rejected"]
@@ -148,7 +158,7 @@ def main() -> None:
         print(json.dumps(result, indent=1))
     else:
         for k, row in summary.items():
-            print(f"{k}: {row['passed']}/{row['runs']} runs passed, {row['calls']} examples "
+            print(f"{k}: {row['passed']}/{row['runs']} runs passed, {row['calls']} examples, {row['seconds']:.0f} s "
                   f"({row['rejected']} rejected by assume)" + (f", FAILED seeds {row['failed_seeds']}"
                                                                if row["failed"] else ""))
     if any(row["failed"] for row in summary.values()):

@@ -256,11 +256,12 @@ def axis_structure(points: np.ndarray, normals: np.ndarray, gamma: np.ndarray, u
         return None
     tol = LINE_RTOL * units.length_m
     d = points - points[0]
-    if len(points) == 2:  # two contacts are always on one line
-        a = d[1] / np.sqrt(d[1] @ d[1])
-    else:
-        far = int(np.argmax(np.einsum("ij,ij->i", d, d)))
-        a = d[far] / np.sqrt(d[far] @ d[far])
+    far = 1 if len(points) == 2 else int(np.argmax(np.einsum("ij,ij->i", d, d)))
+    span = float(np.sqrt(d[far] @ d[far]))
+    if not span > 0:
+        return None  # coincident contacts: no line (L is 1 m then, see grasp_units)
+    a = d[far] / span
+    if len(points) > 2:  # two contacts are always on one line
         off = d - np.outer(d @ a, a)
         if np.sqrt(np.einsum("ij,ij->i", off, off)).max() > tol:
             return None

@@ -1,6 +1,10 @@
 """Straightforward reference implementations of LC, min grip force and GS (a fresh cvxpy problem per call,
 scipy's ConvexHull with its default merging). Slow; used as the baseline in benchmarks and as an
 independent check of the fast implementations in tests.
+
+The balance problem has all six equations (no geometric pre-check) but is posed in the same units as the fast
+one (forces in m g, moments in m g L, L the largest distance between two contacts), so that the solver's
+tolerances mean the same thing for a grasp 5 cm and 1 nm wide.
 """
 
 from __future__ import annotations
@@ -16,18 +20,23 @@ from advgrasp_xsim.metrics.wrench import contact_maps
 def _balance_problem(points, normals, com, mass, gravity, mu, gamma, objective: str) -> float | None:
     G = contact_maps(points, normals, com)
     n = len(points)
-    x = cp.Variable((n, 4))
+    x = cp.Variable((n, 4))  # forces in units of m g, torsion in m g L
     w = gravity_wrench(mass, np.asarray(gravity, dtype=float))
-    cons = [sum(G[i] @ x[i] for i in range(n)) == -w]
+    force = float(np.linalg.norm(w[:3])) or 1.0
+    width = max((float(np.linalg.norm(p - q)) for p in points for q in points), default=0.0) or 1.0
+    G = G.copy()
+    G[:, 3:, :3] /= width  # moments in m g L
+    rows = np.concatenate([w[:3] / force, w[3:] / (force * width)])
+    cons = [sum(G[i] @ x[i] for i in range(n)) == -rows]
     for i in range(n):
         cons.append(cp.norm(x[i, 1:3]) <= mu * x[i, 0])
-        cons.append(cp.abs(x[i, 3]) <= gamma * x[i, 0])
+        cons.append(cp.abs(x[i, 3]) <= gamma / width * x[i, 0])
     obj = cp.norm(x[:, 0]) if objective == "l2" else cp.max(x[:, 0])
     prob = cp.Problem(cp.Minimize(obj), cons)
     prob.solve(solver=cp.CLARABEL)
     if prob.status in ("infeasible", "infeasible_inaccurate"):
         return None
-    return float(prob.value)
+    return float(prob.value) * force
 
 
 def reference_lift_capability(points, normals, com, mass, gravity, mu, gamma) -> float:

@@ -6,6 +6,8 @@ force up to mu and any twisting torque about its normal up to gamma (metres), in
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from advgrasp_xsim.vecmath import cross, unit_rows
@@ -33,12 +35,10 @@ def tangent_frames(normals: np.ndarray, reference: np.ndarray | None = None) -> 
 def contact_maps(points: np.ndarray, normals: np.ndarray, com: np.ndarray) -> np.ndarray:
     """Per-contact maps G_i (n, 6, 4) from local (f_n, f_t1, f_t2, tau_n) to the wrench about the CoM."""
     t1, t2 = tangent_frames(normals)
-    r = points - com
-    n = len(points)
-    G = np.zeros((n, 6, 4))
-    for k, axis in enumerate((normals, t1, t2)):
-        G[:, :3, k] = axis
-        G[:, 3:, k] = cross(r, axis)
+    axes = np.stack([normals, t1, t2], axis=2)  # (n, 3, 3): columns n, t1, t2
+    G = np.zeros((len(points), 6, 4))
+    G[:, :3, :3] = axes
+    G[:, 3:, :3] = cross((points - com)[:, None, :], axes.transpose(0, 2, 1)).transpose(0, 2, 1)
     G[:, 3:, 3] = normals
     return G
 
@@ -60,11 +60,23 @@ def wrench_primitives(
     `reference` (the grasp's approach) orients the cone edges, see `tangent_frames`.
     """
     t1, t2 = tangent_frames(normals, reference)
-    ang = 2 * np.pi * np.arange(cone_edges) / cone_edges
+    ca, sa = _edge_angles(cone_edges)
     # forces (n, m, 3)
-    f = normals[:, None, :] + mu * (np.cos(ang)[None, :, None] * t1[:, None, :] + np.sin(ang)[None, :, None] * t2[:, None, :])
+    f = normals[:, None, :] + mu * (ca[None, :, None] * t1[:, None, :] + sa[None, :, None] * t2[:, None, :])
     tau = cross((points - com)[:, None, :], f)
     twist = gamma * normals[:, None, :]
-    w_plus = np.concatenate([f, (tau + twist) * torque_scale], axis=-1)
-    w_minus = np.concatenate([f, (tau - twist) * torque_scale], axis=-1)
-    return np.stack([w_plus, w_minus], axis=2).reshape(-1, 6)
+    out = np.empty((len(points), cone_edges, 2, 6))
+    out[:, :, :, :3] = f[:, :, None, :]
+    out[:, :, 0, 3:] = (tau + twist) * torque_scale
+    out[:, :, 1, 3:] = (tau - twist) * torque_scale
+    return out.reshape(-1, 6)
+
+
+@lru_cache(maxsize=8)
+def _edge_angles(cone_edges: int) -> tuple[np.ndarray, np.ndarray]:
+    """cos and sin of the cone edges' angles 2 pi k / m (cached: the same numbers on every call)."""
+    ang = 2 * np.pi * np.arange(cone_edges) / cone_edges
+    ca, sa = np.cos(ang), np.sin(ang)
+    ca.setflags(write=False)
+    sa.setflags(write=False)
+    return ca, sa
