@@ -133,6 +133,9 @@ def main() -> None:
         print(f"seed {s}: {len(runs[s])} properties, {len(failed)} failed ({time.perf_counter() - t:.0f} s)"
               + "".join(f"\n  FAILED {k}: {runs[s][k].get('failure', '')}" for k in failed), file=sys.stderr,
               flush=True)
+        if args.out:  # every finished seed at once, so that a stopped run keeps what it measured
+            args.out.parent.mkdir(parents=True, exist_ok=True)
+            args.out.with_suffix(".partial.json").write_text(json.dumps(dict(sorted(runs.items())), indent=1))
 
     with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
         list(pool.map(one, seeds))
