@@ -7,7 +7,8 @@ is the qhull path alone (`stability.hull_epsilon_quality`, GS before the closed 
 contacts (points, normals, CoM); contact resolution on the mesh is timed separately.
 
 Times are process CPU time, the best of `--repeat` passes over the grasps (the machine is shared: the best pass is
-the least disturbed one; the load average is recorded). Run: `python benchmarks/bench_metrics.py --json`.
+the least disturbed one; the load average is recorded). Run: `python benchmarks/bench_metrics.py --json`; the same
+figures for an older tree: `PYTHONPATH=../before python benchmarks/bench_metrics.py --json` (docs/PERFORMANCE.md).
 """
 
 from __future__ import annotations
@@ -24,7 +25,12 @@ from advgrasp_xsim.contacts import resolve_contacts
 from advgrasp_xsim.grasps import default_grasp
 from advgrasp_xsim.metrics.lift import lift_capability, min_grip_force
 from advgrasp_xsim.metrics.reference import reference_epsilon_quality, reference_lift_capability
-from advgrasp_xsim.metrics.stability import epsilon_quality, hull_epsilon_quality
+from advgrasp_xsim.metrics.stability import epsilon_quality
+
+try:
+    from advgrasp_xsim.metrics.stability import hull_epsilon_quality
+except ImportError:  # a tree from before the closed-form GS (its epsilon_quality is the hull)
+    hull_epsilon_quality = epsilon_quality
 from advgrasp_xsim.metrics.wrench import wrench_primitives
 from advgrasp_xsim.models import ContactModel
 from advgrasp_xsim.objects import load_object
