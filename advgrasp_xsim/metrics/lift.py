@@ -51,6 +51,9 @@ _INFEASIBLE = {clarabel.SolverStatus.PrimalInfeasible, clarabel.SolverStatus.Alm
 #: Relative decrease of mu that tells a stall on the edge of feasibility from a badly scaled problem
 #: (`_Template._beyond_reach`).
 BOUNDARY_REL_MU = 1e-6
+#: The length unit is the grasp width, but never below this (m): contacts closer than MIN_WIDTH_M LINE_RTOL are one
+#: point, and a 1e-38 m wide grasp does not blow its moment rows up to 1e38.
+MIN_WIDTH_M = 1e-6
 #: Contacts within LINE_RTOL L of one line are collinear, and a torsion whose moment arm along the line (gamma |n . a|)
 #: is below LINE_RTOL L has no component along it (L: the grasp width, the largest distance between two contacts).
 LINE_RTOL = 1e-9
@@ -234,7 +237,8 @@ class Units:
 
 
 def grasp_units(points: np.ndarray, w_ext: np.ndarray, grip_n: float = 0.0) -> Units:
-    """m g (else the grip force, else 1 N) and the largest distance between two contacts (else 1 m)."""
+    """m g (else the grip force, else 1 N) and the largest distance between two contacts, at least MIN_WIDTH_M
+    (a single contact: 1 m)."""
     f = float(np.linalg.norm(w_ext[:3]))
     if not f > 0:
         f = float(grip_n) if grip_n > 0 else 1.0
@@ -244,7 +248,9 @@ def grasp_units(points: np.ndarray, w_ext: np.ndarray, grip_n: float = 0.0) -> U
     else:
         d = points[:, None, :] - points[None, :, :]
         width = float(np.sqrt(np.einsum("ijk,ijk->ij", d, d).max())) if len(points) > 1 else 0.0
-    return Units(force_n=f, length_m=width if width > 0 else 1.0)
+    if len(points) < 2:
+        width = 1.0
+    return Units(force_n=f, length_m=max(width, MIN_WIDTH_M))
 
 
 def axis_structure(points: np.ndarray, normals: np.ndarray, gamma: np.ndarray, units: Units
@@ -258,8 +264,8 @@ def axis_structure(points: np.ndarray, normals: np.ndarray, gamma: np.ndarray, u
     d = points - points[0]
     far = 1 if len(points) == 2 else int(np.argmax(np.einsum("ij,ij->i", d, d)))
     span = float(np.sqrt(d[far] @ d[far]))
-    if not span > 0:
-        return None  # coincident contacts: no line (L is 1 m then, see grasp_units)
+    if not span > tol:
+        return None  # coincident contacts: no line
     a = d[far] / span
     if len(points) > 2:  # two contacts are always on one line
         off = d - np.outer(d @ a, a)

@@ -3,8 +3,8 @@ scipy's ConvexHull with its default merging). Slow; used as the baseline in benc
 independent check of the fast implementations in tests.
 
 The balance problem has all six equations (no geometric pre-check) but is posed in the same units as the fast
-one (forces in m g, moments in m g L, L the largest distance between two contacts), so that the solver's
-tolerances mean the same thing for a grasp 5 cm and 1 nm wide.
+one (forces in m g, moments in m g L, L the largest distance between two contacts but at least 1 um), so that
+the solver's tolerances mean the same thing for a grasp 5 cm and 1 nm wide.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ def _balance_problem(points, normals, com, mass, gravity, mu, gamma, objective: 
     x = cp.Variable((n, 4))  # forces in units of m g, torsion in m g L
     w = gravity_wrench(mass, np.asarray(gravity, dtype=float))
     force = float(np.linalg.norm(w[:3])) or 1.0
-    width = max((float(np.linalg.norm(p - q)) for p in points for q in points), default=0.0) or 1.0
+    width = max(max((float(np.linalg.norm(p - q)) for p in points for q in points), default=0.0), 1e-6)
     G = G.copy()
     G[:, 3:, :3] /= width  # moments in m g L
     rows = np.concatenate([w[:3] / force, w[3:] / (force * width)])

@@ -145,8 +145,9 @@ def two_prism_epsilon(wrenches: np.ndarray) -> float | None:
     K = np.concatenate([B1, B2 @ P, (cb[1, 0] - c1)[:, None]], axis=1)
     _, _, Kinv, info = lapack.dgesv(K, _EYE6)
     G = Kinv.T  # x-space normal of (phi, beta, theta): G[:, :3] phi + G[:, 3:5] beta + G[:, 5] theta
-    if info != 0 or not np.isfinite(G).all() or np.sqrt((K * K).sum() * (G * G).sum()) > MAX_CONDITION:
-        return None
+    with np.errstate(over="ignore", invalid="ignore"):
+        if info != 0 or not np.isfinite(G).all() or not np.sqrt((K * K).sum() * (G * G).sum()) <= MAX_CONDITION:
+            return None
     Gphi, gth = G[:, :3].T, G[:, 5]
     Gpsi = P @ G[:, 3:5].T  # psi (in prism 2's frame, normal to k2) -> x-space
     # facet f of prism 1 with facet g of prism 2: phi = N_f, psi = lam N_g, lam = -(N_f . k1) / (N_g . k2) > 0
