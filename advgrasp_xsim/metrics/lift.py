@@ -60,8 +60,8 @@ LINE_RTOL = 1e-9
 #: An external moment about that line above MOMENT_RTOL m g L (N m) cannot be balanced; below it, it is taken as 0.
 #: For a 1 kg object held across 6 cm: 5.9e-10 N m, the moment of the weight 60 pm off the line.
 MOMENT_RTOL = 1e-9
-#: A solution is accepted when the balance residual is below VERIFY_TOL (in units of m g and m g L) and the cones and
-#: torsion bounds hold to VERIFY_TOL relative to the normal force.
+#: A solution is accepted when the balance residual is below VERIFY_TOL (in units of m g and m g L, or of the largest
+#: contact force where that is larger) and the cones and torsion bounds hold to VERIFY_TOL relative to the normal force.
 VERIFY_TOL = 1e-7
 _EYE6 = np.eye(6)
 
@@ -191,7 +191,7 @@ class _Template:
                 z = np.asarray(sol.x)
                 if self._verified(G, mu, w_ext, z, direction, grip):
                     return z
-                status = "a solution that does not balance the load to 1e-7 m g"
+                status = "a solution that does not balance the load to 1e-7"
         if self._beyond_reach(G, mu, b, direction):
             return None
         raise BalanceSolverError(f"the conic solver (Clarabel) could not solve the force-balance problem "
@@ -210,7 +210,8 @@ class _Template:
         cones_ok = (np.hypot(local[:, 1], local[:, 2]) <= mu * fn + slack).all() and \
             (np.abs(local[:, 3]) <= fn + slack).all()
         grip_ok = direction is None or bool((fn <= grip + slack).all())
-        return bool(np.abs(residual).max() <= VERIFY_TOL and cones_ok and grip_ok and np.isfinite(z).all())
+        scale = max(1.0, float(np.abs(local).max()))  # huge forces (a tiny torsional length) round to their size
+        return bool(np.abs(residual).max() <= VERIFY_TOL * scale and cones_ok and grip_ok and np.isfinite(z).all())
 
     def _beyond_reach(self, G: np.ndarray, mu: float, b: np.ndarray, direction: np.ndarray | None) -> bool:
         """Is a stalled problem on the edge of feasibility? Exactly where the friction cones just stop reaching
