@@ -15,7 +15,7 @@ from pathlib import Path
 
 from packaging.requirements import Requirement
 
-EXTRAS = ("engines", "test", "dnn", "cluster", "parquet")
+EXTRAS = ("engines", "test", "dnn", "cluster", "parquet", "lint")
 
 
 def canon(name: str) -> str:
