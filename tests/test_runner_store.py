@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import sqlite3
@@ -234,3 +235,31 @@ def test_pose_samples_are_rigid_paired_perturbations_and_keep_the_nominal_keys(s
     # one pose per (grasp, index), the same for every variant and engine; two indices differ
     assert all(len(v) == 1 for v in by_slot.values())
     assert by_slot[("box", 1)] != by_slot[("box", 2)]
+
+
+def test_classifier_keys_hold_the_shipped_weights(tmp_path, monkeypatch):
+    """Retrained PointNetGPD weights give new classifier keys (a resumed store never mixes two networks'
+    verdicts); a user's classifier has no weights field, and the record names the weights it was scored with."""
+    from advgrasp_xsim.dnn import api
+    from advgrasp_xsim.runner.jobs import Selection, Settings, plan
+    from advgrasp_xsim.runner.run import build_record
+    from advgrasp_xsim.suite.model import load_suite
+
+    suite = load_suite(Path(__file__).resolve().parents[1] / "suites" / "advgrasp20.json")
+    sel = Selection(objects=["banana"], families=["dexnet"], ranks=[1], methods=["origin"], engines=["pybullet"],
+                    metrics=["mingf"])
+
+    def classify_job(classifier):
+        (job,) = [j for j in plan(suite, sel, Settings(classifier=classifier)) if j.kind == "classify"]
+        return job
+
+    shipped = classify_job("pointnetgpd")
+    assert shipped.spec["weights_sha256"] == hashlib.sha256(api.WEIGHTS_PATH.read_bytes()).hexdigest()
+    other = tmp_path / "pointnetgpd.pt"
+    other.write_bytes(api.WEIGHTS_PATH.read_bytes() + b"\0")
+    monkeypatch.setattr(api, "WEIGHTS_PATH", other)
+    retrained = classify_job("pointnetgpd")
+    assert retrained.key != shipped.key and retrained.spec["weights_sha256"] != shipped.spec["weights_sha256"]
+    assert "weights_sha256" not in classify_job("tests.runner_fake_classifier:score").spec
+    rec = build_record(retrained, {"status": "done", "reason": None, "record": {"score": 0.7, "good": True}}, None)
+    assert rec["weights_sha256"] == retrained.spec["weights_sha256"]

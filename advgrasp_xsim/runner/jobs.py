@@ -16,7 +16,8 @@ What the key covers (see docs/BENCHMARK.md):
   `seed` is that of the attack that made its mesh (0 on the origin): changing --seed re-runs the attacks and
   the measurements of their meshes, not the origin's;
 - a pose sample (`--pose-samples`): the perturbed grasp, its index, sigmas and seed;
-- classifier: variant, attack key, classifier name, seed, threshold.
+- classifier: variant, attack key, classifier name, seed, threshold, and for the shipped PointNetGPD the sha256
+  of its weights (retrained weights re-run the classifier jobs instead of mixing two networks' verdicts).
 The package version is NOT in the key (a patch release must not rerun a six-hour benchmark); it is recorded
 with every row instead. Changing what a job computes bumps `KEY_VERSION`.
 """
@@ -262,6 +263,15 @@ def _calibration_sha(engine: str, gripper: str) -> str | None:
     return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
 
 
+def _weights_sha(classifier: str) -> str | None:
+    """sha256 of the shipped PointNetGPD weights for the built-in classifier; None for a user's classifier."""
+    if classifier not in TWO_FINGER_CLASSIFIERS:
+        return None
+    from advgrasp_xsim.dnn.api import WEIGHTS_PATH
+
+    return hashlib.sha256(WEIGHTS_PATH.read_bytes()).hexdigest() if WEIGHTS_PATH.is_file() else None
+
+
 def plan(suite: Suite, sel: Selection, st: Settings) -> list[JobSpec]:
     """Every job of a run, attacks before the measurements that wait on them. An `origin:F` hold needs its
     original's MinGF in the same engine: that job is planned too when the selection leaves it out."""
@@ -270,6 +280,7 @@ def plan(suite: Suite, sel: Selection, st: Settings) -> list[JobSpec]:
     trial_cfg = TrialConfig().model_dump(mode="json")
     versions = {e: engine_package_version(e) for e in sel.engines}
     rule = parse_hold_force(st.hold_force)
+    weights_sha = None if st.classifier is None else _weights_sha(st.classifier)
     jobs: dict[str, JobSpec] = {}
 
     def measure_job(base: dict[str, Any], gripper: str, engine: str, metric: str,
@@ -331,6 +342,9 @@ def plan(suite: Suite, sel: Selection, st: Settings) -> list[JobSpec]:
                                                       "sigma_deg": POSE_SIGMA_DEG, "seed": st.seed}))
                     if st.classifier is not None and (st.classifier not in TWO_FINGER_CLASSIFIERS
                                                       or gripper == "two_finger"):
-                        add(make_job("classify", {**base, "classifier": st.classifier, "seed": st.seed,
-                                                  "threshold": CLASSIFIER_THRESHOLD}, attack_key))
+                        spec = {**base, "classifier": st.classifier, "seed": st.seed,
+                                "threshold": CLASSIFIER_THRESHOLD}
+                        if weights_sha is not None:
+                            spec["weights_sha256"] = weights_sha
+                        add(make_job("classify", spec, attack_key))
     return list(jobs.values())

@@ -116,6 +116,8 @@ class ClassifierRecord(BaseModel):
     variant: str
     attack_key: str | None = None
     classifier: str = Field(..., description="pointnetgpd or package.module:callable")
+    weights_sha256: str | None = Field(None, description="the shipped PointNetGPD weights' sha256 (None for a "
+                                       "user's classifier)")
     status: JobStatus
     reason: str | None = None
     score: float | None = Field(None, description="probability that the grasp is good, in [0, 1]")

@@ -111,7 +111,7 @@ def build_record(job: JobSpec, out: dict[str, Any], mesh_sha: str | None) -> dic
         rec.setdefault("wall_seconds", rec.get("job_seconds"))
     else:
         rec.update(variant=s["variant"], attack_key=s["attack_key"], classifier=s["classifier"],
-                   threshold=s["threshold"])
+                   threshold=s["threshold"], weights_sha256=s.get("weights_sha256"))
     record_type: type[BaseModel] = RECORD_TYPES[job.kind]
     return record_type.model_validate(rec).model_dump(mode="json")
 
