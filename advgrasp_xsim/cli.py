@@ -11,8 +11,8 @@ import sys
 
 import typer
 
-from advgrasp_xsim.commands import (attack, bench, check, demo, dnn, entry, gripper, metrics, report, suite, trial,
-                                    xsim)
+from advgrasp_xsim.commands import (attack, bench, check, demo, dnn, entry, gripper, metrics, profiles, report, suite,
+                                    trial, xsim)
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
                   help="Physical adversarial attacks on robotic grasps, verified across physics engines.")
@@ -34,6 +34,7 @@ app.add_typer(dnn.app, name="dnn")
 app.command("report")(report.command)
 app.add_typer(bench.app, name="bench")
 app.add_typer(gripper.app, name="gripper")
+app.add_typer(profiles.app, name="profiles")
 
 
 def run(argv: list[str] | None = None) -> int:

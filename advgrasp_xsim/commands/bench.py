@@ -15,6 +15,7 @@ from rich.table import Table
 from advgrasp_xsim.backends.grippers import FINGERTIPS
 from advgrasp_xsim.backends.registry import available_engines, require_installed
 from advgrasp_xsim.commands import common, options
+from advgrasp_xsim.profiles import DEFAULT_PROFILE
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.objects import objects_dir as default_objects_dir
 from advgrasp_xsim.outputs import atomic_file
@@ -102,9 +103,10 @@ def run(
                                         help="mingf, maxlm, maxed and hold (hold: one trial at 50 N with 1 kg, bad "
                                              "beyond 0.03 m or 10 degrees)"),
     mode: str = options.choice_option("fast", "--mode", choices=MODES, noun="mode", help="fast or paper"),
-    fingertip: str = options.choice_option("pad", "--fingertip", choices=FINGERTIPS, noun="fingertip",
-                                           help="pad or point"),
-    gripper_model: str = common.GripperModelOpt,
+    fingertip: str | None = options.choice_option(None, "--fingertip", choices=FINGERTIPS, noun="fingertip",
+                                                  help="pad or point (default: the profile's)"),
+    gripper_model: str | None = common.GripperModelOpt,
+    profile: str | None = options.profile_option(DEFAULT_PROFILE),
     objects: str | None = typer.Option(None, "--objects", help="comma-separated suite objects (default: all)"),
     families: str = options.names_option(",".join(FAMILIES), "--families", choices=FAMILIES, noun="family",
                                          help="dexnet, graspnet, gendex"),
@@ -117,8 +119,8 @@ def run(
     executor: str = options.choice_option("local", "--executor", choices=EXECUTORS, noun="executor",
                                           help="local or ray"),
     ray_address: str | None = typer.Option(None, "--ray-address", help="Ray cluster address (default: local Ray)"),
-    mu: float | None = common.MuOpt,
-    gamma: float | None = common.GammaOpt,
+    mu: float | None = common.ProfileMuOpt,
+    gamma: float | None = common.ProfileGammaOpt,
     seed: int = options.seed_option("seed of the attacks (and recorded with every job)"),
     timeout: float = options.float_option(3600.0, "--timeout", help="per-job time limit, s (0 = none)",
                                           ge=0.0, le=MAX_TIMEOUT_S),
@@ -148,7 +150,8 @@ def run(
     if ranks is not None:
         rank_list = [int(x) for x in _split(ranks, "--ranks")]
     attack = {k: v for k, v in {"cycles": attack_cycles, "alpha": attack_alpha}.items() if v is not None}
-    cm = common.contact_model(mu, gamma)
+    prof = common.profile_from_options(profile, DEFAULT_PROFILE, mu, gamma, fingertip, gripper_model)
+    cm = prof.contact_model()
     try:
         from advgrasp_xsim.attack.run import AttackParams
 
@@ -158,8 +161,9 @@ def run(
     sel = Selection(objects=object_list, families=options.check_names(families, "--families", FAMILIES),
                     ranks=rank_list, methods=options.check_names(methods, "--methods", VARIANTS), engines=engine_list,
                     metrics=options.check_names(metrics, "--metrics", METRIC_KINDS))
-    st = Settings(mu=cm.mu, gamma=cm.gamma, seed=seed, mode=mode, fingertip=fingertip, gripper_model=gripper_model,
-                  attack=attack,
+    st = Settings(mu=cm.mu, gamma=cm.gamma, seed=seed, mode=mode, fingertip=prof.fingertip,
+                  gripper_model=prof.gripper_model, attack=attack,
+                  profile=None if prof.name == "exact" else prof.key(),  # exact: the keys of before profiles
                   n_directions=directions, classifier=classifier)
     cfg = RunConfig(suite_file=suite, store=store, objects_dir=_objects_root(objects_dir), executor=executor,
                     workers=workers, timeout_s=timeout or None, ray_address=ray_address, progress=progress)

@@ -175,8 +175,10 @@ def command(
                                        help="comma-separated engines (default: every installed)"),
     properties: str | None = typer.Option(None, "--properties", parser=_properties,
                                           help="comma-separated: lift,order,closure,engines (default: all)"),
-    mu: float | None = common.MuOpt,
-    gamma: float | None = common.GammaOpt,
+    mu: float | None = common.ProfileMuOpt,
+    gamma: float | None = common.ProfileGammaOpt,
+    profile: str | None = options.profile_option("analytic", help="named physics profile for mu and gamma (default "
+                                                 "analytic; a profile with point fingertips: the checks' contact)"),
     mass: float | None = options.float_option(None, "--mass", help="object mass in kg (default 1; a suite's own "
                                               "mass)", gt=common.MASS_GT_KG, le=common.MASS_MAX_KG),
     examples: int | None = options.int_option(None, "--examples", help="check this many grasps, drawn from --seed "
@@ -200,7 +202,11 @@ def command(
         raise UserError("--grasps needs --object: the object the grasps are on")
     props = parse_properties(properties)
     engs = parse_engines(engines)
-    cm = common.contact_model(mu, gamma)
+    prof = common.profile_from_options(profile, "analytic", mu, gamma)
+    if (prof.fingertip, prof.gripper_model) != ("point", "parametric"):
+        raise UserError(f"--profile {prof.label}: check's properties use point fingertips; pick a profile with them "
+                        "(analytic, paper)")
+    cm = prof.contact_model()
     odir = None if objects_dir is None else str(objects_dir)
     if grasps is not None:
         assert object is not None
@@ -209,7 +215,8 @@ def command(
         assert suite is not None
         cases = cases_from_suite(suite, object, mass, cm.mu, cm.gamma, odir)
     chosen = select(cases, examples, seed)
-    settings = {"mu": cm.mu, "gamma_m": cm.gamma, "engines": engs, "properties": props, "examples": examples,
+    settings = {"mu": cm.mu, "gamma_m": cm.gamma, "profile": prof.key(), "engines": engs, "properties": props,
+                "examples": examples,
                 "seed": seed, "grasps": str(grasps or suite), "object": object, "mass_kg": mass,
                 "engine_versions": {e: get_backend(e).version for e in engs}, "package_version": __version__,
                 "command": "advgrasp-xsim check " + " ".join(sys.argv[2:])}

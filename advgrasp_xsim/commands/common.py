@@ -12,6 +12,7 @@ from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.grasps import check_grasp_geometry, default_grasp
 from advgrasp_xsim.models import ContactModel, Grasp, ObjectSpec, load_json_model, parse_model
 from advgrasp_xsim.objects import RigidObject, load_object
+from advgrasp_xsim.profiles import Profile, resolve
 from advgrasp_xsim.progress import console as console  # the CLI's stderr console, re-exported
 
 ObjectOpt = typer.Option(..., "--object", help="mesh file, builtin:NAME, pybullet_data:NAME or objects:NAME")
@@ -34,11 +35,11 @@ def _objects_dir(text: str | Path) -> Path:
 
 
 _objects_dir.__name__ = "DIR"
-GripperModelOpt = options.choice_option("parametric", "--gripper-model", choices=("parametric", "robotiq"),
+GripperModelOpt = options.choice_option(None, "--gripper-model", choices=("parametric", "robotiq"),
                                        noun="gripper model",
-                                       help="parametric (default: fingertips on prismatic joints, no palm) or robotiq "
+                                       help="parametric (fingertips on prismatic joints, no palm) or robotiq "
                                             "(the articulated Robotiq 2F-85 / 3-Finger from shared/grippers, pads "
-                                            "at calibrated pad force)")
+                                            "at calibrated pad force); default: the profile's")
 ObjectsDirOpt = typer.Option(None, "--objects-dir", parser=_objects_dir,
                              help="scanned-objects directory with a MANIFEST.json (default $ADVGRASP_OBJECTS)")
 #: Object masses the tools accept (kg), as ObjectSpec.
@@ -50,6 +51,11 @@ MassOpt = options.float_option(None, "--mass", help="object mass in kg (default 
 MuOpt = options.float_option(None, "--mu", help="friction coefficient (default 0.6)", gt=0.0, le=10.0)
 GammaOpt = options.float_option(None, "--gamma", help="torsional friction length in metres (default 0.3)",
                                 ge=0.0, le=10.0)
+#: --mu and --gamma of the commands that take a --profile: they override the profile's contact values.
+ProfileMuOpt = options.float_option(None, "--mu", help="friction coefficient at the contact (default: the "
+                                    "profile's)", gt=0.0, le=10.0)
+ProfileGammaOpt = options.float_option(None, "--gamma", help="torsional friction length in metres (default: the "
+                                       "profile's)", ge=0.0, le=10.0)
 GravityOpt = options.vector3_option(None, "--gravity", help="gravity x,y,z in m/s^2, object frame (default 0,0,-9.81)",
                                     min_norm=GRAVITY_MIN_M_S2, max_norm=GRAVITY_MAX_M_S2)
 JsonOpt = typer.Option(False, "--json", help="print one JSON object instead of a table")
@@ -66,6 +72,13 @@ def contact_model(mu: float | None, gamma: float | None) -> ContactModel:
     """The contact model with command-line overrides, validated."""
     data = {k: v for k, v in {"mu": mu, "gamma": gamma}.items() if v is not None}
     return parse_model(ContactModel, data, "contact model")
+
+
+def profile_from_options(name: str | None, default: str, mu: float | None = None, gamma: float | None = None,
+                         fingertip: str | None = None, gripper_model: str | None = None) -> Profile:
+    """The command's physics profile: `--profile` (else the command's `default`) with the flags applied and
+    recorded in it."""
+    return resolve(name, mu, gamma, fingertip, gripper_model, default=default)
 
 
 def object_from_options(source: str, mass: float | None, objects_dir: Path | None) -> RigidObject:

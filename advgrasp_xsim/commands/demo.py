@@ -29,24 +29,26 @@ def command(
     engines: str | None = typer.Option(None, "--engines",
                                        help="comma-separated engines (default: every registered one)"),
     seed: int = options.seed_option("attack seed; the same seed gives the same demo"),
-    fingertip: str = options.choice_option("point", "--fingertip", choices=FINGERTIPS,
-                                           help="point (5 mm sphere: one contact per finger, as the "
+    fingertip: str | None = options.choice_option(None, "--fingertip", choices=FINGERTIPS,
+                                                  help="point (5 mm sphere: one contact per finger, as the "
                                   "analytic model assumes, so simulation and analysis are comparable) or pad (the "
-                                  "flat Robotiq-size pad that trial and xsim use by default)"),
+                                  "flat Robotiq-size pad that trial and xsim use by default); default: the profile's"),
+    profile: str | None = options.profile_option("analytic"),
     workers: int | None = options.int_option(None, "--workers", help="parallel processes (default: cores)",
                                              ge=1, le=256),
     json: bool = common.JsonOpt,
 ) -> None:
     """Run the whole pipeline once: analytic metrics, attack, simulation in every engine, table and files."""
-    if fingertip not in FINGERTIPS:
-        raise UserError(f"--fingertip must be one of {', '.join(FINGERTIPS)}, got {fingertip!r}")
+    prof = common.profile_from_options(profile, "analytic", fingertip=fingertip)
+    if prof.gripper_model != "parametric":
+        raise UserError(f"--profile {prof.label}: the demo runs the parametric hand only")
     engine_list = None
     if engines is not None:
         engine_list = list(dict.fromkeys(x.strip() for x in engines.split(",") if x.strip()))
         if not engine_list:
             raise UserError("--engines needs at least one name")
-    opts = DemoOptions(object=object, full=full, out=out, engines=engine_list, seed=seed, fingertip=fingertip,
-                       workers=workers)
+    opts = DemoOptions(object=object, full=full, out=out, engines=engine_list, seed=seed, fingertip=prof.fingertip,
+                       mu=prof.contact_mu, gamma_m=prof.gamma_m, profile=prof.key(), workers=workers)
     console = common.console
     with make_progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
                        TextColumn("{task.fields[info]}"), TimeElapsedColumn(), console=console, transient=False,
@@ -77,7 +79,8 @@ def command(
         common.print_json(report)
         return
     t = Table(title=f"{report['object']}, {report['mass_kg']:g} kg, default two-finger grasp, {report['fingertip']} "
-                    f"fingertips, mu {report['contact_model']['mu']:g}, gamma {report['contact_model']['gamma']:g} m, "
+                    f"fingertips, profile {report['profile']['name']}, mu {report['contact_model']['mu']:g}, "
+                    f"gamma {report['contact_model']['gamma']:g} m, "
                     f"seed {report['seed']}")
     for col, just in (("quantity", "left"), ("original", "right"), ("adversarial", "right"), ("change", "right")):
         t.add_column(col, justify=just)  # type: ignore[arg-type]

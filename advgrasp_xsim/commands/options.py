@@ -294,3 +294,13 @@ def names_option(default: str | None, *flags: str, choices: tuple[str, ...] | li
     parse.__name__ = "NAMES"
     parse.choices = names  # type: ignore[attr-defined]  # read by tests/robustness and docs
     return typer.Option(default, *flags, parser=parse, help=help)
+
+
+def profile_option(default: str, help: str | None = None) -> Any:
+    """`--profile NAME`: a named physics profile (advgrasp_xsim.profiles); an unknown name lists the known ones.
+    The option's value is None when not given, so the command applies its own `default`."""
+    from advgrasp_xsim.profiles import PROFILES
+
+    return choice_option(None, "--profile", choices=tuple(PROFILES), noun="profile",
+                         help=help or f"named physics profile (default {default}; `advgrasp-xsim profiles` lists "
+                                      "them); --mu, --gamma, --fingertip and --gripper-model override its fields")

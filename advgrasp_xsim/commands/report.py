@@ -13,6 +13,7 @@ from pathlib import Path
 import typer
 
 from advgrasp_xsim.commands import common, options
+from advgrasp_xsim.runner.records import BenchmarkData
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.reports.benchmark.document import DEFAULT_TITLE
 
@@ -35,6 +36,30 @@ def _paper_tables(text: str) -> Path:
 _paper_tables.__name__ = "FILE"
 
 
+def one_profile(data: BenchmarkData, profile: str | None, gripper_model: str) -> tuple[BenchmarkData, str | None]:
+    """The store's measurements of one physics profile (the named one, else the only one among the hand's
+    measurements) and its label; two profiles and no --profile is a one-line error naming both."""
+    from advgrasp_xsim.profiles import get_profile, record_label
+
+    labels = {id(m): record_label(m.profile, m.contact_model, m.fingertip, m.gripper_model)
+              for m in data.measurements}
+    present = sorted({labels[id(m)] for m in data.measurements if m.gripper_model == gripper_model})
+    if profile is None:
+        if len(present) > 1:
+            raise UserError(f"the store holds measurements of several profiles ({', '.join(present)}); "
+                            "pick one with --profile")
+        return data, present[0] if present else None
+    get_profile(profile)
+    keep = [m for m in data.measurements if labels[id(m)].split("+")[0] == profile]
+    chosen = sorted({labels[id(m)] for m in keep if m.gripper_model == gripper_model})
+    if not chosen:
+        raise UserError(f"--profile {profile}: the store holds no measurement of it (it has "
+                        f"{', '.join(present) or 'none'})")
+    if len(chosen) > 1:
+        raise UserError(f"--profile {profile}: the store holds it with different overrides ({', '.join(chosen)})")
+    return data.model_copy(update={"measurements": keep}), chosen[0]
+
+
 def command(
     store: Path = typer.Option(..., "--store", help="the benchmark store (RUN.sqlite) written by `bench run`"),
     out: Path = options.out_dir_option(..., "--out", help="output directory (replaced atomically)"),
@@ -45,7 +70,10 @@ def command(
              "../shared/paper/advgrasp_tables.json"),
     shape_svg: bool = typer.Option(True, "--shape-svg/--no-shape-svg", help="also write each card's shape "
                                    "picture as SVG (the largest files; the PNG is always written)"),
-    gripper_model: str = common.GripperModelOpt,
+    gripper_model: str | None = common.GripperModelOpt,
+    profile: str | None = options.profile_option("the store's", help="report the measurements of this physics "
+                                                 "profile (default: the store's only one; a store with several "
+                                                 "needs it)"),
 ) -> None:
     """Write the cross-engine robustness report (HTML, Markdown, figures, CSV tables) for a benchmark store."""
     # The store is checked here, first (the other options were checked at parse time, so theirs is the error
@@ -55,7 +83,10 @@ def command(
     from advgrasp_xsim.runner.store import load_benchmark_data, mesh_dir
 
     data = load_benchmark_data(store)
+    data, label = one_profile(data, profile, gripper_model or "parametric")
+    if label is not None:
+        title = f"{title} (profile {label})"
     meshes = Path(data.mesh_dir) if data.mesh_dir else mesh_dir(store)
     files = write_report(data, out, store_mesh_loader(meshes), title=title, paper_tables=paper_tables,
-                         shape_svg=shape_svg, gripper_model=gripper_model)
+                         shape_svg=shape_svg, gripper_model=gripper_model or "parametric")
     typer.echo(f"wrote {files.html} and {files.markdown} ({files.figures} figures, {files.tables} tables)")

@@ -108,7 +108,9 @@ def build(
                                        help="engines whose verdicts are recorded next to PyBullet's (or none)"),
     max_trials: int | None = options.int_option(None, "--max-trials", help="PyBullet lift trials per family at "
                                                 "most (default 30)", ge=1, le=MAX_TRIALS_PER_FAMILY),
-    gripper_model: str = common.GripperModelOpt,
+    gripper_model: str | None = common.GripperModelOpt,
+    profile: str | None = options.profile_option("exact", help="physics profile of the lift filter (default: "
+                                                 "exact, the suite's own setting); --gripper-model overrides it"),
 ) -> None:
     """Build the grasp suite: three families per object, collision and lift filtered, one versioned file."""
     from advgrasp_xsim.suite.build import build_suite, command_line, resolve_objects, write_suite
@@ -116,7 +118,10 @@ def build(
 
     root = default_objects_dir(objects_dir)
     refs = resolve_objects(_split(objects), root)
-    lift = LiftSettings(record_engines=_record_engines(record_engines), gripper_model=gripper_model,
+    prof = common.profile_from_options(profile, "exact", gripper_model=gripper_model)
+    physics = ({} if profile is None else
+               {"fingertip": prof.fingertip, "mu": prof.contact_mu, "gamma_m": prof.gamma_m, "profile": prof.key()})
+    lift = LiftSettings(record_engines=_record_engines(record_engines), gripper_model=prof.gripper_model, **physics,
                         **({"max_trials_per_family": max_trials} if max_trials is not None else {}))
     settings = SuiteSettings(lift=lift)
     console = common.console

@@ -55,10 +55,12 @@ def command(
     metric: str = options.choice_option(..., "--metric", choices=METRICS, help="mingf, maxlm or maxed"),
     mode: str = options.choice_option("fast", "--mode", choices=MODES, help="paper (the method's exact sweeps) or "
                                       "fast (bracket and bisect to the same resolution)"),
-    fingertip: str = options.choice_option("pad", "--fingertip", choices=FINGERTIPS, help="pad (default: the flat "
-                                           "Robotiq 2F-85-size pad of the real gripper) or point (a 5 mm sphere, one "
-                                           "contact per finger, the analytic model's)"),
-    gripper_model: str = common.GripperModelOpt,
+    fingertip: str | None = options.choice_option(None, "--fingertip", choices=FINGERTIPS, help="pad (the flat "
+                                                  "Robotiq 2F-85-size pad of the real gripper) or point (a 5 mm "
+                                                  "sphere, one contact per finger, the analytic model's); default: "
+                                                  "the profile's"),
+    gripper_model: str | None = common.GripperModelOpt,
+    profile: str | None = options.profile_option("exact"),
     mass: float | None = options.float_option(None, "--mass", help="held mass in kg for mingf and maxed (default 1)",
                                               gt=common.MASS_GT_KG, le=common.MASS_MAX_KG),
     grip_force: float | None = options.float_option(None, "--grip-force", help="grip force per finger in N for "
@@ -68,15 +70,14 @@ def command(
                                              "start, at most 100000); a held limit is reported as a bound", gt=0.0),
     directions: int | None = options.int_option(None, "--directions", help="maxed: disturbance directions "
                                                 "(default 50)", ge=1, le=MAX_DIRECTIONS),
-    mu: float | None = common.MuOpt,
-    gamma: float | None = common.GammaOpt,
+    mu: float | None = common.ProfileMuOpt,
+    gamma: float | None = common.ProfileGammaOpt,
     objects_dir: Path | None = common.ObjectsDirOpt,
     json: bool = common.JsonOpt,
 ) -> None:
     """Execute the grasp in a physics engine and measure MinGF, MaxLM or MaxED."""
     _choice(metric, METRICS, "--metric")
     _choice(mode, MODES, "--mode")
-    _choice(fingertip, FINGERTIPS, "--fingertip")
     if metric == "maxlm" and mass is not None:
         raise UserError("--mass does not apply to maxlm: it searches the mass (from 1 kg up)")
     if metric == "mingf" and grip_force is not None:
@@ -86,7 +87,8 @@ def command(
     if metric != "maxed" and directions is not None:
         raise UserError("--directions applies to maxed only")
     check_cap(metric, cap)
-    cm = common.contact_model(mu, gamma)
+    prof = common.profile_from_options(profile, "exact", mu, gamma, fingertip, gripper_model)
+    cm = prof.contact_model()
     obj = common.object_from_options(object, None, objects_dir)
     gr = common.grasp_from_options(obj, grasp, gripper)
     held_mass = mingf.MASS_KG if mass is None else mass
@@ -99,7 +101,7 @@ def command(
     )
     analytic = analytic_prediction(obj, gr, cm, metric, opts)  # type: ignore[arg-type]
 
-    backend = get_backend(engine, gripper_model=gripper_model)
+    backend = get_backend(engine, gripper_model=prof.gripper_model)
     console = common.console
     with backend, make_progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
                                 TextColumn("{task.completed} trials"), TimeElapsedColumn(), console=console,
@@ -109,8 +111,9 @@ def command(
         def progress(n: int, label: str) -> None:
             bar.update(task, completed=n, description=label)
 
-        backend.setup(obj, gr, cm, fingertip)
+        backend.setup(obj, gr, cm, prof.fingertip)
         res = measure(backend, metric, mode, opts, analytic, progress)  # type: ignore[arg-type]
+    res = res.model_copy(update={"extra": {**res.extra, "profile": prof.key()}})
     note = analytic_disagreement(engine, metric, analytic, res.model_dump(mode="python"))
     if json:
         common.print_json({**res.model_dump(mode="python"), **({"notes": [note]} if note else {})})
@@ -118,7 +121,7 @@ def command(
     hand = (f"{res.hand.get('model', 'robotiq')} hand" if res.gripper_model == "robotiq"
             else f"{res.fingertip} fingertips")
     t = Table(title=f"{res.object}, {res.gripper}, {hand}, {res.engine_version}, {mode} mode, "
-                    f"mu {cm.mu}, gamma {cm.gamma} m")
+                    f"profile {prof.label} ({prof.sha}), mu {cm.mu}, gamma {cm.gamma} m")
     t.add_column("")
     t.add_column("value", justify="right")
     t.add_row("result", res.display)

@@ -64,16 +64,17 @@ def command(
     engines: str = typer.Option(",".join(available_engines()), "--engines", help="comma-separated engines"),
     metrics: str = typer.Option(",".join(METRICS), "--metrics", help="comma-separated: mingf, maxlm, maxed"),
     mode: str = options.choice_option("fast", "--mode", choices=MODES, help="paper or fast"),
-    fingertip: str = options.choice_option("pad", "--fingertip", choices=FINGERTIPS, help="pad (default: the flat "
-                                           "Robotiq-size pad of the real gripper) or point (5 mm sphere, the "
-                                           "analytic contact)"),
-    gripper_model: str = common.GripperModelOpt,
+    fingertip: str | None = options.choice_option(None, "--fingertip", choices=FINGERTIPS, help="pad (the flat "
+                                                  "Robotiq-size pad of the real gripper) or point (5 mm sphere, the "
+                                                  "analytic contact); default: the profile's"),
+    gripper_model: str | None = common.GripperModelOpt,
+    profile: str | None = options.profile_option("exact"),
     directions: int = options.int_option(MetricOptions.n_directions, "--directions", help="maxed: disturbance "
                                          "directions", ge=1, le=MAX_DIRECTIONS),
     workers: int | None = options.int_option(None, "--workers", help="parallel processes (default: cores, at most "
                                              "jobs)", ge=1, le=MAX_WORKERS),
-    mu: float | None = common.MuOpt,
-    gamma: float | None = common.GammaOpt,
+    mu: float | None = common.ProfileMuOpt,
+    gamma: float | None = common.ProfileGammaOpt,
     objects_dir: Path | None = common.ObjectsDirOpt,
     json: bool = common.JsonOpt,
 ) -> None:
@@ -82,9 +83,8 @@ def command(
     metric_list = _split(metrics, METRICS, "--metrics")
     if mode not in MODES:
         raise UserError(f"--mode must be one of {', '.join(MODES)}, got {mode!r}")
-    if fingertip not in FINGERTIPS:
-        raise UserError(f"--fingertip must be one of {', '.join(FINGERTIPS)}, got {fingertip!r}")
-    cm = common.contact_model(mu, gamma)
+    prof = common.profile_from_options(profile, "exact", mu, gamma, fingertip, gripper_model)
+    cm, fingertip = prof.contact_model(), prof.fingertip
     obj = common.object_from_options(object, None, objects_dir)
     gr = common.grasp_from_options(obj, grasp, gripper)
     opts = MetricOptions(n_directions=directions)
@@ -107,12 +107,13 @@ def command(
             e, m = jobs[i]
             bar.update(tasks[i], total=1, completed=1, description=f"{e} {m}: done")
 
-        specs = [Job(e, m, mode, obj, gr, cm, fingertip, opts, analytic[m], gripper_model) for e, m in jobs]
+        specs = [Job(e, m, mode, obj, gr, cm, fingertip, opts, analytic[m], prof.gripper_model) for e, m in jobs]
         for (e, m), r in zip(jobs, run_jobs(specs, n_workers, _BarSink(bar, tasks, jobs), done)):
             results[(e, m)] = r
 
     data = _report(obj, gr, cm, fingertip, mode, engine_list, metric_list, analytic, results, errors)
-    data["gripper_model"] = gripper_model
+    data["gripper_model"] = prof.gripper_model
+    data["profile"] = {**prof.key(), **prof.model_dump(mode="json")}
     if json:
         common.print_json(data)
         return
@@ -152,7 +153,8 @@ def _print_table(data: dict[str, Any]) -> None:
     cm = data["contact_model"]
     hand = "Robotiq hand" if data.get("gripper_model") == "robotiq" else f"{data['fingertip']} fingertips"
     t = Table(title=f"{data['object']}, {data['gripper']}, {hand}, {data['mode']} mode, "
-                    f"mu {cm['mu']}, gamma {cm['gamma']} m")
+                    f"profile {data['profile']['name']} ({data['profile']['sha256_16']}), mu {cm['mu']}, "
+                    f"gamma {cm['gamma']} m")
     t.add_column("metric")
     engines = list(data["engines"])
     for e in engines:

@@ -57,6 +57,7 @@ class DemoOptions:
     mu: float = 0.6
     gamma_m: float = 0.3
     workers: int | None = None
+    profile: dict[str, str] | None = None  # the physics profile's name and hash, recorded in the report
 
 
 @dataclass
@@ -159,6 +160,7 @@ def run_demo(opts: DemoOptions, cb: DemoCallbacks | None = None) -> dict[str, An
 
     report = {
         "object": obj.name, "mass_kg": obj.mass, "seed": opts.seed, "full": opts.full, "fingertip": opts.fingertip,
+        "profile": opts.profile or {"name": "analytic"},
         "grasp": grasp.model_dump(), "contact_model": cm.model_dump(),
         "maxed_directions": metric_opts.n_directions,
         "lift_gravity_m_s2": lift_gravity(TrialConfig()),

@@ -75,6 +75,7 @@ class Settings:
     n_directions: int = MetricOptions.n_directions
     gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
     classifier: str | None = None
+    profile: dict[str, str] | None = None  # name and hash; in a measurement's key only when not `exact`-based
 
     def contact_model(self) -> ContactModel:
         return ContactModel(mu=self.mu, gamma=self.gamma)
@@ -202,6 +203,8 @@ def plan(suite: Suite, sel: Selection, st: Settings) -> list[JobSpec]:
                                     "options": opts if metric != "hold" else
                                     {"grip_force_n": HOLD_GRIP_N, "mass_kg": HOLD_MASS_KG,
                                      "distance_m": HOLD_DISTANCE_M, "rotation_deg": HOLD_ROTATION_DEG}}
+                            if st.profile is not None:
+                                spec["profile"] = st.profile
                             if st.gripper_model != "parametric":
                                 spec["gripper_model"] = st.gripper_model
                                 # the shipped pad-force calibration is an input: a re-measured curve reruns

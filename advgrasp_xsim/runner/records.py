@@ -79,6 +79,8 @@ class MeasurementRecord(BaseModel):
     fingertip: str
     gripper_model: str = Field("parametric", description="parametric fingertips or the articulated robotiq hand")
     contact_model: dict[str, Any] = Field(default_factory=dict)
+    profile: dict[str, str] | None = Field(None, description="the physics profile (name, sha256_16); None: the "
+                                                             "exact profile, with any flags in contact_model")
     settings_hash: str
     seed: int
     status: JobStatus = Field(..., description="done: a valid result; invalid: the simulation went bad; failed: "

@@ -99,7 +99,7 @@ def build_record(job: JobSpec, out: dict[str, Any], mesh_sha: str | None) -> dic
     elif job.kind == "measure":
         rec.update(variant=s["variant"], attack_key=s["attack_key"], engine=s["engine"], metric=s["metric"],
                    mode=s["mode"], fingertip=s["fingertip"], contact_model=s["contact_model"], mesh_sha256=mesh_sha,
-                   gripper_model=s.get("gripper_model", "parametric"))
+                   gripper_model=s.get("gripper_model", "parametric"), profile=s.get("profile"))
         rec.setdefault("engine_version", s.get("engine_version"))
         rec.setdefault("wall_seconds", rec.get("job_seconds"))
     else:

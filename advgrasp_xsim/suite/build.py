@@ -96,7 +96,9 @@ def _verdict(backend, obj: RigidObject, grasp: Grasp, s: SuiteSettings) -> HoldV
 
     name = backend.version.split()[0]
     try:
-        backend.setup(obj, grasp, ContactModel(mu=s.analytic_mu, gamma=s.analytic_gamma_m), s.lift.fingertip)
+        cm = ContactModel(mu=s.analytic_mu if s.lift.mu is None else s.lift.mu,
+                          gamma=s.analytic_gamma_m if s.lift.gamma_m is None else s.lift.gamma_m)
+        backend.setup(obj, grasp, cm, s.lift.fingertip)
         r = run_trial(backend, s.lift.grip_force_n, s.lift.mass_kg)
     except UserError as err:
         return HoldVerdict(engine=name, engine_version=backend.version, status="invalid", reason=str(err))

@@ -96,6 +96,9 @@ class LiftSettings(BaseModel):
     gripper_model: str = Field("parametric", description="the hand of the lift trials: parametric fingertips or the "
                                                          "articulated robotiq model (placed with its collision check)")
     max_trials_per_family: int = Field(30, ge=1, description="filter-engine trials per family at most")
+    mu: float | None = Field(None, gt=0, description="contact friction of the lift trials (None: analytic_mu)")
+    gamma_m: float | None = Field(None, ge=0, description="torsion length of the lift trials (None: analytic_gamma_m)")
+    profile: dict[str, str] | None = Field(None, description="the physics profile of the lift trials (name, hash)")
 
 
 class SuiteSettings(BaseModel):
