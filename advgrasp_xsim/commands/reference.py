@@ -19,10 +19,14 @@ on stderr and exit code 2; ranges in brackets are checked before any work starts
 are checked for writability first and written all at once (a failed run leaves nothing behind). JSON output
 is strict: a non-finite number is written as null and listed under a top-level `non_finite` field.
 
-Fingertips: `demo` uses **point** fingertips by default (a 5 mm sphere, one contact per finger, which is the
-contact the analytic LC / GS / grip-force model assumes, so the demo's analytic and simulated numbers are
-comparable); `trial` and `xsim` use **pad** fingertips by default (the flat Robotiq 2F-85-size pad of the real
-gripper, which also resists twisting). `--fingertip` switches either way.
+Physics profiles (`advgrasp-xsim profiles`, docs/PROFILES.md): `--profile NAME` sets the contact geometry,
+friction and torsion at once; `--mu`, `--gamma`, `--fingertip` and `--gripper-model` override single fields
+and the override is recorded with the result. Defaults: `demo` and `check` use **analytic** (point fingertips,
+a 5 mm sphere with one contact per finger, mu 0.6 at the contact: the analytic LC / GS / grip-force model's
+contact, so analytic and simulated numbers are comparable); `trial`, `xsim`, `suite build` and `bench run` use
+**exact** (the flat Robotiq 2F-85-size pad, mu 0.6 at the contact); `report` reports the store's only profile.
+**paper** (point fingertips, mu 0.6 on each body, 0.36 at the contact) is the setting that reproduces the
+method's published tables.
 """
 
 
