@@ -95,8 +95,8 @@ def _value(row: dict[str, Any]) -> tuple[float | None, bool]:
 
 
 def _spearman(xs: list[float], ys: list[float]) -> float | None:
-    if len(xs) < 3:
-        return None
+    if len(xs) < 3 or len(set(xs)) < 2 or len(set(ys)) < 2:
+        return None  # undefined for fewer than three points or a constant column
     from scipy.stats import spearmanr
 
     rho = spearmanr(xs, ys).statistic
