@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from advgrasp_xsim.commands.report import one_profile
+from advgrasp_xsim.commands.report import one_profile, profile_hashes
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.profiles import PROFILES, get_profile, record_label, resolve, with_overrides
 from advgrasp_xsim.runner.jobs import Selection, Settings, plan
@@ -86,6 +86,8 @@ def test_a_report_never_mixes_profiles_without_a_filter():
     only, label = one_profile(data, "paper", "parametric")
     assert label == "paper" and only.measurements == [new]
     assert one_profile(BenchmarkData(store="x", measurements=[old]), None, "parametric")[1] == "exact"
+    assert profile_hashes(data, "paper") == f"hash {paper.sha}"
+    assert profile_hashes(BenchmarkData(store="x", measurements=[old]), "exact") == f"hash {PROFILES['exact'].sha}"
     with pytest.raises(UserError, match="holds no measurement of it"):
         one_profile(BenchmarkData(store="x", measurements=[old]), "analytic", "parametric")
 

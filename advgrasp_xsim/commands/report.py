@@ -60,6 +60,20 @@ def one_profile(data: BenchmarkData, profile: str | None, gripper_model: str) ->
     return data.model_copy(update={"measurements": keep}), chosen[0]
 
 
+def profile_hashes(data: BenchmarkData, label: str) -> str:
+    """The hash of the profile `label` as recorded by its measurements (exact's, for the measurements
+    from before profiles, which record none)."""
+    from advgrasp_xsim.profiles import resolve
+
+    shas = sorted({m.profile["sha256_16"] for m in data.measurements if m.profile and m.profile["name"] == label})
+    if shas:
+        return "hash " + ", ".join(shas)
+    m = next((m for m in data.measurements if m.profile is None), None)
+    exact = resolve("exact") if m is None else resolve("exact", m.contact_model.get("mu"), m.contact_model.get(
+        "gamma"), m.fingertip, m.gripper_model)
+    return f"hash {exact.sha}"
+
+
 def command(
     store: Path = typer.Option(..., "--store", help="the benchmark store (RUN.sqlite) written by `bench run`"),
     out: Path = options.out_dir_option(..., "--out", help="output directory (replaced atomically)"),
@@ -84,9 +98,8 @@ def command(
 
     data = load_benchmark_data(store)
     data, label = one_profile(data, profile, gripper_model or "parametric")
-    if label is not None:
-        title = f"{title} (profile {label})"
+    heading = None if label is None else f"Physics profile: {label} ({profile_hashes(data, label)})."
     meshes = Path(data.mesh_dir) if data.mesh_dir else mesh_dir(store)
     files = write_report(data, out, store_mesh_loader(meshes), title=title, paper_tables=paper_tables,
-                         shape_svg=shape_svg, gripper_model=gripper_model or "parametric")
+                         shape_svg=shape_svg, gripper_model=gripper_model or "parametric", heading=heading)
     typer.echo(f"wrote {files.html} and {files.markdown} ({files.figures} figures, {files.tables} tables)")

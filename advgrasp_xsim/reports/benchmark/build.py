@@ -118,9 +118,9 @@ def _status_block(idx: BenchmarkIndex) -> list[Block]:
 def build_document(data: BenchmarkData, load: MeshLoader, figdir: Path, title: str = DEFAULT_TITLE,
                    paper: dict[str, Any] | None = None, paper_path: Path | None = None,
                    origin_shas: dict[str, str] | None = None, shape_svg: bool = True,
-                   gripper_model: str = "parametric") -> Document:
-    """The report's content; figures are written into `figdir`. `origin_shas` (object -> original mesh sha256)
-    defaults to the store's `origin_meshes`."""
+                   gripper_model: str = "parametric", heading: str | None = None) -> Document:
+    """The report's content, `heading` (the physics profile) first; figures are written into `figdir`.
+    `origin_shas` (object -> original mesh sha256) defaults to the store's `origin_meshes`."""
     idx = BenchmarkIndex.build(data, gripper_model)
     outs = outcomes(idx)
     sections = [paper_section(idx, paper, paper_path),
@@ -132,7 +132,7 @@ def build_document(data: BenchmarkData, load: MeshLoader, figdir: Path, title: s
     if dnn is not None:
         sections.append(dnn)
     status = _status_block(idx)
-    intro = status[:1]
+    intro = [Paragraph(heading)] * (heading is not None) + status[:1]
     glance = headline(outs, idx.measured_engines, idx.methods, idx.metrics)
     if glance is not None:
         intro += [Paragraph("At a glance (attacks whose change exceeds the noise band, of those each engine "
@@ -162,7 +162,7 @@ class ReportFiles:
 
 def write_report(data: BenchmarkData, out: Path, load: MeshLoader, title: str = DEFAULT_TITLE,
                  paper_tables: Path | None = None, origin_shas: dict[str, str] | None = None,
-                 shape_svg: bool = True, gripper_model: str = "parametric") -> ReportFiles:
+                 shape_svg: bool = True, gripper_model: str = "parametric", heading: str | None = None) -> ReportFiles:
     """Build the report into a temporary folder beside `out`, then rename it to `out`."""
     out = Path(out)
     if out.exists() and not out.is_dir():
@@ -181,7 +181,8 @@ def write_report(data: BenchmarkData, out: Path, load: MeshLoader, title: str = 
         figdir, tabdir = tmp / "figures", tmp / "tables"
         figdir.mkdir()
         tabdir.mkdir()
-        doc = build_document(data, load, figdir, title, paper, paper_path, origin_shas, shape_svg, gripper_model)
+        doc = build_document(data, load, figdir, title, paper, paper_path, origin_shas, shape_svg, gripper_model,
+                             heading)
         tables = [t for t in doc.tables() if t.csv]
         for t in tables:
             _write_csv(t, tabdir)
