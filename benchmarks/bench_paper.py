@@ -33,7 +33,10 @@ CANDIDATES: dict[str, tuple[str, str]] = {"point": ("point", "parametric"), "pad
 
 
 def candidate_profile(candidate: str, base: str = "paper") -> Profile:
-    """The `base` profile with the candidate's contact geometry."""
+    """The `base` profile with the candidate's contact geometry; a profile's own name (`exact`) is that
+    profile as it stands, the reference the candidates are compared with."""
+    if candidate in PROFILES:
+        return PROFILES[candidate]
     tip, hand = CANDIDATES[candidate]
     return with_overrides(PROFILES[base], fingertip=tip, gripper_model=hand)
 
@@ -77,7 +80,8 @@ def main() -> None:
     ap.add_argument("--objects-dir", default=None)
     ap.add_argument("--objects", default="", help="comma-separated object names (default: all)")
     ap.add_argument("--engines", default="pybullet")
-    ap.add_argument("--candidates", default="point,pad,robotiq")
+    ap.add_argument("--candidates", default="point,pad,robotiq",
+                    help=f"comma-separated: {', '.join(CANDIDATES)} (the paper friction), or a profile's name")
     ap.add_argument("--metrics", default="maxlm,mingf")
     ap.add_argument("--families", default="dexnet,graspnet")
     ap.add_argument("--ranks", default="1", help="comma-separated ranks, measured rank by rank")
@@ -124,7 +128,7 @@ def main() -> None:
         rows.update(load_cache(Path(extra)))
     comp = build_comparison(list(rows.values()))
     print(comp.text())
-    chosen = best_candidate(comp) or "point"
+    chosen = best_candidate(comp, among=tuple(CANDIDATES)) or "point"
     notes = [f"Best candidate by PyBullet's two-finger residuals (mean of MaxLM's and MinGF's median |log ratio|): "
              f"`{chosen}`; the `paper` profile uses `{PROFILES['paper'].fingertip}` tips on the "
              f"{PROFILES['paper'].gripper_model} hand.", "", *target_notes(comp, chosen)]

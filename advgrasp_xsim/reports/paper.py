@@ -265,11 +265,12 @@ def write_report(comp: Comparison, out: Path, command: str, chosen: str = "point
     write_scatter(comp, out / "scatter.png", chosen)
 
 
-def best_candidate(comp: Comparison, engine: str = "pybullet", gripper: str = "two_finger") -> str | None:
-    """The candidate with the smallest mean over MaxLM and MinGF of the median |log ratio| (PyBullet, the
-    engine of the method's tables); a candidate missing either metric is not ranked."""
+def best_candidate(comp: Comparison, engine: str = "pybullet", gripper: str = "two_finger",
+                   among: tuple[str, ...] | None = None) -> str | None:
+    """The candidate (of `among`, default all) with the smallest mean over MaxLM and MinGF of the median
+    |log ratio| (PyBullet, the engine of the method's tables); a candidate missing either metric is not ranked."""
     scores: dict[str, float] = {}
-    for cand in sorted({c.candidate for c in comp.cells}):
+    for cand in sorted({c.candidate for c in comp.cells if among is None or c.candidate in among}):
         rs = [comp.residual(engine, cand, gripper, m) for m in ("maxlm", "mingf")]
         if all(r is not None and r.median_abs_log is not None for r in rs):
             scores[cand] = statistics.fmean(r.median_abs_log for r in rs if r is not None and r.median_abs_log
