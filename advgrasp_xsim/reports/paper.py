@@ -147,7 +147,7 @@ def _f(x: float | None, digits: int = 2) -> str:
 
 
 RESIDUAL_HEADER = ("engine", "candidate", "gripper", "metric", "objects", "median ratio", "within 15 %",
-                   "median |log ratio|", "Spearman rho", "median ours", "median paper")
+                   "median abs log ratio", "Spearman rho", "median ours", "median paper")
 
 
 def residual_row(r: Residuals) -> list[str]:
@@ -206,7 +206,9 @@ def write_scatter(comp: Comparison, path: Path, candidate: str) -> None:
 def report_markdown(comp: Comparison, chosen: str, command: str, notes: list[str]) -> str:
     lines = ["# Reproducing the method's tables", "",
              f"Profile `paper` (contact mu 0.36: 0.6 on the fingers times 0.6 on the object, PyBullet's product "
-             f"rule; gamma 0.3 m), fast mode, 1 kg / 50 N per finger. Paper: {comp.paper_source}.", "",
+             f"rule; gamma 0.3 m), fast mode, 1 kg / 50 N per finger; candidates point, pad and robotiq are its "
+             f"contact geometries, `exact` is that profile (mu 0.6 at the contact, pads) for reference. Paper: "
+             f"{comp.paper_source}.", "",
              f"Built by `{command}`.", "",
              "## Every candidate's residuals (per object: the mean over its suite grasps; ratio = ours / paper)", ""]
     lines += _md_table(RESIDUAL_HEADER, [residual_row(r) for r in comp.residuals])
