@@ -47,12 +47,13 @@ VALID_ARGUMENTS: dict[str, str] = {
     "object": "cracker_box",
     "family": "dexnet",
     "rank": "1",
+    "name": "paper",  # profiles show NAME
 }
 
 #: Options whose value is one of a fixed set of names: an unknown name must be refused.
 CHOICE_FLAGS = {"--method", "--engine", "--engines", "--metric", "--metrics", "--mode", "--fingertip", "--gripper",
                 "--gripper-model",
-                "--properties"}
+                "--properties", "--profile"}
 
 #: Plain (not `advgrasp_xsim.commands.options`) path options that name a folder the command writes; the
 #: others must exist and be readable. Options made with `out_dir_option` / `out_file_option` are recognised
