@@ -11,7 +11,8 @@ import sys
 
 import typer
 
-from advgrasp_xsim.commands import (attack, bench, check, demo, dnn, doctor, entry, gripper, metrics, report, suite,
+from advgrasp_xsim.commands import (attack, bench, check, demo, dnn, doctor, entry, gripper, metrics, profiles, report,
+                                    suite,
                                     trial, xsim)
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
@@ -35,6 +36,7 @@ app.command("report")(report.command)
 app.add_typer(bench.app, name="bench")
 app.add_typer(gripper.app, name="gripper")
 app.command("doctor")(doctor.command)
+app.add_typer(profiles.app, name="profiles")
 
 
 def run(argv: list[str] | None = None) -> int:

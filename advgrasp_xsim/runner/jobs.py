@@ -145,6 +145,7 @@ class Settings:
     classifier: str | None = None
     hold_force: str = HOLD_FORCE_DEFAULT
     pose_samples: int = 0
+    profile: dict[str, str] | None = None  # name and hash; in a measurement's key only when not `exact`-based
 
     def contact_model(self) -> ContactModel:
         return ContactModel(mu=self.mu, gamma=self.gamma)
@@ -299,6 +300,8 @@ def plan(suite: Suite, sel: Selection, st: Settings) -> list[JobSpec]:
                 "options": options}
         if pose is not None:  # a perturbed pose (--pose-samples); the nominal grasp's keys are unchanged
             spec["pose_sample"] = pose
+        if st.profile is not None:
+            spec["profile"] = st.profile
         if st.gripper_model != "parametric":
             spec["gripper_model"] = st.gripper_model
             # the shipped pad-force calibration is an input: a re-measured curve reruns

@@ -132,15 +132,16 @@ def _appendix(idx: BenchmarkIndex, store_label: str) -> Section:
 def build_document(data: BenchmarkData, load: MeshLoader, figdir: Path, title: str = DEFAULT_TITLE,
                    paper: dict[str, Any] | None = None, paper_path: Path | None = None,
                    origin_shas: dict[str, str] | None = None, shape_svg: bool = True,
-                   gripper_model: str = "parametric", store_label: str | None = None) -> Document:
-    """The report's content; figures are written into `figdir`. `origin_shas` (object -> original mesh sha256)
-    defaults to the store's `origin_meshes`; `store_label` is how the appendix names the store (write_report:
-    its path relative to the report; default: the file name)."""
+                   gripper_model: str = "parametric", store_label: str | None = None,
+                   heading: str | None = None) -> Document:
+    """The report's content, `heading` (the physics profile) first; figures are written into `figdir`.
+    `origin_shas` (object -> original mesh sha256) defaults to the store's `origin_meshes`; `store_label` is how
+    the appendix names the store (write_report: its path relative to the report; default: the file name)."""
     idx = BenchmarkIndex.build(data, gripper_model)
     outs = outcomes(idx)
     ts = transfer_stats(idx, outs)
     ds = dnn_stats(idx)
-    intro: list[Block] = [_status_line(idx),
+    intro: list[Block] = ([] if heading is None else [Paragraph(heading)]) + [_status_line(idx),
                           success_answer(ts, figdir), survival_answer(idx, figdir), agreement_answer(ts, figdir),
                           dnn_answer(ds, bool(data.classifications), figdir),
                           reproduction_answer(idx, paper, figdir)]
@@ -174,7 +175,8 @@ class ReportFiles:
 
 def write_report(data: BenchmarkData, out: Path, load: MeshLoader, title: str = DEFAULT_TITLE,
                  paper_tables: Path | None = None, origin_shas: dict[str, str] | None = None,
-                 shape_svg: bool = True, gripper_model: str = "parametric") -> ReportFiles:
+                 shape_svg: bool = True, gripper_model: str = "parametric",
+                 heading: str | None = None) -> ReportFiles:
     """Build the report into a temporary folder beside `out`, then rename it to `out`."""
     out = Path(out)
     if out.exists() and not out.is_dir():
@@ -195,7 +197,7 @@ def write_report(data: BenchmarkData, out: Path, load: MeshLoader, title: str = 
         tabdir.mkdir()
         store_label = os.path.relpath(Path(data.store).resolve(), out.resolve())
         doc = build_document(data, load, figdir, title, paper, paper_path, origin_shas, shape_svg, gripper_model,
-                             store_label)
+                             store_label, heading)
         tables = [t for t in doc.tables() if t.csv]
         for t in tables:
             _write_csv(t, tabdir)
