@@ -14,6 +14,7 @@ the same box 3 cm tall (0.06 m tall, the medial phalanges touch it). mu 0.6, gam
 - Snapshot/restore: restoring and replaying a pulse gives the identical state.
 - A NaN in the simulation is invalid with its reason, never a slip.
 - The 3-Finger's pads balance: the lone finger pushes the pair's sum, and the block stays put.
+- A palm pushed deeper than the limit makes the run invalid (the one palm check of robotiq/hand.py).
 """
 
 from __future__ import annotations
@@ -121,3 +122,20 @@ def test_three_finger_pads_balance_and_the_block_stays(hand):
     moved = float(np.linalg.norm(hand.object_pose().position))
     assert pads[2] == pytest.approx(pads[0] + pads[1], rel=0.05), pads
     assert moved < 0.002, moved
+
+
+def test_a_palm_pushed_deeper_than_the_limit_is_invalid(hand):
+    """The open hand (no grip command) and the box shoved toward the palm with 3000 N, checked every 2.5 ms:
+    it sinks past the penetration limit into the palm (measured 12-49 mm in the six cases; 1500 N leaves
+    SAPIEN's 2F-85 box on the inner knuckles), which the hand core's palm check reports in every engine. The
+    release distance is widened so that the box reaching the palm 10 cm away is not a release first."""
+    hand.config = hand.config.model_copy(update={"release_distance_m": 0.5})
+    toward_palm = -np.asarray(hand.placement.approach, dtype=float)
+    toward_palm /= np.linalg.norm(toward_palm)
+    assert hand.palm_contact().penetration_m == 0.0
+    for _ in range(40):
+        hand.advance(0.0025, force_n=3000.0 * toward_palm)
+        if hand.stopped:
+            break
+    reasons = hand.health()
+    assert any("palm penetrates" in x for x in reasons), reasons

@@ -65,7 +65,7 @@ def test_scene_is_the_mjcf_linkage_with_explicit_pairs_only(short_hand):
     assert m.actuator_trntype[b._grip_act[0]] == mujoco.mjtTrn.mjTRN_TENDON
     assert m.tendon(int(m.actuator_trnid[b._grip_act[0], 0])).name == "g_split"
     # every pad, link and palm geom against every object piece, with exactly mu and gamma
-    hand_geoms = set(b._finger_of_geom) | b._palm_geom
+    hand_geoms = b._parts.keys()
     assert len(hand_geoms) == 14  # 2 x (2 pad boxes + driver, coupler, spring link, follower) + base + mount
     assert m.npair == len(hand_geoms) * len(b._piece_geoms)
     assert set(m.pair_geom1) | set(m.pair_geom2) == hand_geoms | b._piece_geoms
@@ -109,7 +109,7 @@ def test_mingf_on_the_conformance_box_knuckles_share_the_squeeze(grippers_dir):
         b.close_fingers(8.0)
         f = b.pad_forces()
         assert np.all(f < 0.6 * 8.0), f
-        knuckle = [g for g, k in b._finger_of_geom.items() if "spring_link" in b._m.body(int(b._m.geom_bodyid[g])).name]
+        knuckle = [g for g in b._parts.keys() if "spring_link" in b._m.body(int(b._m.geom_bodyid[g])).name]
         assert any(int(c.geom1) in knuckle or int(c.geom2) in knuckle for c in b._d.contact[:b._d.ncon])
         r = min_grasp_force(b, "fast")
     assert r.status == "ok" and 5.8 <= r.value <= 7.0, r

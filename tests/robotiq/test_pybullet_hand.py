@@ -190,10 +190,10 @@ def test_palm_penetration_is_invalid(grippers_dir):
     """The open hand (no squeeze: the linkage is free) and a 1000 N push toward the palm for 20 ms: the box
     shoves the fingers open and sinks 13 mm into the palm (measured), which the palm check reports."""
     with _hand() as b:
-        assert b._engine_palm_contact().penetration_m == 0.0
+        assert b.palm_contact().penetration_m == 0.0
         b.advance(0.02, force_n=np.array([0.0, 0.0, 1000.0]))  # toward the palm (+z: the hand is above)
         reasons = b.health()
-        assert b._engine_palm_contact().penetration_m > b.config.max_penetration_m
+        assert b.palm_contact().penetration_m > b.config.max_penetration_m
     assert any("palm penetrates" in x for x in reasons), reasons
 
 

@@ -15,11 +15,13 @@ import numpy as np
 from pydantic import Field
 from scipy.optimize import brentq, least_squares
 
-from advgrasp_xsim.backends.base import FingerContact, Pose
+from advgrasp_xsim.backends.base import Pose
 from advgrasp_xsim.backends.decomposition import ConvexPieces
 from advgrasp_xsim.backends.grippers import GripperGeometry
 from advgrasp_xsim.backends.mujoco import MuJoCoBackend, MuJoCoSettings, _quat_wxyz
-from advgrasp_xsim.backends.robotiq.hand import RobotiqHand, driver_torque_shares
+from advgrasp_xsim.backends.robotiq.hand import (PAD_SPEED_SAMPLES, HandContacts, HandParts, RobotiqHand,
+                                                 closing_speed_per_rad, driver_torque_shares, grasp_order,
+                                                 pad_speeds_per_rad)
 from advgrasp_xsim.backends.robotiq.placement import HandPlacement
 from advgrasp_xsim.errors import HandUnreachable, UserError
 from advgrasp_xsim.models import ContactModel
@@ -118,7 +120,7 @@ class MjcfKinematics:
     joints: np.ndarray
     faces: np.ndarray
     face_local: np.ndarray  # (2, 3): each pad's front-face centre in its pad body frame
-    rate_to_speed_m: float  # largest pad-face speed per driver rate over the range, m/rad
+    rate_to_speed_m: float  # the pads' closing speed per driver radian (hand.closing_speed_per_rad), m/rad
     spring_fit: tuple[float, float]  # tendon force (N m) cancelling both springs: a + b x tendon length
 
     def separation(self, q: float) -> float:
@@ -143,7 +145,7 @@ class MjcfKinematics:
 
 
 @lru_cache(maxsize=2)
-def mjcf_kinematics(mjcf: Path, samples: int = 161) -> MjcfKinematics:
+def mjcf_kinematics(mjcf: Path, samples: int = PAD_SPEED_SAMPLES) -> MjcfKinematics:
     """Close each finger's loop (connect equality residual = 0, coupler on its upper stop) at `samples` driver
     angles with `mj_kinematics`; the tables are smooth, so linear interpolation is good to well below 1 um."""
     spec = _gripper_spec(mjcf)
@@ -171,7 +173,7 @@ def mjcf_kinematics(mjcf: Path, samples: int = 161) -> MjcfKinematics:
         return np.concatenate(out)
 
     qs = np.linspace(lo, hi, samples)
-    joints, faces = [], []
+    joints, faces, normals = [], [], []
     u = np.zeros(2)
     pads = [m.body(f"{s}_pad").id for s in SIDES]
     for q in qs:
@@ -182,8 +184,9 @@ def mjcf_kinematics(mjcf: Path, samples: int = 161) -> MjcfKinematics:
         residual(u, q)
         joints.append(d.qpos[[adr[n] for n in names]].copy())
         faces.append([d.xpos[b] + d.xmat[b].reshape(3, 3) @ face_local[k] for k, b in enumerate(pads)])
+        normals.append([d.xmat[b].reshape(3, 3) @ np.array([0.0, -1.0, 0.0]) for b in pads])  # the face's -y
     faces_a, joints_a = np.array(faces), np.array(joints)
-    speed = np.linalg.norm(np.gradient(faces_a, qs, axis=0), axis=2).max()
+    speed = closing_speed_per_rad(qs, faces_a, np.array(normals))
     # Springs: torque k (springref - q_s) on each spring link; its tendon equivalent through the loop is
     # 2 k (springref - q_s) dq_s/dq (the tendon length is the driver angle).
     js = m.joint("left_spring_link_joint").id
@@ -327,18 +330,14 @@ class MuJoCoRobotiqBackend(RobotiqHand, MuJoCoBackend):
         # per actuator, the factor on the command that balances the pads (3-Finger side by side: the lone finger
         # pushes the pair's sum); the 2F-85's one actuator: 1
         self._shares = driver_torque_shares(placement) if len(self._grip_act) > 1 else np.ones(len(self._grip_act))
-        order = placement.grasp_finger  # model finger k executes grasp finger order[k]
-        self._finger_of_geom: dict[int, int] = {}
-        self._pad_geom: set[int] = set()
-        for k in range(len(hand.finger_geoms)):
-            for gname in hand.finger_geoms[k]:
-                self._finger_of_geom[m.geom(gname).id] = order[k]
-            self._pad_geom |= {m.geom(gname).id for gname in hand.pad_geoms[k]}
-        self._palm_geom = {m.geom(gname).id for gname in hand.palm_geoms}
-        inverse = np.argsort(order)  # grasp finger j is model finger inverse[j]
+        def ids(names: list[str]) -> list[int]:
+            return [m.geom(g).id for g in names]
+
+        self._parts = HandParts(placement, [ids(f) for f in hand.finger_geoms], [ids(f) for f in hand.pad_geoms],
+                                ids(hand.palm_geoms))
+        inverse = grasp_order(placement)
         self._pad_body = np.array([m.body(hand.pad_bodies[k]).id for k in inverse])
         self._face_local = hand.face_local[inverse]
-        self._n_fingers = len(order)
         self._qpos_start = self._d.qpos.copy()
         for name, v in hand.joints_start.items():
             self._qpos_start[m.jnt_qposadr[m.joint(name).id]] = v
@@ -396,23 +395,14 @@ class MuJoCoRobotiqBackend(RobotiqHand, MuJoCoBackend):
         frame = spec.body("hand").add_frame(pos=pose.position, quat=_quat_wxyz(pose.rotation().as_matrix()))
         frame.attach_body(gs.body(model.base_link), PREFIX, "")
         kin = UrdfKinematics(model)
-        grip, rates = [], []
-        for k, (finger, pad) in enumerate(zip(FINGERS_3F, model.pad_links)):
+        grip = []
+        for k, finger in enumerate(FINGERS_3F):
             j1 = f"{finger}_joint_1"
             name = f"grip{k}"
             spec.add_actuator(name=name, target=PREFIX + j1, trntype=mujoco.mjtTrn.mjTRN_JOINT,
                               gaintype=mujoco.mjtGain.mjGAIN_FIXED, biastype=mujoco.mjtBias.mjBIAS_AFFINE,
                               gainprm=[0.0] * 10, biasprm=[0.0] * 10, forcelimited=True, forcerange=[-1.0, 1.0])
             grip.append(name)
-            c, _ = kin.pad_face_local(pad)
-            speed = 0.0
-            for joints in (placement.joints_start, placement.joints_contact):  # finite difference in joint_1
-                h = 1e-4
-                a0 = kin.transforms(joints, [pad])[pad]
-                a1 = kin.transforms({**joints, j1: joints[j1] + h}, [pad])[pad]
-                moved = (a1[:3, :3] @ c + a1[:3, 3]) - (a0[:3, :3] @ c + a0[:3, 3])
-                speed = max(speed, float(np.linalg.norm(moved)) / h)
-            rates.append(speed)
         held = [j for j in placement.joints_start if not j.endswith("_joint_1")]
         for j in held:
             spec.add_equality(name=f"lock_{j}", type=mujoco.mjtEq.mjEQ_JOINT, name1=PREFIX + j,
@@ -433,7 +423,7 @@ class MuJoCoRobotiqBackend(RobotiqHand, MuJoCoBackend):
             pad_bodies=[PREFIX + p for p in model.pad_links],
             face_local=np.array([kin.pad_face_local(p)[0] for p in model.pad_links]),
             joints_start={PREFIX + n: float(v) for n, v in placement.joints_start.items()},
-            grip_actuators=grip, rate_to_speed_m=np.array(rates),
+            grip_actuators=grip, rate_to_speed_m=pad_speeds_per_rad(placement),
             command_unit="N m at each finger's joint_1")
 
     def _check_start_clear(self, obj: RigidObject) -> None:
@@ -443,7 +433,7 @@ class MuJoCoRobotiqBackend(RobotiqHand, MuJoCoBackend):
         mujoco.mj_forward(m, d)
         fromto = np.zeros(6)
         hits: list[str] = []
-        for g in sorted([*self._finger_of_geom, *self._palm_geom]):
+        for g in sorted(self._parts.keys()):  # type: ignore[type-var]
             for p in self._piece_geoms:
                 if mujoco.mj_geomDistance(m, d, g, p, 0.01, fromto) < 0.0:
                     body = m.body(int(m.geom_bodyid[g])).name[len(PREFIX):]
@@ -483,12 +473,13 @@ class MuJoCoRobotiqBackend(RobotiqHand, MuJoCoBackend):
         if len(self._eq):
             super()._engine_set_coupling(coupled)
 
-    def _contacts(self) -> tuple[np.ndarray, np.ndarray, float, float]:
-        """Per grasp finger: pad normal force and deepest penetration of any of its links; palm force, depth."""
+    def _engine_contacts(self) -> HandContacts:
+        return self._parts.sum(self._contact_hits())
+
+    def _contact_hits(self) -> list[tuple[int, float, float]]:
+        """(hand geom, normal force N, penetration m) of each contact of the object with the hand."""
         m, d = self._m, self._d
-        force = np.zeros(self._n_fingers)
-        depth = np.zeros(self._n_fingers)
-        palm_f, palm_d = 0.0, 0.0
+        hits = []
         for i in range(d.ncon):
             con = d.contact[i]
             g1, g2 = int(con.geom1), int(con.geom2)
@@ -499,27 +490,8 @@ class MuJoCoRobotiqBackend(RobotiqHand, MuJoCoBackend):
             if con.efc_address >= 0:
                 mujoco.mj_contactForce(m, d, i, self._force6)
                 f = float(self._force6[0])
-            k = self._finger_of_geom.get(hand_g)
-            if k is not None:
-                depth[k] = max(depth[k], -float(con.dist))
-                if hand_g in self._pad_geom:
-                    force[k] += f
-            elif hand_g in self._palm_geom:
-                palm_d = max(palm_d, -float(con.dist))
-                palm_f += f
-        return force, np.maximum(depth, 0.0), palm_f, max(palm_d, 0.0)
-
-    def _engine_pad_forces(self) -> np.ndarray:
-        return self._contacts()[0]
-
-    def _engine_finger_contacts(self) -> list[FingerContact]:
-        force, depth, _, _ = self._contacts()
-        return [FingerContact(normal_force_n=float(f), penetration_m=float(p)) for f, p in zip(force, depth)]
-
-    def _engine_palm_contact(self) -> FingerContact:
-        """The palm against the object: summed normal force and deepest penetration (not in any finger)."""
-        _, _, f, p = self._contacts()
-        return FingerContact(normal_force_n=f, penetration_m=p)
+            hits.append((hand_g, f, -float(con.dist)))
+        return hits
 
     def _engine_fingertips(self) -> np.ndarray:
         d = self._d

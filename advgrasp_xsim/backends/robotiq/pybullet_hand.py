@@ -14,15 +14,15 @@ import numpy as np
 from pydantic import Field
 from scipy.spatial.transform import Rotation
 
-from advgrasp_xsim.backends.base import FingerContact, Pose
+from advgrasp_xsim.backends.base import Pose
 from advgrasp_xsim.backends.decomposition import ConvexPieces
 from advgrasp_xsim.backends.grippers import GripperGeometry
 from advgrasp_xsim.backends.pybullet import N_SLIDES, PyBulletBackend, PyBulletSettings, pb
 from advgrasp_xsim.backends.quiet import silenced_c_output
-from advgrasp_xsim.backends.robotiq.hand import RobotiqHand, driver_torque_shares
+from advgrasp_xsim.backends.robotiq.hand import (HandContacts, HandParts, RobotiqHand, driver_torque_shares,
+                                                 grasp_order, pad_speeds_per_rad)
 from advgrasp_xsim.backends.robotiq.kinematics import UrdfKinematics
 from advgrasp_xsim.backends.robotiq.models import RobotiqModel
-from advgrasp_xsim.backends.robotiq.placement import HandPlacement
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.models import ContactModel
 from advgrasp_xsim.objects import RigidObject
@@ -241,45 +241,6 @@ def hand_urdf(model: RobotiqModel, base_pose: Pose, slide_mass_kg: float, settin
     return ET.tostring(robot, encoding="unicode")
 
 
-@lru_cache(maxsize=4)
-def max_pad_speed_per_rad(urdf: Path) -> float:
-    """The 2F-85's largest closing speed of one pad's face per unit driver speed over the stroke (m/rad), from
-    the URDF kinematics: the driver's speed limit is the pads' speed limit over this."""
-    from advgrasp_xsim.backends.robotiq.models import robotiq_model
-
-    model = robotiq_model("two_finger", urdf.parents[1])
-    kin = UrdfKinematics(model)
-    driver = model.actuated[0]
-    lo, hi = kin.joint_limits[driver]
-    qs = np.linspace(lo, hi, 161)
-    sep = []
-    for q in qs:
-        f = kin.pad_faces(kin.configure({driver: float(q)}))
-        sep.append(float((f.centres_m[1] - f.centres_m[0]) @ f.normals[0]))
-    rate = -np.diff(np.array(sep)) / np.diff(qs) / 2.0
-    return float(rate.max())
-
-
-def driver_pad_rates(placement: HandPlacement) -> np.ndarray:
-    """Per actuated joint (model order), the largest closing speed of its pad's face per radian (m/rad).
-
-    2F-85: over the whole stroke (one driver moves both pads). 3-Finger: each finger's joint_1 between the
-    start and 0.3 rad past the contact, the other joints at their contact values (the pre-shape holds them)."""
-    model = placement.model
-    if model.key == "robotiq_2f85":
-        return np.array([max_pad_speed_per_rad(model.urdf)])
-    kin = UrdfKinematics(model)
-    rates = []
-    for k, joint in enumerate(model.actuated):
-        lo = placement.joints_start[joint]
-        hi = min(placement.joints_contact[joint] + 0.3, kin.joint_limits[joint][1])
-        qs = np.linspace(lo, hi, 13)
-        faces = [kin.pad_faces({**placement.joints_contact, joint: float(q)}) for q in qs]
-        along = [float(f.centres_m[k] @ faces[0].normals[k]) for f in faces]
-        rates.append(float(np.max(np.abs(np.diff(along) / np.diff(qs)))))
-    return np.array(rates)
-
-
 # ------------------------------------------------------------------------------------------------ backend
 class PyBulletRobotiqBackend(RobotiqHand, PyBulletBackend):
     """Grasp trials in PyBullet with the articulated Robotiq 2F-85 or 3-Finger (the command is the driver torque,
@@ -311,7 +272,7 @@ class PyBulletRobotiqBackend(RobotiqHand, PyBulletBackend):
         self._urdf_path = Path(self._tmp.name) / f"robotiq_hand_{self._builds:04d}.urdf"
         self._urdf_path.write_text(hand_urdf(p.model, p.base_pose, gripper.hand_mass_kg / N_SLIDES, self.settings,
                                              Path(self._tmp.name)))
-        self._rates = driver_pad_rates(p)
+        self._rates = pad_speeds_per_rad(p)
         self._weights = driver_torque_shares(p)
         super()._engine_build(obj, gripper, pieces, cm)
 
@@ -355,10 +316,11 @@ class PyBulletRobotiqBackend(RobotiqHand, PyBulletBackend):
                                 relativePositionTarget=-off / mult, physicsClientId=c)
             self._gears.append(gear)
         # fingers in the grasp's order: model finger k executes grasp finger p.grasp_finger[k]
-        order = np.argsort(np.asarray(p.grasp_finger))
+        order = grasp_order(p)
         self._pads = [self._link[p.model.pad_links[k]] for k in order]
-        self._finger_of = {self._link[name]: i for i, k in enumerate(order) for name in p.model.finger_links[k]}
-        self._palm = [self._link[name] for name in p.model.palm_links]
+        link = self._link
+        self._parts = HandParts(p, [[link[n] for n in f] for f in p.model.finger_links],
+                                [[link[n]] for n in p.model.pad_links], [link[n] for n in p.model.palm_links])
         # pad front-face centres in the pad links' frames (URDF kinematics), checked against the placement
         kin = UrdfKinematics(p.model)
         self._face_local = [kin.pad_face_local(p.model.pad_links[k])[0] for k in order]
@@ -433,25 +395,8 @@ class PyBulletRobotiqBackend(RobotiqHand, PyBulletBackend):
             out[pt[3]] = (f + float(pt[9]), max(d, -float(pt[8])))
         return out
 
-    def _engine_pad_forces(self) -> np.ndarray:
-        by_link = self._contacts_by_link()
-        return np.array([by_link.get(link, (0.0, 0.0))[0] for link in self._pads], dtype=float)
-
-    def _engine_finger_contacts(self) -> list[FingerContact]:
-        by_link = self._contacts_by_link()
-        depth = [0.0] * len(self._pads)
-        for link, (_, d) in by_link.items():
-            i = self._finger_of.get(link)
-            if i is not None:
-                depth[i] = max(depth[i], d)
-        return [FingerContact(normal_force_n=by_link.get(link, (0.0, 0.0))[0], penetration_m=depth[i])
-                for i, link in enumerate(self._pads)]
-
-    def _engine_palm_contact(self) -> FingerContact:
-        """The palm's (base link's) summed normal force on the object and deepest penetration."""
-        by_link = self._contacts_by_link()
-        hits = [by_link[link] for link in self._palm if link in by_link]
-        return FingerContact(normal_force_n=sum(h[0] for h in hits), penetration_m=max([0.0] + [h[1] for h in hits]))
+    def _engine_contacts(self) -> HandContacts:
+        return self._parts.sum((link, f, d) for link, (f, d) in self._contacts_by_link().items())
 
     def _engine_fingertips(self) -> np.ndarray:
         states = pb.getLinkStates(self._hand, self._pads, computeForwardKinematics=1, physicsClientId=self._cid)
@@ -470,12 +415,3 @@ class PyBulletRobotiqBackend(RobotiqHand, PyBulletBackend):
         q = self.joint_positions()
         return {name: q[name] - (mult * q[driver] + off)
                 for name, (driver, mult, off) in self.placement.model.mimic.items()}
-
-    # ---- health: the palm too ---------------------------------------------------------------------------
-    def _monitor(self) -> None:
-        """The engine-neutral checks, plus the palm: pushed deeper than `max_penetration_m` into the object is
-        as invalid as a finger that is (the parametric hand has no palm)."""
-        super()._monitor()
-        palm = self._engine_palm_contact()
-        if palm.penetration_m > self.config.max_penetration_m:
-            self._invalid(f"the palm penetrates the object by {palm.penetration_m * 1000:.1f} mm")

@@ -14,8 +14,8 @@ import numpy as np
 import trimesh
 from pydantic import Field
 
-from advgrasp_xsim.backends.base import FingerContact
-from advgrasp_xsim.backends.robotiq.hand import RobotiqHand, driver_torque_shares
+from advgrasp_xsim.backends.robotiq.hand import (HandContacts, HandParts, RobotiqHand, driver_torque_shares,
+                                                 grasp_order, pad_speeds_per_rad)
 from advgrasp_xsim.backends.robotiq.kinematics import UrdfKinematics
 from advgrasp_xsim.backends.robotiq.placement import HandPlacement
 from advgrasp_xsim.backends.sapien import (_FINGER_GROUP, _HAND_RANGE_M, _OBJECT_GROUP, _SLIDE_ROTATIONS,
@@ -42,8 +42,6 @@ _CAD_INERTIALS: dict[str, tuple[tuple[float, float, float], float, tuple[float, 
 _PAD_MASS_KG = 0.0035
 #: The 3-Finger palm's <inertial>, which upstream's URDF places outside any <link> (parsers ignore it).
 _PALM_3F = (1.3, np.array([[0.006012, 0.000079, -0.00024], [0.000079, 0.012892, 0.0], [-0.00024, 0.0, 0.002435]]))
-#: Pad speed per driven-joint radian is sampled at this many angles to cap the closing speed.
-_SPEED_SAMPLES = 33
 
 
 class SapienRobotiqSettings(SapienSettings):
@@ -149,31 +147,12 @@ class SapienRobotiqBackend(RobotiqHand, SapienBackend):
         self._kin = UrdfKinematics(p.model)
         self._drivers = [f"{f}_joint_1" for f in ("finger_1", "finger_2", "finger_middle")] \
             if p.model.key == "robotiq_3f" else [p.model.actuated[0]]
-        self._omega_per_speed = [1.0 / v for v in self._max_pad_speeds(p)]
+        self._omega_per_speed = [1.0 / v for v in pad_speeds_per_rad(p)]
         self._torque_share = driver_torque_shares(p).tolist()
         # model finger k reports as grasp finger grasp_finger[k]: out = value[self._to_grasp]
-        self._to_grasp = np.argsort(np.asarray(p.grasp_finger))
+        self._to_grasp = grasp_order(p)
         self._command_key: tuple[float, float] | None = None
         super()._engine_build(obj, gripper, pieces, cm)
-
-    def _max_pad_speeds(self, p: HandPlacement) -> list[float]:
-        """Per driven joint: the largest pad closing speed per radian (m/rad) over its range, the rest of the hand
-        at the start configuration; the drive's angular speed is the speed limit over it."""
-        kin, out = self._kin, []
-        if p.model.key == "robotiq_2f85":
-            driver = self._drivers[0]
-            qs = np.linspace(*kin.joint_limits[driver], _SPEED_SAMPLES)
-            sep = np.array([float(np.linalg.norm(np.diff(kin.pad_faces(kin.configure({driver: q})).centres_m, axis=0)))
-                            for q in qs])
-            return [float(np.max(np.abs(np.diff(sep) / np.diff(qs)))) / 2.0]
-        for k, driver in enumerate(self._drivers):
-            qs = np.linspace(*kin.joint_limits[driver], _SPEED_SAMPLES)
-            faces = [kin.pad_faces({**p.joints_start, driver: q}) for q in qs]
-            c = np.array([f.centres_m[k] for f in faces])
-            n = np.array([f.normals[k] for f in faces])
-            along = np.einsum("ij,ij->i", np.diff(c, axis=0), 0.5 * (n[1:] + n[:-1]))
-            out.append(float(np.max(np.abs(along / np.diff(qs)))))
-        return out
 
     def _build_scene(self) -> None:
         super()._build_scene()
@@ -360,10 +339,7 @@ class SapienRobotiqBackend(RobotiqHand, SapienBackend):
         self._pad_bodies = [comps[where[pad].body] for pad in model.pad_links]
         self._pad_faces_in_body = [(where[pad].in_body @ np.r_[self._kin.pad_face_local(pad)[0], 1.0])[:3]
                                    for pad in model.pad_links]
-        grasp_finger = np.asarray(p.grasp_finger)
-        self._finger_of = {n: int(grasp_finger[i]) for i, f in enumerate(model.finger_links) for n in f}
-        self._pads = set(model.pad_links)
-        self._palm = set(model.palm_links)
+        self._parts = HandParts(p, model.finger_links, [[pad] for pad in model.pad_links], model.palm_links)
 
     def _couple_2f85(self, urdf, model, comps, art) -> None:
         """The single actuator couples both fingers: the right outer knuckle follows finger_joint (sibling tendon)."""
@@ -437,41 +413,19 @@ class SapienRobotiqBackend(RobotiqHand, SapienBackend):
                          for b, f in zip(self._pad_bodies, self._pad_faces_in_body)], dtype=float)
         return tips[self._to_grasp]
 
-    def _contact_sums(self) -> tuple[np.ndarray, np.ndarray, float, float]:
-        """Per grasp finger: pad normal force (N), deepest penetration of any of its links (m); palm force, depth."""
-        n = len(self._pad_bodies)
-        force, depth = np.zeros(n), np.zeros(n)
-        palm_force, palm_depth = 0.0, 0.0
+    def _engine_contacts(self) -> HandContacts:
+        """Each contact of the object with a hand link: its normal force (impulse over the step) and depth."""
         dt = self.settings.timestep_s
         owner = self._shape_owner
+        hits = []
         for c in self._system.get_contacts():
             s0, s1 = c.shapes
             name = owner.get(id(s0)) or owner.get(id(s1))
             if name is None or not (c.bodies[0] is self._body or c.bodies[1] is self._body):
                 continue
             f = sum(abs(float(np.dot(pt.impulse, pt.normal))) for pt in c.points) / dt
-            d = max((-float(pt.separation) for pt in c.points), default=0.0)
-            i = self._finger_of.get(name)
-            if i is not None:
-                if name in self._pads:
-                    force[i] += f
-                depth[i] = max(depth[i], d)
-            elif name in self._palm:
-                palm_force += f
-                palm_depth = max(palm_depth, d)
-        return force, depth, palm_force, palm_depth
-
-    def _engine_pad_forces(self) -> np.ndarray:
-        return self._contact_sums()[0]
-
-    def _engine_finger_contacts(self) -> list[FingerContact]:
-        force, depth, _, _ = self._contact_sums()
-        return [FingerContact(normal_force_n=float(f), penetration_m=float(max(d, 0.0))) for f, d in zip(force, depth)]
-
-    def _engine_palm_contact(self) -> FingerContact:
-        """The palm (base link) against the object: summed normal force and deepest penetration."""
-        _, _, f, d = self._contact_sums()
-        return FingerContact(normal_force_n=float(f), penetration_m=float(max(d, 0.0)))
+            hits.append((name, f, max((-float(pt.separation) for pt in c.points), default=0.0)))
+        return self._parts.sum(hits)
 
     def joint_positions(self) -> dict[str, float]:
         """Every moving URDF joint of the hand now (rad), by its URDF name."""
