@@ -121,14 +121,20 @@ def _line_entry(triangles: np.ndarray | None, contact: np.ndarray, closing: np.n
 
 
 def _lines_centre(points: np.ndarray, dirs: np.ndarray) -> np.ndarray:
-    """Least-squares point nearest to all lines (point, unit direction)."""
+    """Least-squares point nearest to all lines (point, unit direction). Along a direction the lines (nearly)
+    share, e.g. the Robotiq 3-Finger's side-by-side fingers against the middle one, it is midway between the
+    points instead of running off to where near-parallel lines meet."""
     A = np.zeros((3, 3))
     b = np.zeros(3)
     for p, d in zip(points, dirs):
         P = np.eye(3) - np.outer(d, d)
         A += P
         b += P @ p
-    return np.linalg.lstsq(A, b, rcond=None)[0]
+    w, V = np.linalg.eigh(A)
+    along = np.asarray(points, dtype=float) @ V  # the points in A's eigenbasis
+    shared = w < 0.05 * w.max()
+    y = np.where(shared, 0.5 * (along.min(axis=0) + along.max(axis=0)), (V.T @ b) / np.where(shared, 1.0, w))
+    return V @ y
 
 
 def build_gripper(

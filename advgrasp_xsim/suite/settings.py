@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from advgrasp_xsim.grasps import STROKE_2F85_M, STROKE_3F_M
+from advgrasp_xsim.grasps import STROKE_2F85_M
 
 
 class DexnetSettings(BaseModel):
@@ -47,21 +47,29 @@ class GraspnetSettings(BaseModel):
 
 
 class GendexSettings(BaseModel):
-    """Three-finger grasps for the Robotiq 3-Finger: sampled, then refined by hill climbing on GS."""
+    """Three-finger grasps in the Robotiq 3-Finger's configuration space, refined by hill climbing on GS."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     samples: int = Field(300, ge=1, description="three-finger configurations drawn per round")
     min_valid: int = Field(40, ge=1, description="another round is drawn while fewer valid ones were found")
     max_rounds: int = Field(4, ge=1, description="rounds at most")
-    views: int = Field(40, ge=1, description="approach directions on a Fibonacci sphere")
-    spread_deg: float = Field(20.0, ge=0, le=50, description="max change of the 120-deg finger spacing "
-                                                             "(the Robotiq scissor joints)")
-    max_opening_m: float = Field(STROKE_3F_M, gt=0, description="fingertip circle diameter (Robotiq 3-Finger)")
+    centre_jitter_m: float = Field(0.008, ge=0, description="the closing region's centre is moved across the "
+                                                            "approach by a normal draw of this sigma")
+    joint2_range_rad: tuple[float, float] = Field((0.0, 0.8), description="each finger's joint_2 pre-shape is "
+                                                                          "drawn in this range (URDF: 0-1.57)")
+    distal_angle_range_rad: tuple[float, float] = Field((-0.15, 0.15), description="the angle each distal "
+                                                        "phalanx keeps while closing (joint_1 + joint_2 + joint_3; "
+                                                        "0: its pad faces across the approach)")
+    max_normal_angle_deg: float = Field(20.0, gt=0, le=90, description="a pad's normal and the surface's at its "
+                                                                       "first touch differ by at most this")
+    sweep_samples: int = Field(24, ge=3, description="joint_1 angles at which each finger's closing is sampled "
+                                                     "(the first contact is then interpolated)")
     refine_top: int = Field(12, ge=0, description="best samples refined")
     refine_steps: int = Field(20, ge=0, description="hill-climbing proposals per refined sample")
     refine_centre_sigma_m: float = Field(0.004, ge=0)
     refine_angle_sigma_deg: float = Field(6.0, ge=0)
+    max_placements: int = Field(40, ge=1, description="diverse candidates placed with the articulated hand at most")
 
 
 class DiversitySettings(BaseModel):

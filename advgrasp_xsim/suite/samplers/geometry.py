@@ -24,6 +24,8 @@ class MeshCache:
         self.obj = obj
         self.triangles = np.asarray(obj.mesh.triangles, dtype=float)
         self.inward = -np.asarray(obj.mesh.face_normals, dtype=float)
+        self.vertices = np.asarray(obj.mesh.vertices, dtype=float)
+        self.vertex_inward = -np.asarray(obj.mesh.vertex_normals, dtype=float)
         lo, hi = obj.mesh.bounds
         self.centre = (lo + hi) / 2
         self.radius = float(np.linalg.norm(hi - lo)) / 2 + 2e-3
