@@ -11,10 +11,10 @@ from advgrasp_xsim.models import ContactModel, Grasp
 from advgrasp_xsim.objects import load_object
 from advgrasp_xsim.suite.candidate import Candidate, diverse_accepted
 from advgrasp_xsim.suite.collision import CollisionChecker
-from advgrasp_xsim.suite.samplers import graspnet_score, sample_dexnet, sample_gendex, sample_graspnet
+from advgrasp_xsim.suite.samplers import graspnet_score, sample_dexnet, sample_graspnet
 from advgrasp_xsim.suite.samplers.dexnet import antipodal_axes
 from advgrasp_xsim.suite.samplers.geometry import MeshCache
-from advgrasp_xsim.suite.settings import DexnetSettings, DiversitySettings, GendexSettings, GraspnetSettings
+from advgrasp_xsim.suite.settings import DexnetSettings, DiversitySettings, GraspnetSettings
 
 BOX = "builtin:box?size=0.05,0.07,0.06"
 
@@ -63,18 +63,13 @@ def test_graspnet_score_of_a_face_centre_grasp_is_the_hand_computed_friction_thr
     assert not evaluate_grasp(box, g, ContactModel(mu=below)).force_closure
 
 
-def test_graspnet_and_gendex_candidates_are_labelled_and_force_closure(box):
+def test_graspnet_candidates_are_labelled_and_force_closure(box):  # gendex: tests/test_suite_gendex.py
     gn = sample_graspnet(box, np.random.default_rng(1), 30, settings=GraspnetSettings(max_candidates=600))
     assert gn and all(c.score in GraspnetSettings().mu_grid and not c.higher_is_better for c in gn)
     assert [c.score for c in gn] == sorted(c.score for c in gn)
     for c in gn:
         assert graspnet_score(box, c.grasp) == pytest.approx(c.score)
         assert evaluate_grasp(box, c.grasp).force_closure and c.width_m <= 0.085
-    gd = sample_gendex(box, np.random.default_rng(1), 10, settings=GendexSettings(samples=80, refine_top=3,
-                                                                                refine_steps=5))
-    assert gd and all(c.grasp.gripper == "three_finger" and c.width_m <= 0.155 for c in gd)
-    for c in gd:
-        assert evaluate_grasp(box, c.grasp).gs == pytest.approx(c.score, rel=1e-6)
 
 
 def test_samplers_are_deterministic_for_a_seed(box):

@@ -218,6 +218,9 @@ def three_finger_closing_directions(model: RobotiqModel) -> np.ndarray:
 IK_TOL_M = 0.001
 IK_TOL_DEG = 5.0
 FINGERS_3F = ("finger_1", "finger_2", "finger_middle")
+#: starting points of the 3-Finger's IK (joints 1-3 of each finger, then the two scissor joints), tried in turn
+_IK_SEEDS = ([0.6, 0.3, -0.6] * 3 + [0.0, 0.0], [0.6, 0.3, -0.6] * 3 + [-0.15, 0.15],
+             [0.6, 0.3, -0.6] * 3 + [0.15, -0.15], [0.6, 0.05, -0.6] * 3 + [0.0, 0.0])
 
 
 def _assign_three_fingers(c: np.ndarray, points: np.ndarray, approach: np.ndarray) -> tuple[int, int, int]:
@@ -282,12 +285,25 @@ def place_three_finger(obj: RigidObject, grasp: Grasp, gripper: GripperGeometry,
         out.append(1e-3 * (u[:11] - nominal))
         return np.concatenate(out)
 
-    f0 = kin.pad_faces(joints(nominal))
-    u0 = np.concatenate([nominal, np.mean(targets, axis=0) - f0.centres_m.mean(axis=0)])
-    sol = least_squares(residual, np.clip(u0, lo, hi), bounds=(lo, hi), xtol=1e-12, ftol=1e-12, max_nfev=400)
-    faces = kin.pad_faces(joints(sol.x))
-    err_m = max(float(np.linalg.norm(faces.centres_m[k] + sol.x[11:] - targets[k])) for k in range(3))
-    err_deg = max(float(np.degrees(np.arccos(np.clip(faces.normals[k] @ normals[k], -1, 1)))) for k in range(3))
+    def solve(seed: np.ndarray) -> tuple[Any, float, float]:
+        f0 = kin.pad_faces(joints(seed))
+        u0 = np.concatenate([seed, np.mean(targets, axis=0) - f0.centres_m.mean(axis=0)])
+        sol = least_squares(residual, np.clip(u0, lo, hi), bounds=(lo, hi), xtol=1e-12, ftol=1e-12, max_nfev=400)
+        faces = kin.pad_faces(joints(sol.x))
+        err_m = max(float(np.linalg.norm(faces.centres_m[k] + sol.x[11:] - targets[k])) for k in range(3))
+        err_deg = max(float(np.degrees(np.arccos(np.clip(faces.normals[k] @ normals[k], -1, 1)))) for k in range(3))
+        return sol, err_m, err_deg
+
+    # the nominal pre-shape first; when it ends in a local minimum, the scissor's ends and flatter fingers
+    best = None
+    for seed in _IK_SEEDS:
+        tried = solve(np.asarray(seed, dtype=float))
+        if best is None or tried[1] / IK_TOL_M + tried[2] / IK_TOL_DEG < best[1] / IK_TOL_M + best[2] / IK_TOL_DEG:
+            best = tried
+        if tried[1] <= IK_TOL_M and tried[2] <= IK_TOL_DEG:
+            break
+    assert best is not None
+    sol, err_m, err_deg = best
     if err_m > IK_TOL_M or err_deg > IK_TOL_DEG:
         raise HandUnreachable(f"the Robotiq 3-Finger cannot put its pads on this grasp's contacts: best placement "
                         f"{err_m * 1000:.1f} mm / {err_deg:.1f} degrees off (tolerance {IK_TOL_M * 1000:.0f} mm / "
