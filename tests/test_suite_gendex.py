@@ -69,3 +69,30 @@ def test_a_grasp_of_the_idealised_120_degree_hand_is_not_executable(box, gripper
 def test_deterministic_for_a_seed(box, sampled, grippers_dir):
     again = sample_gendex(box, np.random.default_rng(3), 3, settings=SMALL)
     assert [c.grasp for c in again] == [c.grasp for c in sampled[0]]
+
+
+def test_a_v1_suite_file_stays_readable_and_says_what_it_is():
+    from pathlib import Path
+
+    from advgrasp_xsim.suite.model import SUITE_VERSION, load_suite, version_note
+
+    v1 = load_suite(Path(__file__).resolve().parents[1] / "suites" / "advgrasp20.json")
+    assert v1.version == 1 < SUITE_VERSION
+    note = version_note(v1.version)
+    assert note is not None and "version 1" in note and "unreachable" in note
+    assert version_note(SUITE_VERSION) is None
+
+
+def test_an_unknown_suite_version_is_a_one_line_error(tmp_path):
+    import json
+    from pathlib import Path
+
+    from advgrasp_xsim.errors import UserError
+    from advgrasp_xsim.suite.model import load_suite
+
+    d = json.loads((Path(__file__).resolve().parents[1] / "suites" / "advgrasp20.json").read_text())
+    d["version"] = 99
+    f = tmp_path / "s.json"
+    f.write_text(json.dumps(d))
+    with pytest.raises(UserError, match="version 99"):
+        load_suite(f)

@@ -19,8 +19,15 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.models import Grasp, load_json_model
 
-#: Bumped whenever a field changes meaning; a file of another version is refused with a message.
-SUITE_VERSION = 1
+#: Bumped whenever a field changes meaning; files of the versions in READABLE_VERSIONS are still read, any other
+#: is refused with a message.
+SUITE_VERSION = 2
+#: What each readable version's grasps are, for the note an older file gets (`version_note`).
+READABLE_VERSIONS: dict[int, str] = {
+    1: "gendex v1: three-finger closing lines about 120 degrees apart, for an idealised hand; the articulated "
+       "Robotiq 3-Finger executes none of them (with --gripper-model robotiq every gendex job is unreachable)",
+    2: "gendex v2: three-finger grasps sampled in the articulated Robotiq 3-Finger's configuration space",
+}
 
 Family = Literal["dexnet", "graspnet", "gendex"]
 FAMILIES: tuple[str, ...] = ("dexnet", "graspnet", "gendex")
@@ -163,11 +170,19 @@ def source_sha256(source: str) -> str:
 
 
 def load_suite(path: str | Path) -> Suite:
-    """Read and validate a suite file; a wrong version, bad JSON or a bad field is a one-line UserError."""
+    """Read and validate a suite file; an unknown version, bad JSON or a bad field is a one-line UserError."""
     suite = load_json_model(Suite, path)
-    if suite.version != SUITE_VERSION:
-        raise UserError(f"{path}: suite file version {suite.version}, this toolkit reads version {SUITE_VERSION}")
+    if suite.version not in READABLE_VERSIONS:
+        raise UserError(f"{path}: suite file version {suite.version}, this toolkit reads versions "
+                        f"{', '.join(str(v) for v in READABLE_VERSIONS)}")
     return suite
+
+
+def version_note(version: int) -> str | None:
+    """None for the current suite version; for an older one, what its grasps are (status and reports show it)."""
+    if version == SUITE_VERSION:
+        return None
+    return f"built on suite file version {version} ({READABLE_VERSIONS.get(version, 'unknown')})"
 
 
 def verify_meshes(suite: Suite, objects_dir: Path, names: list[str] | None = None) -> None:
