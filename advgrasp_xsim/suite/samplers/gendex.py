@@ -248,7 +248,9 @@ def sample_gendex(obj: RigidObject, rng: np.random.Generator, n: int = 100, *,
         for _ in range(s.samples):
             drawn += 1
             cfg = _draw(mc, rng, s, h)
-            r = None if cfg is None else _evaluate(obj, mc, cfg, s, cm, h)
+            if cfg is None:
+                continue
+            r = _evaluate(obj, mc, cfg, s, cm, h)
             if r is not None:
                 found.append((cfg, *r))
     found.sort(key=lambda t: -t[2])
