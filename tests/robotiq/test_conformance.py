@@ -14,6 +14,7 @@ the same box 3 cm tall (0.06 m tall, the medial phalanges touch it). mu 0.6, gam
 - Snapshot/restore: restoring and replaying a pulse gives the identical state.
 - A NaN in the simulation is invalid with its reason, never a slip.
 - The 3-Finger's pads balance: the lone finger pushes the pair's sum, and the block stays put.
+- A palm pushed deeper than the limit makes the run invalid (the one palm check of robotiq/hand.py).
 """
 
 from __future__ import annotations
@@ -37,6 +38,10 @@ CM = ContactModel()
 READBACK_TOL = {"two_finger": 0.02, "three_finger": 0.07}
 ANALYTIC_BAND_N = (9.81 / (2 * 0.6), 9.81 * (1 + 0.058) / (2 * 0.6))  # the lift's peak acceleration: 0.58 m/s^2
 BAND_TOL = 0.02
+#: MinGF's grid step for the Coulomb-limit claim: the protocol's 0.2 N command step moves the most loaded pad's
+#: force by about 0.3 N on the 2F-85 (3.5 %, more than BAND_TOL), so on the default grid the first holding level
+#: can lie past the band although the threshold itself lies inside it; 0.05 N resolves the threshold to ~1 %.
+COULOMB_STEP_N = 0.05
 
 
 @pytest.fixture(params=[(e, m) for e in ENGINES for m in MODELS], ids=lambda p: f"{p[0]}-{p[1]}")
@@ -73,7 +78,7 @@ def test_calibration_reads_back_at_the_most_loaded_pad(hand, force_n):
 
 
 def test_mingf_is_the_coulomb_limit_at_the_pads_during_the_hold(hand):
-    r = min_grasp_force(hand, "fast")
+    r = min_grasp_force(hand, "fast", step_n=COULOMB_STEP_N)
     assert r.status == "ok" and r.held_at_start
     hand.reset()
     hand.close_fingers(r.value)
@@ -121,3 +126,20 @@ def test_three_finger_pads_balance_and_the_block_stays(hand):
     moved = float(np.linalg.norm(hand.object_pose().position))
     assert pads[2] == pytest.approx(pads[0] + pads[1], rel=0.05), pads
     assert moved < 0.002, moved
+
+
+def test_a_palm_pushed_deeper_than_the_limit_is_invalid(hand):
+    """The open hand (no grip command) and the box shoved toward the palm with 3000 N, checked every 2.5 ms:
+    it sinks past the penetration limit into the palm (measured 12-49 mm in the six cases; 1500 N leaves
+    SAPIEN's 2F-85 box on the inner knuckles), which the hand core's palm check reports in every engine. The
+    release distance is widened so that the box reaching the palm 10 cm away is not a release first."""
+    hand.config = hand.config.model_copy(update={"release_distance_m": 0.5})
+    toward_palm = -np.asarray(hand.placement.approach, dtype=float)
+    toward_palm /= np.linalg.norm(toward_palm)
+    assert hand.palm_contact().penetration_m == 0.0
+    for _ in range(40):
+        hand.advance(0.0025, force_n=3000.0 * toward_palm)
+        if hand.stopped:
+            break
+    reasons = hand.health()
+    assert any("palm penetrates" in x for x in reasons), reasons
