@@ -21,7 +21,9 @@ BOX_F = [(1, 3, 2), (1, 4, 3), (5, 6, 7), (5, 7, 8), (1, 2, 6), (1, 6, 5), (2, 3
 def box_obj(vertex_lines: dict[int, str] | None = None, extra: str = "", scale: float = 1.0) -> str:
     """A closed 6 x 10 x 6 cm box as OBJ text; `vertex_lines` replaces vertex i's line."""
     vertex_lines = vertex_lines or {}
-    lines = [vertex_lines.get(i, f"v {x * scale:.6f} {y * scale:.6f} {z * scale:.6f}") for i, (x, y, z) in enumerate(BOX_V)]
+    lines = [
+        vertex_lines.get(i, f"v {x * scale:.6f} {y * scale:.6f} {z * scale:.6f}") for i, (x, y, z) in enumerate(BOX_V)
+    ]
     lines += [f"f {a} {b} {c}" for a, b, c in BOX_F]
     return "\n".join(lines) + "\n" + extra
 
@@ -75,7 +77,8 @@ MESHES: list[tuple[str, Callable[[Path], str]]] = [
     ("ply-garbage", _file("garbage.ply", "ply\nformat nonsense\n")),
     ("off-garbage", _file("garbage.off", "OFF\n3 1\n0 0\n")),
     ("obj-open-surface", _file("open.obj", "v 0 0 0\nv 0.05 0 0\nv 0 0.05 0\nf 1 2 3\n")),
-    ("obj-flat", _file("flat.obj", box_obj(scale=1.0).replace("-0.030000\n", "0.000000\n").replace(" 0.030000\n", " 0.000000\n"))),
+    ("obj-flat", _file("flat.obj", box_obj(scale=1.0).replace("-0.030000\n", "0.000000\n")
+                       .replace(" 0.030000\n", " 0.000000\n"))),
     ("obj-millimetres", _file("mm.obj", box_obj(scale=1000.0))),
     ("obj-micrometres", _file("um.obj", box_obj(scale=1e-3))),
     ("unsupported-suffix", _file("box.xyz", box_obj())),
@@ -134,7 +137,8 @@ GRASPS: list[tuple[str, Callable[[Path], str]]] = [
     ("coincident-contacts", _json("same.json", {"gripper": "two_finger", "contacts": [[0.03, 0, 0], [0.03, 0, 0]]})),
     ("closing-same-way", _json("sameway.json", {**G2, "closing": [[1, 0, 0], [1, 0, 0]]})),
     ("closing-points-away", _json("away.json", {**G2, "closing": [[1, 0, 0], [-1, 0, 0]]})),
-    ("line-misses-object", _json("miss.json", {"gripper": "two_finger", "contacts": [[0.03, 0.5, 0], [-0.03, 0.5, 0]]})),
+    ("line-misses-object", _json("miss.json", {"gripper": "two_finger",
+                                               "contacts": [[0.03, 0.5, 0], [-0.03, 0.5, 0]]})),
     ("huge-coordinates", _json("huge.json", {"gripper": "two_finger", "contacts": [[1e300, 0, 0], [-1e300, 0, 0]]})),
     ("contacts-1e308", _json("e308.json", {"gripper": "two_finger", "contacts": [[1e308, 0, 0], [-1e308, 0, 0]],
                                            "closing": [[-1, 0, 0], [1, 0, 0]]})),
@@ -142,7 +146,8 @@ GRASPS: list[tuple[str, Callable[[Path], str]]] = [
                                             "closing": [[-1, 0, 0], [1, 0, 0]]})),
     ("unknown-key", _json("key.json", {**G2, "force": 50})),
     ("unknown-gripper", _json("five.json", {**G2, "gripper": "five_finger"})),
-    ("three-contacts-two-finger", _json("three.json", {"gripper": "two_finger", "contacts": [[0.03, 0, 0], [-0.03, 0, 0], [0, 0.05, 0]]})),
+    ("three-contacts-two-finger", _json("three.json", {"gripper": "two_finger",
+                                                       "contacts": [[0.03, 0, 0], [-0.03, 0, 0], [0, 0.05, 0]]})),
     ("missing-file", _value("no_such_grasp.json")),
     ("directory", _dir_named("grasp_dir")),
 ]

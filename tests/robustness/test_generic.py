@@ -31,7 +31,8 @@ def _option_cases():
         for o in cmd.options:
             if o.required:
                 yield pytest.param(cmd, "missing", o.flag, None, id=f"{cmd.name}-missing{o.flag}")
-            values = {"float": BAD_FLOATS, "int": BAD_INTS, "vector": BAD_VECTORS, "choice": (BAD_CHOICE, "")}.get(o.kind, ())
+            values = {"float": BAD_FLOATS, "int": BAD_INTS, "vector": BAD_VECTORS,
+                      "choice": (BAD_CHOICE, "")}.get(o.kind, ())
             for v in values:
                 label = (v or "EMPTY") if len(v) < 12 else "1e30-as-integer"
                 yield pytest.param(cmd, "value", o.flag, v, id=f"{cmd.name}{o.flag}={label}")

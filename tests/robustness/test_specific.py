@@ -258,7 +258,8 @@ def test_an_output_file_is_replaced_in_one_rename_or_not_at_all(tmp_path):
         check_out_file(tmp_path)
 
 
-@pytest.mark.parametrize("args", [["metrics"], ["trial", "--object", "builtin:box", "--metric", "mingf", "--mass", "abc"],
+@pytest.mark.parametrize("args", [["metrics"],
+                                  ["trial", "--object", "builtin:box", "--metric", "mingf", "--mass", "abc"],
                                   ["attack", "--object", "builtin:box", "--out", ""]])
 def test_the_console_entry_point_prints_one_line_in_a_real_process(args, tmp_path):
     r = subprocess.run([sys.executable, "-c", "from advgrasp_xsim.cli import main; main()", *args],

@@ -32,8 +32,8 @@ ARGS = ["--engines", "pybullet", "--metrics", "mingf,hold", "--fingertip", "poin
 
 
 def _run_args(suite: Path, store: Path) -> list[str]:
-    return ["bench", "run", "--suite", str(suite), "--store", str(store), "--objects-dir", str(suite.parent / "objects"),
-            *ARGS]
+    return ["bench", "run", "--suite", str(suite), "--store", str(store),
+            "--objects-dir", str(suite.parent / "objects"), *ARGS]
 
 
 def _one_line(o, args: list[str]) -> str:
@@ -136,7 +136,8 @@ def test_a_store_that_fails_with_room_left_for_the_note_says_why_in_status(suite
 def test_write_mesh_into_an_unwritable_directory_is_a_store_write_error(tmp_path):
     store = tmp_path / "run.sqlite"
     (tmp_path / "run.sqlite.meshes").write_text("a file where the mesh directory goes")
-    with pytest.raises(StoreWriteError, match=r"cannot write the store .*run.sqlite.meshes: .*; every finished job is kept"):
+    with pytest.raises(StoreWriteError,
+                       match=r"cannot write the store .*run.sqlite.meshes: .*; every finished job is kept"):
         write_mesh(store, b"v 0 0 0\n")
 
 

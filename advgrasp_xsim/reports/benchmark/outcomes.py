@@ -39,7 +39,9 @@ class Outcome:
         return {e: c.verdict for e, c in self.engines.items() if c.verdict in JUDGED}
 
 
-def _analytic(metric: str, origin: list[MeasurementRecord | None], adv: list[MeasurementRecord | None]) -> AnalyticChange:
+def _analytic(
+    metric: str, origin: list[MeasurementRecord | None], adv: list[MeasurementRecord | None]
+) -> AnalyticChange:
     a = next((r.analytic for r in origin if r is not None and r.analytic is not None), None)
     b = next((r.analytic for r in adv if r is not None and r.analytic is not None), None)
     delta = None if a is None or b is None else b - a
