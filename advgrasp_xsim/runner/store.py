@@ -35,7 +35,7 @@ import tempfile
 import time
 from collections.abc import Iterable
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.runner.jobs import JobSpec, canonical_json
@@ -60,7 +60,8 @@ CREATE TABLE IF NOT EXISTS runs (
     id INTEGER PRIMARY KEY AUTOINCREMENT, started_at REAL, finished_at REAL, package_version TEXT, settings TEXT);
 """
 
-RECORD_TYPES: dict[str, type] = {"attack": AttackRecord, "measure": MeasurementRecord, "classify": ClassifierRecord}
+RECORD_TYPES: dict[str, type[AttackRecord] | type[MeasurementRecord] | type[ClassifierRecord]] = {
+    "attack": AttackRecord, "measure": MeasurementRecord, "classify": ClassifierRecord}
 
 
 def mesh_dir(store_path: str | Path) -> Path:
@@ -285,7 +286,7 @@ class _Transaction:
             raise _write_error(self.path, err) from None
         return self.con
 
-    def __exit__(self, exc_type, exc, _tb: object) -> bool:
+    def __exit__(self, exc_type, exc, _tb: object) -> Literal[False]:
         if exc_type is None:
             try:
                 self.con.execute("COMMIT")

@@ -223,8 +223,8 @@ def reproduction_answer(idx: BenchmarkIndex, paper: dict[str, Any] | None, figdi
         sign = ATTACK_DIRECTION[metric]
         best = {}
         for s in ("paper", here):
-            got = {v: values.get((metric, s, v)) for v in idx.methods}
-            got = {v: x for v, x in got.items() if x is not None}
+            found = {v: values.get((metric, s, v)) for v in idx.methods}
+            got = {v: x for v, x in found.items() if x is not None}
             if got:
                 best[s] = max(got, key=lambda v: sign * got[v])
         if len(best) == 2:

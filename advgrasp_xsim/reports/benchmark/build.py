@@ -31,7 +31,7 @@ from advgrasp_xsim.reports.benchmark.cards import cards_section
 from advgrasp_xsim.reports.benchmark.deformation import deformation_section
 from advgrasp_xsim.reports.benchmark.dnn import dnn_section, dnn_stats
 from advgrasp_xsim.reports.benchmark.document import (DEFAULT_TITLE, Block, Document, ListBlock, Paragraph, Section,
-                                                      Table)
+                                                      Table, cells)
 from advgrasp_xsim.reports.benchmark.html import render_html
 from advgrasp_xsim.reports.benchmark.markdown import render_markdown
 from advgrasp_xsim.reports.benchmark.outcomes import outcomes
@@ -40,7 +40,8 @@ from advgrasp_xsim.reports.benchmark.provenance import provenance_items
 from advgrasp_xsim.reports.benchmark.store_index import BenchmarkIndex
 from advgrasp_xsim.reports.benchmark.tables import find_paper_tables, load_paper_tables, paper_section
 from advgrasp_xsim.reports.benchmark.transfer import transfer_section, transfer_stats
-from advgrasp_xsim.runner.records import BenchmarkData
+from advgrasp_xsim.runner.records import (AttackRecord, BenchmarkData, ClassifierRecord, JobStatus,
+                                          MeasurementRecord)
 
 MeshLoader = Callable[[str], "trimesh.Trimesh | None"]
 def store_mesh_loader(folder: Path) -> MeshLoader:
@@ -75,8 +76,9 @@ def _status_line(idx: BenchmarkIndex) -> Paragraph:
     """One line under the title: how complete the store is; the details are in the appendix."""
     d = idx.data
     unfinished = d.jobs_by_status.get("pending", 0) + d.jobs_by_status.get("running", 0)
-    unusable = sum(1 for r in [*d.attacks, *d.measurements, *d.classifications]
-                   if r.status in ("failed", "invalid", "unreachable"))
+    records: list[AttackRecord | MeasurementRecord | ClassifierRecord] = [*d.attacks, *d.measurements,
+                                                                          *d.classifications]
+    unusable = sum(1 for r in records if r.status in ("failed", "invalid", "unreachable"))
     n = (f"{len(d.attacks)} attacks, {len(d.measurements)} measurements, {len(d.classifications)} classifier "
          f"records")
     if unfinished:
@@ -85,8 +87,8 @@ def _status_line(idx: BenchmarkIndex) -> Paragraph:
         head = f"Every job the store knows of is finished: {n}"
     tail = f"; {unusable} not usable as results (see the appendix)." if unusable else "."
     if idx.pose_spread:
-        n = max(x[4] for x in idx.pose_spread.values())
-        tail += f" Values are per-grasp medians over up to {n} grasp poses (see Pose robustness)."
+        most = max(x[4] for x in idx.pose_spread.values())
+        tail += f" Values are per-grasp medians over up to {most} grasp poses (see Pose robustness)."
     return Paragraph(head + tail)
 
 
@@ -97,7 +99,7 @@ def _appendix(idx: BenchmarkIndex, store_label: str) -> Section:
     m_status = Counter(m.status for m in d.measurements)
     a_status = Counter(a.status for a in d.attacks)
     # "unreachable" (the articulated hand cannot execute the grasp) only has a column where it occurs
-    status_columns = ("done", "invalid", "failed") + (
+    status_columns: tuple[JobStatus, ...] = ("done", "invalid", "failed") + (
         ("unreachable",) if m_status.get("unreachable") or d.jobs_by_status.get("unreachable") else ())
     rows: list[list[object]] = []
     for kind, counts in (("attacks", a_status), ("measurements", m_status),
@@ -118,7 +120,7 @@ def _appendix(idx: BenchmarkIndex, store_label: str) -> Section:
     missing = idx.missing()
     blocks: list[Block] = [Paragraph("Not shown as results: " + "; ".join(missing) + "." if missing else
                                      "Nothing is missing: every job the store knows of gave a result.")]
-    blocks.append(Table("status", "What the store holds", header, rows,
+    blocks.append(Table("status", "What the store holds", header, cells(rows),
                         "Counts of records by status; invalid: the simulation went bad (never counted as a result); "
                         "failed: the job raised, crashed or timed out; unreachable (robotiq hand): the real hand "
                         "cannot execute the grasp."))

@@ -14,7 +14,7 @@ from pathlib import Path
 import trimesh
 
 from advgrasp_xsim.reports.benchmark import figures
-from advgrasp_xsim.reports.benchmark.document import Block, Details, Paragraph, Section, Table
+from advgrasp_xsim.reports.benchmark.document import Block, Details, Paragraph, Section, Table, cells
 from advgrasp_xsim.reports.benchmark.outcomes import Outcome
 from advgrasp_xsim.reports.benchmark.store_index import BenchmarkIndex, GraspKey, grasp_label
 from advgrasp_xsim.reports.benchmark.verdicts import METRIC_LABELS, METRIC_UNITS, display_value
@@ -105,7 +105,7 @@ def cards_section(idx: BenchmarkIndex, outs: list[Outcome], figdir: Path, load: 
         rows = card_rows(group)
         all_rows += [[key[0], key[1], key[2], method] + r for r in rows]
         if rows:
-            blocks.append(Table(f"card_{_slug(key, method)}", f"{title}: per engine", CARD_HEADER, rows, note,
+            blocks.append(Table(f"card_{_slug(key, method)}", f"{title}: per engine", CARD_HEADER, cells(rows), note,
                                 csv=False))
         else:
             blocks.append(Paragraph("No measurement of this adversarial object yet."))
@@ -125,5 +125,5 @@ def cards_section(idx: BenchmarkIndex, outs: list[Outcome], figdir: Path, load: 
         sec.blocks.insert(1, Paragraph(f"{missing_pictures} card(s) have no picture: the original or the "
                                        "adversarial mesh is not in the store's mesh folder."))
     sec.blocks.append(Table("robustness_cards", "All cards' rows", ["object", "family", "rank", "method"]
-                            + CARD_HEADER, all_rows, note, hidden=True))
+                            + CARD_HEADER, cells(all_rows), note, hidden=True))
     return sec

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from advgrasp_xsim.reports.benchmark import figures
-from advgrasp_xsim.reports.benchmark.document import Paragraph, Section, Table
+from advgrasp_xsim.reports.benchmark.document import Paragraph, Section, Table, cells
 from advgrasp_xsim.reports.benchmark.store_index import BenchmarkIndex, grasp_label, grasp_key
 
 
@@ -47,7 +47,7 @@ def deformation_section(idx: BenchmarkIndex, figdir: Path) -> Section:
     note = "Units: Chamfer, Hausdorff, l2 mm (store: m); time s."
     sec.blocks.append(Table("deformation", "Deformation per object and method (mean over attacked grasps)",
                             ["object", "method", "attacks", "Chamfer (mm)", "Hausdorff (mm)", "l2 (mm)",
-                             "evaluations", "seconds"], summary, note,
+                             "evaluations", "seconds"], cells(summary), note,
                             ["object", "method", "attacks", "chamfer_m", "hausdorff_m", "l2_m", "evaluations",
                              "seconds"], csv_summary))
     per, csv_per = [], []
@@ -65,7 +65,7 @@ def deformation_section(idx: BenchmarkIndex, figdir: Path) -> Section:
     sec.blocks.append(Table("attacks", "Each attack: deformation, evaluations and seconds (the attack's own time; "
                                        "the whole job's wall and CPU time in its worker)",
                             ["grasp", "method", "seed", "Chamfer (mm)", "Hausdorff (mm)", "l2 (mm)", "evaluations",
-                             "attack s", "job s", "CPU s"], per, note,
+                             "attack s", "job s", "CPU s"], cells(per), note,
                             ["object", "family", "rank", "method", "seed", "chamfer_m", "hausdorff_m", "l2_m",
                              "diagonal_m", "evaluations", "seconds", "job_seconds", "cpu_seconds"], csv_per))
     return sec

@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from advgrasp_xsim.reports.benchmark.confidence import Rate, wilson
-from advgrasp_xsim.reports.benchmark.document import Paragraph, Section, Table
+from advgrasp_xsim.reports.benchmark.document import Paragraph, Section, Table, cells
 from advgrasp_xsim.reports.benchmark.kappa import cohen_kappa
 from advgrasp_xsim.reports.benchmark.store_index import BenchmarkIndex
 
@@ -99,7 +99,7 @@ def _physics_only(idx: BenchmarkIndex, engines: list[str], note: str) -> Table:
         rows.append(row)
         csv_rows.append(csv)
     return Table("physics_hold", "Proportion of grasps held by physics (no classifier records)",
-                 ["grasps"] + [f"held in {e}" for e in engines], rows, note,
+                 ["grasps"] + [f"held in {e}" for e in engines], cells(rows), note,
                  ["grasps"] + [f"{e}_{x}" for e in engines for x in ("held", "valid")], csv_rows)
 
 
@@ -139,12 +139,12 @@ def dnn_section(idx: BenchmarkIndex, ds: DnnStats) -> Section | None:
     sec.blocks.append(Table("dnn_proportions", "Proportion judged good, classifier and physics, per engine and "
                                                "grasp group",
                             ["classifier", "engine", "grasps", "classifier good (95 % CI)", "physics held (95 % CI)",
-                             "Cohen's kappa"], prop, note,
+                             "Cohen's kappa"], cells(prop), note,
                             ["classifier", "engine", "grasps", "classifier_good", "held", "judged",
                              "classifier_low", "classifier_high", "held_low", "held_high", "cohen_kappa",
                              "good_held", "good_not_held", "bad_held", "bad_not_held"], prop_csv))
     sec.blocks.append(Table("dnn_confusion", "Confusion counts: classifier against physics",
                             ["classifier", "engine", "grasps", "good & held", "good & not held", "bad & held",
                              "bad & not held"],
-                            [[r.classifier, r.engine, r.group, *r.confusion] for r in ds.rows], note))
+                            cells([r.classifier, r.engine, r.group, *r.confusion] for r in ds.rows), note))
     return sec

@@ -8,6 +8,7 @@ tables/.
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -26,6 +27,11 @@ def cell(x: object, bold: bool = False) -> Cell:
     return x if isinstance(x, Cell) else Cell("" if x is None else str(x), bold)
 
 
+def cells(rows: Iterable[Iterable[object]]) -> list[list[Cell]]:
+    """A table's rows of any values as cells (a Cell stays as it is; see `cell`)."""
+    return [[cell(c) for c in r] for r in rows]
+
+
 @dataclass
 class Table:
     """A table: `name` is its CSV file stem; `csv_rows` (default: the shown rows) may hold rawer numbers."""
@@ -36,13 +42,13 @@ class Table:
     rows: list[list[Cell]]
     note: str = ""
     csv_header: list[str] | None = None
-    csv_rows: list[list[object]] | None = None
+    csv_rows: Sequence[Sequence[object]] | None = None
     group_header: list[tuple[str, int]] | None = None  # optional spanning header: (label, columns)
     hidden: bool = False  # written as CSV only (e.g. all cards' rows in one file)
     csv: bool = True  # False: shown only (its rows are in another table's CSV)
 
     def __post_init__(self) -> None:
-        self.rows = [[cell(c) for c in r] for r in self.rows]
+        self.rows = cells(self.rows)
 
 
 @dataclass

@@ -8,6 +8,7 @@ The meshes are drawn rasterised inside the SVG so the vector file stays the size
 
 from __future__ import annotations
 
+import functools
 import io
 from pathlib import Path
 from collections.abc import Callable
@@ -221,7 +222,7 @@ def success_chart(figures: Path, rate: Callable[[str, str, str], Any], methods: 
                              sharey=True)
     series = [(e, e, ENGINE_COLOURS.get(e)) for e in engines + ["analytic"]]
     for ax, metric in zip(axes[0], metrics):
-        _rate_bars(ax, methods, series, lambda m, e, metric=metric: rate(metric, m, e))
+        _rate_bars(ax, methods, series, functools.partial(rate, metric))
         ax.set_title(METRIC_LABELS[metric])
     caption = ("Attack success per method and engine (grey: the analytic prediction), fraction of the attacks "
                "each engine judged, with 95 % Wilson intervals")
@@ -290,7 +291,7 @@ def dnn_chart(figures: Path, rate: Callable[[str, str, str], Any], engines: list
     for ax, e in zip(axes[0], engines):
         _rate_bars(ax, groups, [("classifier", "classifier good", CLASSIFIER_COLOUR),
                                 ("physics", "physics held", ENGINE_COLOURS.get(e))],
-                   lambda g, judge, e=e: rate(e, g, judge))
+                   functools.partial(rate, e))
         ax.set_title(e)
         ax.tick_params(axis="x", rotation=30)
     caption = ("Original and adversarial grasps judged good by the classifier and held by physics (the hold trial at "

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import statistics
 
-from advgrasp_xsim.reports.benchmark.document import Paragraph, Section, Table
+from advgrasp_xsim.reports.benchmark.document import Paragraph, Section, Table, cells
 from advgrasp_xsim.reports.benchmark.store_index import BenchmarkIndex, grasp_label
 from advgrasp_xsim.reports.benchmark.verdicts import METRIC_LABELS, METRIC_UNITS
 from advgrasp_xsim.runner.jobs import POSE_SIGMA_DEG, POSE_SIGMA_M
@@ -40,7 +40,7 @@ def pose_section(idx: BenchmarkIndex) -> Section | None:
         full.append([grasp_label(key), variant, e, metric, METRIC_UNITS[metric], nom, q1, med, q3, n])
     sec.blocks.append(Table("poses", "Spread under perturbed poses, per engine and metric",
                             ["engine", "metric", "measurements", "median IQR", "nominal outside the IQR",
-                             "poses each (max)"], rows,
+                             "poses each (max)"], cells(rows),
                             "Units: the metric's (MinGF N, MaxLM kg, MaxED N); every slot in tables/poses.csv.",
                             ["grasp", "variant", "engine", "metric", "unit", "nominal", "q1", "median", "q3",
                              "poses"], full))

@@ -12,11 +12,14 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 from advgrasp_xsim.runner.records import (ATTACK_METHODS, VARIANTS, AttackRecord, BenchmarkData, ClassifierRecord,
                                           MeasurementRecord)
 
 GraspKey = tuple[str, str, int]  # object, family, rank
+_Key = TypeVar("_Key")
+_Rec = TypeVar("_Rec")
 PROTOCOL_METRICS: tuple[str, ...] = ("mingf", "maxlm", "maxed")
 ENGINE_ORDER: tuple[str, ...] = ("pybullet", "mujoco", "sapien")
 GRIPPERS: tuple[str, ...] = ("two_finger", "three_finger")
@@ -65,7 +68,7 @@ class BenchmarkIndex:
             idx.grippers.setdefault(grasp_key(a), a.grasp.gripper)
         poses: dict[tuple[GraspKey, str, str, str], list[MeasurementRecord]] = {}
         for m in data.measurements:
-            slot = (grasp_key(m), m.variant, m.engine, m.metric)
+            slot: tuple[GraspKey, str, str, str] = (grasp_key(m), m.variant, m.engine, m.metric)
             if m.pose_sample is not None:
                 poses.setdefault(slot, []).append(m)
                 continue
@@ -86,8 +89,8 @@ class BenchmarkIndex:
         if nominal is None:
             return
         recs = [nominal, *samples]
-        vals = [r.value if r.value is not None else r.bound_value for r in recs if r.status == "done"]
-        vals = [v for v in vals if v is not None]
+        given = [r.value if r.value is not None else r.bound_value for r in recs if r.status == "done"]
+        vals = [v for v in given if v is not None]
         if not vals:
             return
         q1, med, q3 = (float(x) for x in np.percentile(vals, [25, 50, 75]))
@@ -96,7 +99,7 @@ class BenchmarkIndex:
         self.measurements[slot] = nominal.model_copy(update={"status": "done", "value": med, "bound": "=",
                                                              "bound_value": med, "reason": None})
 
-    def _file(self, table: dict, key: tuple, rec: object, good: bool) -> None:  # type: ignore[type-arg]
+    def _file(self, table: dict[_Key, _Rec], key: _Key, rec: _Rec, good: bool) -> None:
         old = table.get(key)
         if old is None:
             table[key] = rec

@@ -19,7 +19,7 @@ from itertools import combinations
 
 from advgrasp_xsim.backends.deviations import DEVIATIONS, Deviation, deviations_for
 from advgrasp_xsim.reports.benchmark.confidence import MeanChange, Rate, bootstrap_mean, change_sentence, wilson
-from advgrasp_xsim.reports.benchmark.document import Details, ListBlock, Paragraph, Section, Table
+from advgrasp_xsim.reports.benchmark.document import Block, Details, ListBlock, Paragraph, Section, Table, cells
 from advgrasp_xsim.reports.benchmark.kappa import cohen_kappa, fleiss_kappa
 from advgrasp_xsim.reports.benchmark.outcomes import Outcome
 from advgrasp_xsim.reports.benchmark.store_index import BenchmarkIndex, grasp_label
@@ -252,7 +252,7 @@ def transfer_section(idx: BenchmarkIndex, ts: TransferStats) -> Section:
             sec.blocks.append(Table(
                 f"success_{metric}", f"{METRIC_LABELS[metric]}: attack success and mean change per method and engine",
                 ["method", "engine", "succeeded (95 % CI)", f"mean change, {unit} [95 % CI]", "conclusion",
-                 "analytic = engine"], rows, f"Units: {METRIC_LABELS[metric]} {unit}; counts of attacks.",
+                 "analytic = engine"], cells(rows), f"Units: {METRIC_LABELS[metric]} {unit}; counts of attacks.",
                 ["method", "engine", "succeeded", "judged", "rate_low", "rate_high", "mean_change", "change_low",
                  "change_high", "grasps", "analytic_agree", "analytic_pairs"], csv_rows))
     pairs = list(combinations(engines, 2))
@@ -261,7 +261,7 @@ def transfer_section(idx: BenchmarkIndex, ts: TransferStats) -> Section:
     sec.blocks.append(Table(
         "agreement_summary", "Engine agreement per method and metric", ["method", "metric", "all engines agree",
                                                                         "Fleiss' kappa"]
-        + [f"Cohen {a}–{b}" for a, b in pairs], rows,
+        + [f"Cohen {a}–{b}" for a, b in pairs], cells(rows),
         f"Fleiss' kappa over the attacks every engine judged ({', '.join(engines)}); Cohen's kappa over the "
         "attacks both engines of the pair judged (count in brackets); the four verdicts are the categories "
         "(invalid included); '—': undefined (every verdict the same).", csv=False))
@@ -290,16 +290,16 @@ def transfer_section(idx: BenchmarkIndex, ts: TransferStats) -> Section:
     csv_header += ["all_agree", "all_judged", "fleiss_kappa"]
     csv_header += [f"analytic_eq_{e}_{x}" for e in engines for x in ("agree", "pairs")]
     csv_header += [f"cohen_{a}_{b}" for a, b in pairs]
-    sec.blocks.append(Table("agreement", "Transfer and agreement per method and metric", header, full_rows,
+    sec.blocks.append(Table("agreement", "Transfer and agreement per method and metric", header, cells(full_rows),
                             "Units: fractions of attacks.", csv_header, csv_rows, hidden=True))
     sec.blocks += _disagreement_blocks(ts)
     return sec
 
 
-def _disagreement_blocks(ts: TransferStats) -> list:  # type: ignore[type-arg]
+def _disagreement_blocks(ts: TransferStats) -> list[Block]:
     dis, engines = ts.disagreements, ts.engines
     labelled = [d for d in dis if d.deviations]
-    blocks: list = [Paragraph(  # type: ignore[type-arg]
+    blocks: list[Block] = [Paragraph(
         f"{len(dis)} disagreements: {len(labelled)} explained by a documented engine deviation "
         f"(docs/AGREEMENT.md, docs/ENGINES.md), {len(dis) - len(labelled)} unexplained, for a person to look at "
         "(every row in tables/disagreements_explained.csv and tables/disagreements_unexplained.csv).")]
@@ -311,7 +311,7 @@ def _disagreement_blocks(ts: TransferStats) -> list:  # type: ignore[type-arg]
                                  for d in DEVIATIONS if d.key in used]))
     blocks.append(Table("disagreement_causes", "Disagreements by cause", ["cause", "disagreement", "count",
                                                                           "example"],
-                        [list(r) for r in disagreement_groups(dis)], "Counts of (attack, metric) pairs."))
+                        cells(disagreement_groups(dis)), "Counts of (attack, metric) pairs."))
     h = ["grasp", "method", "metric", "kind"] + [f"{e} origin → adv." for e in engines] + ["analytic origin → adv."]
     h += [f"{e} verdict" for e in engines] + ["analytic verdict", "deviation"]
     for name, items in (("disagreements_explained", labelled),
@@ -331,13 +331,14 @@ def _disagreement_blocks(ts: TransferStats) -> list:  # type: ignore[type-arg]
             r.append(disagreement_cause(d))
             rs.append(r)
         if rs:
-            blocks.append(Table(name, name.replace("_", " "), h, rs, "Values in the metric's unit.", hidden=True))
-    items = []
+            blocks.append(Table(name, name.replace("_", " "), h, cells(rs), "Values in the metric's unit.",
+                                hidden=True))
+    every: list[str] = []
     for d in dis:
         o = d.outcome
         vals = "; ".join(f"{e} {display_value(o.engines[e].origin)} → {display_value(o.engines[e].adversarial)}"
                          for e in engines if e in o.engines)
-        items.append(f"{disagreement_cause(d)}: {grasp_label(o.grasp)} {o.method} {METRIC_LABELS[o.metric]}, "
+        every.append(f"{disagreement_cause(d)}: {grasp_label(o.grasp)} {o.method} {METRIC_LABELS[o.metric]}, "
                      f"{d.kind} ({vals})")
-    blocks.append(Details(f"Every disagreement ({len(dis)})", [ListBlock(items)]))
+    blocks.append(Details(f"Every disagreement ({len(dis)})", [ListBlock(every)]))
     return blocks
