@@ -143,10 +143,11 @@ def build_document(data: BenchmarkData, load: MeshLoader, figdir: Path, title: s
     outs = outcomes(idx)
     ts = transfer_stats(idx, outs)
     ds = dnn_stats(idx)
-    intro: list[Block] = ([] if heading is None else [Paragraph(heading)]) + [_status_line(idx),
-                          success_answer(ts, figdir), survival_answer(idx, figdir), agreement_answer(ts, figdir),
-                          dnn_answer(ds, bool(data.classifications), figdir),
-                          reproduction_answer(idx, paper, figdir)]
+    intro: list[Block] = [] if heading is None else [Paragraph(heading)]
+    intro += [_status_line(idx),
+              success_answer(ts, figdir), survival_answer(idx, figdir), agreement_answer(ts, figdir),
+              dnn_answer(ds, bool(data.classifications), figdir),
+              reproduction_answer(idx, paper, figdir)]
     sections: list[Section] = [paper_section(idx, paper, paper_path), transfer_section(idx, ts)]
     sections += [x for x in (dnn_section(idx, ds), pose_section(idx)) if x is not None]
     sections += [deformation_section(idx, figdir),
