@@ -139,8 +139,9 @@ def test_dnn_weights_and_record_are_written_together_or_not_at_all(failing_move,
 
 
 def test_dnn_train_keeps_the_old_weights_and_record_when_writing_fails(tmp_path, monkeypatch):
-    """`run_training` itself (its data and training replaced by four random clouds and an untrained net): the
-    record's move failing after the weights' leaves the previous pair, then a clean run replaces both."""
+    """`run_training` itself (its data and training replaced by six random two-view clouds, two per split, and an
+    untrained net): the record's move failing after the weights' leaves the previous pair, then a clean run
+    replaces both."""
     pytest.importorskip("torch")
     import numpy as np
 
@@ -149,20 +150,21 @@ def test_dnn_train_keeps_the_old_weights_and_record_when_writing_fails(tmp_path,
     from advgrasp_xsim.dnn.model import PointNetGPD
 
     rng = np.random.default_rng(0)
-    ds = data.Dataset(clouds=rng.normal(size=(4, N_POINTS, 3)).astype(np.float32),
-                      labels=np.array([0, 1, 0, 1]), held_out=np.array([False, False, True, True]))
-    monkeypatch.setattr(data, "load_cache", lambda path, settings: ds)
-    monkeypatch.setattr(train, "train_model", lambda *a, **k: (PointNetGPD(), [0.69]))
+    ds = data.Dataset(clouds=(0.01 * rng.normal(size=(6, 2, N_POINTS, 3))).astype(np.float16),
+                      labels=np.array([0, 1, 0, 1, 0, 1]), mu_min=np.full(6, np.nan),
+                      split=np.array([0, 0, 1, 1, 2, 2]), obj=np.zeros(6, dtype=int))
+    monkeypatch.setattr(data, "build_dataset", lambda *a, **k: ds)
+    monkeypatch.setattr(train, "train_model", lambda *a, **k: (PointNetGPD().eval(), [{"epoch": 1}]))
     weights, record = tmp_path / "w.pt", tmp_path / "w.json"
     weights.write_bytes(b"old weights")
     record.write_text("old record")
     before = _snapshot(tmp_path)
     _fail_on_call(monkeypatch, 4)  # weights set aside, weights in, record set aside, record in: fails
     with pytest.raises(UserError, match="No space left"):
-        train.run_training(weights, epochs=1, data_cache=tmp_path / "cache.npz")
+        train.run_training(weights, epochs=1, data_cache=tmp_path / "cache")
     assert _snapshot(tmp_path) == before
     monkeypatch.setattr(outputs.os, "replace", os.replace)
-    train.run_training(weights, epochs=1, data_cache=tmp_path / "cache.npz")
+    train.run_training(weights, epochs=1, data_cache=tmp_path / "cache")
     assert weights.read_bytes() != b"old weights" and '"weights_sha256"' in record.read_text()
 
 
