@@ -154,15 +154,21 @@ def shipped_record() -> dict:
     return json.loads(path.read_text())
 
 
+def shipped_weights_sha256() -> str | None:
+    """sha256 of the shipped PointNetGPD weights file; None when it is missing."""
+    import hashlib
+
+    return hashlib.sha256(WEIGHTS_PATH.read_bytes()).hexdigest() if WEIGHTS_PATH.is_file() else None
+
+
 def classifier_id(classifier: str = SHIPPED) -> str:
     """A stable name for stored results: 'pointnetgpd@<first 12 hex of the weights' sha256>' or the dotted path."""
     if classifier != SHIPPED:
         return classifier
-    import hashlib
-
-    if not WEIGHTS_PATH.is_file():
+    sha = shipped_weights_sha256()
+    if sha is None:
         raise UserError(f"PointNetGPD weights not found: {WEIGHTS_PATH}")
-    return f"{SHIPPED}@{hashlib.sha256(WEIGHTS_PATH.read_bytes()).hexdigest()[:12]}"
+    return f"{SHIPPED}@{sha[:12]}"
 
 
 def score_grasps(obj: RigidObject, grasps: list[Grasp], classifier: str = "pointnetgpd", seed: int = 0) -> list[float]:

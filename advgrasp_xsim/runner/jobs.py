@@ -268,9 +268,9 @@ def _weights_sha(classifier: str) -> str | None:
     """sha256 of the shipped PointNetGPD weights for the built-in classifier; None for a user's classifier."""
     if classifier not in TWO_FINGER_CLASSIFIERS:
         return None
-    from advgrasp_xsim.dnn.api import WEIGHTS_PATH
+    from advgrasp_xsim.dnn.api import shipped_weights_sha256
 
-    return hashlib.sha256(WEIGHTS_PATH.read_bytes()).hexdigest() if WEIGHTS_PATH.is_file() else None
+    return shipped_weights_sha256()
 
 
 def plan(suite: Suite, sel: Selection, st: Settings) -> list[JobSpec]:
