@@ -39,6 +39,9 @@ class RigidObject:
     inertia: np.ndarray
     source: str = ""
     _hash: str | None = field(default=None, repr=False)
+    #: the object this one is a deformation of (same faces, moved vertices), when known: lets the engines build
+    #: collision geometry that is exact where the fingers touch (backends/collision.py)
+    deformed_from: RigidObject | None = field(default=None, repr=False, compare=False)
 
     @property
     def mesh_hash(self) -> str:
@@ -50,9 +53,13 @@ class RigidObject:
             self._hash = h.hexdigest()[:32]
         return self._hash
 
-    def with_mesh(self, mesh: trimesh.Trimesh, name: str | None = None) -> RigidObject:
-        """The same mass on a new shape (e.g. an adversarial deformation), CoM and inertia recomputed."""
-        return from_mesh(mesh, mass=self.mass, name=name or self.name, source=self.source)
+    def with_mesh(self, mesh: trimesh.Trimesh, name: str | None = None, deformed: bool = False) -> RigidObject:
+        """The same mass on a new shape, CoM and inertia recomputed. `deformed`: the shape is this object's
+        mesh with moved vertices (an attack's output), and the new object remembers where it came from."""
+        new = from_mesh(mesh, mass=self.mass, name=name or self.name, source=self.source)
+        if deformed:
+            new.deformed_from = self.deformed_from or self
+        return new
 
 
 def _repair(mesh: trimesh.Trimesh, label: str) -> trimesh.Trimesh:

@@ -143,14 +143,15 @@ def _number(res: dict[str, Any], metric: str) -> float | None:
 
 def measure_object(obj, grasp: Grasp) -> dict[str, Any]:
     """MinGF and MaxLM (fast, pad fingertips) in every engine: numbers, statuses and CPU seconds."""
-    from advgrasp_xsim.backends.decomposition import convex_pieces
+    from advgrasp_xsim.backends.collision import collision_pieces
     from advgrasp_xsim.protocols.measure import MetricOptions, analytic_prediction
     from advgrasp_xsim.protocols.jobs import run_job
 
     cm, opts = ContactModel(), MetricOptions()
     t = time.process_time()
-    pieces = convex_pieces(obj)
-    out: dict[str, Any] = {"pieces": len(pieces.hulls), "decompose_cpu_s": time.process_time() - t}
+    pieces = collision_pieces(obj, grasp, "pad")
+    out: dict[str, Any] = {"pieces": len(pieces.hulls), "collision": pieces.method,
+                           "decompose_cpu_s": time.process_time() - t}
     for e in ENGINES:
         for m in METRICS:
             t = time.process_time()
@@ -200,7 +201,7 @@ def run_pair(job: dict[str, Any]) -> dict[str, Any]:
         attack_cpu = time.process_time() - t
         sim_s = sum(c.sim_seconds for c in res.cycles)
         np.save(path.with_name(f"{path.stem}_{v}.npy"), np.asarray(adv.vertices))  # for later analysis
-        adv_obj = obj.with_mesh(adv, name=f"{obj.name}-{v}")
+        adv_obj = obj.with_mesh(adv, name=f"{obj.name}-{v}", deformed=job.get("collision") == "contact-exact")
         rec["variants"][v] = {
             "attack_cpu_s": attack_cpu, "sim_wall_s": sim_s, "lc": [res.lc_before, res.lc_after],
             "hausdorff": res.hausdorff, "chamfer": res.chamfer,
@@ -267,6 +268,8 @@ def main() -> None:
     ap.add_argument("--sim-engine", default="pybullet")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--out", default=os.path.join(tempfile.gettempdir(), "advgrasp_transfer"))
+    ap.add_argument("--collision", default="coacd", choices=("coacd", "contact-exact"),
+                    help="adversarial meshes' collision geometry (coacd: the table of 2026-12-15)")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--summary-only", action="store_true", help="summarise the pairs already in --out, run nothing")
     a = ap.parse_args()
@@ -280,7 +283,8 @@ def main() -> None:
     t_wall, t_cpu = time.perf_counter(), time.process_time()
     pairs = select_pairs(root, a.pairs)
     jobs = [{**p, "root": str(root), "variants": variants, "alpha": a.alpha, "cycles": a.cycles, "seed": a.seed,
-             "sim_engine": a.sim_engine, "path": str(out / f"{i:02d}_{p['object']}_{p['grasp_kind']}.json")}
+             "sim_engine": a.sim_engine, "collision": a.collision,
+             "path": str(out / f"{i:02d}_{p['object']}_{p['grasp_kind']}.json")}
             for i, p in enumerate(pairs)]
     records: list[dict[str, Any]] = []
     if a.summary_only:
@@ -306,6 +310,7 @@ def main() -> None:
             "pairs_done": len(records),
             "settings": {"method": "alc", "alpha": a.alpha, "cycles": a.cycles, "seed": a.seed,
                          "sim_engine": a.sim_engine, "fingertip_in_engines": "pad", "mode": "fast",
+                         "collision": a.collision,
                          "contact_model": ContactModel().model_dump()},
             "summary": summary, "wall_s": time.perf_counter() - t_wall,
             "cpu_s_main": time.process_time() - t_cpu, "cpu_s_recorded": cpu_children}

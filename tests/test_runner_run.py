@@ -84,6 +84,8 @@ def test_uninterrupted_run_records_every_job(tiny):
         expected_sha = d.origin_meshes[m.grasp.object] if m.variant == "origin" else next(
             a.mesh_sha256 for a in d.attacks if a.key == m.attack_key)
         assert m.mesh_sha256 == expected_sha
+        # the engine saw the attack's surface where the fingers touch it (the origin: its own pieces)
+        assert m.collision == ("convex" if m.variant == "origin" else "contact-exact") and m.collision_pieces >= 1
         if m.metric == "mingf":
             assert m.value is not None and 5.0 < m.value < 20.0 and m.analytic is not None
         else:
@@ -212,6 +214,20 @@ def test_changing_one_setting_reruns_only_the_affected_jobs(tiny, tmp_path):
     assert set(after) - set(stamps) == {k for k, m in metrics.items() if m == "maxlm"}
     assert len(set(after) - set(stamps)) == 4
     assert all(after[k] == t for k, t in stamps.items())  # no finished job was run again
+
+
+def test_a_fresh_decomposition_reruns_only_the_adversarial_measurements(tiny, tmp_path):
+    suite, base = tiny
+    store = tmp_path / "coacd.sqlite"
+    shutil.copy(base, store)
+    shutil.copytree(base.with_name(base.name + ".meshes"), store.with_name(store.name + ".meshes"))
+    before = {m.key for m in load_benchmark_data(store).measurements}
+    r = _run(suite, store, "--collision", "coacd")
+    assert "finished: 14 jobs, 14 done" in r.stdout  # the selection; of it only 4 measurements were new
+    d = load_benchmark_data(store)
+    new = [m for m in d.measurements if m.key not in before]
+    assert len(new) == 4 and {m.variant for m in new} == {"alc"}
+    assert all(m.collision in ("convex", "coacd") for m in new)
 
 
 def test_export_round_trips(tiny, tmp_path):

@@ -65,7 +65,7 @@ def engine_scorer(obj: RigidObject, grasp: Grasp, cm: ContactModel, engine: str,
 
     def score(xt: np.ndarray) -> float | None:
         cand = obj.with_mesh(trimesh.Trimesh(np.ascontiguousarray(xt.T), faces, process=False),
-                             name=f"{obj.name}-candidate")
+                             name=f"{obj.name}-candidate", deformed=True)
         try:
             analytic = analytic_prediction(cand, grasp, cm, "mingf", opts)
         except Exception:  # noqa: BLE001 - the guess only steers the search

@@ -22,7 +22,8 @@ from collections.abc import Callable
 import numpy as np
 
 from advgrasp_xsim.backends import health
-from advgrasp_xsim.backends.decomposition import ConvexPieces, convex_pieces
+from advgrasp_xsim.backends.collision import collision_pieces
+from advgrasp_xsim.backends.decomposition import ConvexPieces
 from advgrasp_xsim.backends.grippers import Fingertip, GripperGeometry, build_gripper
 from advgrasp_xsim.backends.poses import Pose, pose_change, quat_mul, quat_rotate
 from advgrasp_xsim.backends.records import Disturbance, EngineSettings, FingerContact, TrialConfig, TrialResult
@@ -187,7 +188,7 @@ class Backend(ABC):
         self.obj = obj
         self.contact_model = contact_model
         self.grasp = grasp
-        self.pieces = convex_pieces(obj)
+        self.pieces = collision_pieces(obj, grasp, fingertip)
         self.gripper = build_gripper(obj, grasp, fingertip, self.pieces.all_vertices(), self.pieces.all_triangles(),
                                      self.gravity_vector)
         self._place_hand(obj, grasp)

@@ -96,6 +96,13 @@ def _perpendicular(axis: np.ndarray, preferred: np.ndarray) -> np.ndarray:
     return v / np.linalg.norm(v)
 
 
+def finger_axes(closing: np.ndarray, approach: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A fingertip's (width axis, length axis), unit: the finger extends back toward the hand (against the
+    approach), normal to its closing direction."""
+    length_axis = _perpendicular(closing, -approach)
+    return np.cross(length_axis, closing), length_axis
+
+
 def _first_touch(points: np.ndarray, contact: np.ndarray, closing: np.ndarray, width_axis: np.ndarray,
                  length_axis: np.ndarray, half_w: float, half_l: float, round_tip: bool) -> float:
     """Signed travel (m, along `closing`, relative to the contact) at which the fingertip first meets `points`.
@@ -175,8 +182,7 @@ def build_gripper(
     axes = []
     touches = []
     for i in range(len(closing)):
-        length_axis = _perpendicular(closing[i], -approach)  # the finger extends back toward the hand
-        width_axis = np.cross(length_axis, closing[i])
+        width_axis, length_axis = finger_axes(closing[i], approach)
         axes.append((width_axis, length_axis))
         touches.append(min(_first_touch(pts, contacts.points[i], closing[i], width_axis, length_axis,
                                         half_w, half_l, round_tip),

@@ -117,6 +117,7 @@ def run(
     hold_force: str = typer.Option(HOLD_FORCE_DEFAULT, "--hold-force", parser=_hold_force,
                                    help="hold grip: origin:F (F x the original's MinGF in the same engine) or a "
                                         "force in N"),
+    collision: str = common.CollisionOpt,
     pose_samples: int = options.int_option(0, "--pose-samples", ge=0, le=MAX_POSE_SAMPLES,
                                            help="also measure MinGF / MaxLM / MaxED under K perturbed grasp poses "
                                                 "(3 mm, 3 degrees sigma); the report uses the per-grasp median"),
@@ -182,7 +183,8 @@ def run(
     st = Settings(mu=cm.mu, gamma=cm.gamma, seed=seed, mode=mode, fingertip=prof.fingertip,
                   gripper_model=prof.gripper_model, attack=attack,
                   profile=None if prof.name == "exact" else prof.key(),  # exact: the keys of before profiles
-                  n_directions=directions, classifier=classifier, hold_force=hold_force, pose_samples=pose_samples)
+                  n_directions=directions, classifier=classifier, hold_force=hold_force, pose_samples=pose_samples,
+                  collision=collision)
     cfg = RunConfig(suite_file=suite, store=store, objects_dir=_objects_root(objects_dir), executor=executor,
                     workers=workers, timeout_s=timeout or None, ray_address=ray_address, progress=progress)
     from advgrasp_xsim.backends.versions import say_once_now

@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 
 from advgrasp_xsim import jsonout
+from advgrasp_xsim.backends.collision import COLLISION_METHODS, DEFAULT_COLLISION
 from advgrasp_xsim.commands import options
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.grasps import check_grasp_geometry, default_grasp
@@ -40,6 +41,11 @@ GripperModelOpt = options.choice_option(None, "--gripper-model", choices=("param
                                        help="parametric (fingertips on prismatic joints, no palm) or robotiq "
                                             "(the articulated Robotiq 2F-85 / 3-Finger from shared/grippers, pads "
                                             "at calibrated pad force); default: the profile's")
+CollisionOpt = options.choice_option(DEFAULT_COLLISION, "--collision", choices=COLLISION_METHODS,
+                                    noun="collision geometry",
+                                    help="adversarial meshes' collision geometry: contact-exact (the exact surface "
+                                         "where the fingers touch, the original's pieces carried through the "
+                                         "deformation elsewhere) or coacd (a fresh decomposition)")
 ObjectsDirOpt = typer.Option(None, "--objects-dir", parser=_objects_dir,
                              help="scanned-objects directory with a MANIFEST.json (default $ADVGRASP_OBJECTS)")
 #: Object masses the tools accept (kg), as ObjectSpec.

@@ -34,6 +34,7 @@ def command(
                                   "analytic model assumes, so simulation and analysis are comparable) or pad (the "
                                   "flat Robotiq-size pad that trial and xsim use by default); default: the profile's"),
     profile: str | None = options.profile_option("analytic"),
+    collision: str = common.CollisionOpt,
     workers: int | None = options.int_option(None, "--workers", help="parallel processes (default: cores)",
                                              ge=1, le=256),
     json: bool = common.JsonOpt,
@@ -48,7 +49,8 @@ def command(
         if not engine_list:
             raise UserError("--engines needs at least one name")
     opts = DemoOptions(object=object, full=full, out=out, engines=engine_list, seed=seed, fingertip=prof.fingertip,
-                       mu=prof.contact_mu, gamma_m=prof.gamma_m, profile=prof.key(), workers=workers)
+                       mu=prof.contact_mu, gamma_m=prof.gamma_m, profile=prof.key(), workers=workers,
+                       collision=collision)
     console = common.console
     with make_progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
                        TextColumn("{task.fields[info]}"), TimeElapsedColumn(), console=console, transient=False,

@@ -64,9 +64,10 @@ def run_job(engine: str, metric: str, mode: str, obj: RigidObject, grasp: Grasp,
 
 
 def prepare(objects: list[RigidObject]) -> None:
-    """Decompose each object once here, so parallel jobs read the cache instead of racing to build it."""
+    """Decompose each object once here (a deformed one's origin), so parallel jobs read the cache instead of
+    racing to build it."""
     for obj in objects:
-        convex_pieces(obj)
+        convex_pieces(obj.deformed_from or obj)
 
 
 def _run(job: Job, index: int, updates: Any) -> dict[str, Any]:

@@ -23,12 +23,13 @@ from collections.abc import Callable
 from advgrasp_xsim import jsonout
 from advgrasp_xsim.attack.run import OUTPUT_FILES, AttackParams, run_attack, write_outputs
 from advgrasp_xsim.backends.base import TrialConfig
+from advgrasp_xsim.backends.collision import DEFAULT_COLLISION, collision_pieces
 from advgrasp_xsim.backends.registry import ENGINES, available_engines, is_installed, not_installed_message
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.grasps import default_grasp
 from advgrasp_xsim.metrics.evaluate import evaluate_grasp
-from advgrasp_xsim.models import ContactModel, ObjectSpec, parse_model
-from advgrasp_xsim.objects import load_object
+from advgrasp_xsim.models import ContactModel, Grasp, ObjectSpec, parse_model
+from advgrasp_xsim.objects import RigidObject, load_object
 from advgrasp_xsim.outputs import atomic_dir, check_out_dir
 from advgrasp_xsim.protocols.measure import MetricOptions, analytic_prediction
 from advgrasp_xsim.protocols.result import METRICS, NAMES
@@ -60,6 +61,7 @@ class DemoOptions:
     gamma_m: float = 0.3
     workers: int | None = None
     profile: dict[str, str] | None = None  # the physics profile's name and hash, recorded in the report
+    collision: str = DEFAULT_COLLISION  # the adversarial box's collision geometry (backends/collision.py)
 
 
 @dataclass
@@ -128,7 +130,7 @@ def run_demo(opts: DemoOptions, cb: DemoCallbacks | None = None) -> dict[str, An
     params = AttackParams(method="advgrasp", seed=opts.seed, **({} if opts.full else SHORT_SCHEDULE))
     attack, mesh = timed(f"AdvGrasp attack ({params.cycles} cycles x {params.steps_per_cycle()} proposals)",
                          lambda: run_attack(obj, grasp, params, cm))
-    adv = obj.with_mesh(mesh, name=f"{obj.name} (adversarial)")
+    adv = obj.with_mesh(mesh, name=f"{obj.name} (adversarial)", deformed=opts.collision == "contact-exact")
     after = evaluate_grasp(adv, grasp, cm)
     files = {k: str(opts.out / name) for k, name in OUTPUT_FILES.items()}
     for suffix in ("obj", "stl"):
@@ -170,6 +172,7 @@ def run_demo(opts: DemoOptions, cb: DemoCallbacks | None = None) -> dict[str, An
         "analytic_predictions": predictions,
         "attack": attack.model_dump(mode="json"),
         "engines": {e: {"version": versions[e], "error": errors.get(e)} for e in engines},
+        "collision": {k: _geometry(o, grasp, opts.fingertip) for k, o in bodies.items()},
         "simulated": simulated,
         "files": files,
     }
@@ -186,6 +189,12 @@ def run_demo(opts: DemoOptions, cb: DemoCallbacks | None = None) -> dict[str, An
         (stage / "results.json").write_text(jsonout.dumps(report) + "\n")
         (stage / "SUMMARY.md").write_text(summary_markdown(report))
     return jsonout.strict(report)
+
+
+def _geometry(obj: RigidObject, grasp: Grasp, fingertip: str) -> dict[str, Any]:
+    """What the engines collided with (the pieces are cached or cheap: contact-exact is made in about 0.2 s)."""
+    pieces = collision_pieces(obj, grasp, fingertip)
+    return {"method": pieces.method, "pieces": len(pieces.hulls)}
 
 
 def maxed_directions(full: bool) -> int:

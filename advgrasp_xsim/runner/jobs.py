@@ -32,6 +32,7 @@ from typing import Any
 
 from advgrasp_xsim.attack.run import AttackParams
 from advgrasp_xsim.backends.base import TrialConfig
+from advgrasp_xsim.backends.collision import DEFAULT_COLLISION
 from advgrasp_xsim.backends.registry import ENGINES
 from advgrasp_xsim.models import ContactModel
 from advgrasp_xsim.protocols.measure import MetricOptions
@@ -146,6 +147,7 @@ class Settings:
     hold_force: str = HOLD_FORCE_DEFAULT
     pose_samples: int = 0
     profile: dict[str, str] | None = None  # name and hash; in a measurement's key only when not `exact`-based
+    collision: str = DEFAULT_COLLISION  # adversarial variants' collision geometry (backends/collision.py)
 
     def contact_model(self) -> ContactModel:
         return ContactModel(mu=self.mu, gamma=self.gamma)
@@ -193,7 +195,7 @@ class JobSpec:
         s = self.spec
         return canonical_json([s["object"]["name"], s["grasp"], s["variant"], s["attack_key"], s["engine"],
                                s["fingertip"], s["contact_model"], s["trial_config"],
-                               s.get("gripper_model", "parametric")])
+                               s.get("gripper_model", "parametric"), s.get("collision")])
 
 
 def settings_hash(spec: dict[str, Any]) -> str:
@@ -298,6 +300,8 @@ def plan(suite: Suite, sel: Selection, st: Settings) -> list[JobSpec]:
                 "mode": st.mode if metric != "hold" else "single", "fingertip": st.fingertip,
                 "contact_model": cm, "trial_config": trial_cfg, "seed": st.seed if variant != "origin" else 0,
                 "options": options}
+        if variant != "origin":  # the origin's pieces are its decomposition under either method
+            spec["collision"] = st.collision
         if pose is not None:  # a perturbed pose (--pose-samples); the nominal grasp's keys are unchanged
             spec["pose_sample"] = pose
         if st.profile is not None:

@@ -101,6 +101,10 @@ class MeasurementRecord(BaseModel):
     grip_force_n: float | None = Field(None, description="hold kind only: the grip force the trial used, N")
     pose_sample: int | None = Field(None, description="None: the suite's grasp; k >= 1: the k-th perturbed pose "
                                                       "of `bench run --pose-samples` (runner.jobs.perturbed_grasp)")
+    collision: str | None = Field(None, description="the collision geometry the engine built: convex (the mesh "
+                                                    "itself), coacd (a decomposition of the measured mesh) or "
+                                                    "contact-exact (backends/collision.py); None in older stores")
+    collision_pieces: int | None = Field(None, description="how many convex pieces it had")
     trials: int | None = None
     wall_seconds: float | None = None
     job_seconds: float | None = Field(None, description="the whole job's wall time in its worker (loading, "

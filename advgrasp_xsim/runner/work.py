@@ -19,6 +19,7 @@ timeout handling.
 from __future__ import annotations
 
 import ctypes
+import dataclasses
 import importlib
 import math
 import os
@@ -163,6 +164,10 @@ def _measure(spec: dict[str, Any], shas: dict[str, str], meshes: MeshPath, scene
     from advgrasp_xsim.protocols.measure import UNITS, MetricOptions, analytic_prediction, measure
 
     obj = load_variant(spec, shas["variant"], meshes)
+    # contact-exact geometry needs the mesh the attack deformed; a copy, as the loaded objects are shared
+    origin = (load_variant({**spec, "variant": "origin"}, shas["origin"], meshes)
+              if spec.get("collision") == "contact-exact" else None)
+    obj = dataclasses.replace(obj, deformed_from=origin)
     grasp = Grasp.model_validate(spec["grasp"]["grasp"])
     cm = ContactModel.model_validate(spec["contact_model"])
     engine, metric = spec["engine"], spec["metric"]
@@ -173,8 +178,11 @@ def _measure(spec: dict[str, Any], shas: dict[str, str], meshes: MeshPath, scene
         return b
 
     backend = _SCENES.get(engine, scene or "", build)
+    geometry = {"collision": backend.pieces.method, "collision_pieces": len(backend.pieces.hulls)}
     if metric == "hold":
-        return _hold(backend, spec)
+        out = _hold(backend, spec)
+        out["record"].update(geometry)
+        return out
     opts = MetricOptions(**spec["options"])
     analytic = analytic_prediction(obj, grasp, cm, metric, opts)
     res = measure(backend, metric, spec["mode"], opts, analytic)
@@ -182,7 +190,7 @@ def _measure(spec: dict[str, Any], shas: dict[str, str], meshes: MeshPath, scene
     record = {"engine_version": res.engine_version, "value": res.value, "bound": res.bound,
               "bound_value": res.bound_value, "protocol_status": res.status, "unit": UNITS[metric],
               "resolution": res.resolution, "analytic": analytic, "trials": res.trials,
-              "wall_seconds": res.wall_seconds, "result": res.model_dump(mode="json")}
+              "wall_seconds": res.wall_seconds, "result": res.model_dump(mode="json"), **geometry}
     reason = "; ".join(res.invalid_reasons) or None if status == "invalid" else None
     return {"status": status, "reason": reason, "record": record}
 

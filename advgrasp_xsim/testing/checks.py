@@ -443,7 +443,7 @@ def attacked(case: AnyCase, seed: int = 0):
     obj = case.object()
     params = AttackParams(seed=seed, **SHORT_ATTACK)
     result, mesh = run_attack(obj, case.grasp, params, case.contact_model)
-    return result, obj.with_mesh(mesh, name=f"{obj.name} (adversarial)")
+    return result, obj.with_mesh(mesh, name=f"{obj.name} (adversarial)", deformed=True)
 
 
 def attack_agreement(engine: str, case: AnyCase, seed: int = 0) -> Record:
