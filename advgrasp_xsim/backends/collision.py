@@ -52,7 +52,7 @@ FLOOR_M = 0.002  # the exact pieces reach this far behind the footprint's deepes
 RAYS_PER_SIDE = 11  # closing rays across the column that find its deepest first-touch point
 MIN_PIECE_VOLUME_M3 = 1e-12
 POINT_CORE_MARGIN_M = 0.002  # a point tip's exact core: its radius and this margin around the closing line
-SURFACE_TOL_M = 1e-4  # how far inside a group's hull its own surface may lie (the hull bridges a concavity)
+SURFACE_TOL_M = 5e-5  # how far inside a group's hull its own surface may lie (the hull bridges a concavity)
 
 
 def collision_pieces(obj: RigidObject, grasp: Grasp | None = None, fingertip: str = "pad") -> ConvexPieces:
