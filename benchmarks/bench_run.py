@@ -6,10 +6,13 @@ the store it takes each job's cost (the worker's CPU seconds and wall seconds, s
 (kind, engine, metric), multiplies by the job counts of the full run (20 objects x 15 grasps x 4 variants x
 3 engines x 3 metrics = 10,800 measurements, 3,600 one-trial hold verdicts and 900 attacks), and divides by
 the workers (2 here). CPU seconds are what the jobs cost on an idle core; wall seconds on this shared
-machine are pessimistic. `--json` prints one JSON object. Run from the repository root:
+machine are pessimistic. `--json` prints one JSON object. `--write-costs FILE` also writes the per-job costs
+`bench run --estimate` reads (`advgrasp_xsim/runner/job_costs.json` is the shipped one; --note says where
+they come from). Run from the repository root:
 
     python benchmarks/bench_run.py --suite SUITE.json --store bench_run.sqlite --json
     python benchmarks/bench_run.py --from-store RUN.sqlite --json   # the --quick run's store
+    python benchmarks/bench_run.py --from-store RUN.sqlite --write-costs advgrasp_xsim/runner/job_costs.json
 """
 
 from __future__ import annotations
@@ -80,6 +83,31 @@ def extrapolate(groups: dict, workers: int) -> dict:
             "target_hours": 6.0}
 
 
+def write_costs(store: Path, target: Path, note: str, workers: int) -> None:
+    """The store's per-job costs (advgrasp_xsim.runner.estimate) as the data file `bench run --estimate` reads."""
+    from advgrasp_xsim import __version__
+    from advgrasp_xsim.jsonout import dumps
+    from advgrasp_xsim.runner.estimate import CostTable, costs_from_store
+    from advgrasp_xsim.runner.store import open_readonly
+
+    con = open_readonly(store)
+    try:
+        first, last = con.execute("SELECT min(finished_at), max(finished_at) FROM results").fetchone()
+    finally:
+        con.close()
+    day = time.strftime("%Y-%m-%d", time.gmtime(last)) if last else None
+    measured = {"date": day, "source": f"the records of the store {store.name}" + (f": {note}" if note else ""),
+                "how": "per group, the mean of each finished job's cpu_seconds (the worker process's CPU time: "
+                       "set-up, mesh loading and the CoACD decomposition of a new mesh, charged to the first "
+                       "job on it, included) and job_seconds (wall, at the machine's load then)",
+                "jobs_finished_between_utc": [time.strftime("%Y-%m-%dT%H:%M", time.gmtime(t)) if t else None
+                                              for t in (first, last)],
+                "package_version": __version__, "python": platform.python_version(), "machine": platform.machine(),
+                "cores": os.cpu_count(), "workers": workers, "written_by": "benchmarks/bench_run.py --write-costs"}
+    table = CostTable(measured=measured, costs=costs_from_store(store))
+    target.write_text(dumps(table.model_dump(mode="json")) + "\n")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--suite", help="suite file (to run a subset)")
@@ -91,6 +119,8 @@ def main() -> None:
     ap.add_argument("--objects-dir", default=os.environ.get("ADVGRASP_OBJECTS", str(shared)))
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--write-costs", default=None, help="write the per-job costs file of bench run --estimate")
+    ap.add_argument("--note", default="", help="--write-costs: how the store was made (command, load)")
     a = ap.parse_args()
     run_wall = None
     store = Path(a.from_store or a.store)
@@ -109,6 +139,8 @@ def main() -> None:
                             workers=a.workers, progress="plain"), sel, Settings())
         run_wall = time.perf_counter() - t0
     c = costs(store)
+    if a.write_costs:
+        write_costs(store, Path(a.write_costs), a.note, a.workers)
     out = {"python": platform.python_version(), "load_average": os.getloadavg(), "store": str(store),
            "subset_wall_seconds": run_wall, **c, "full_run": extrapolate(c["groups"], a.workers)}
     if a.json:

@@ -153,10 +153,20 @@ def run(
     progress: str = options.choice_option("auto", "--progress", choices=PROGRESS_MODES, noun="progress mode",
                                           help="auto, rich, plain or off"),
     json_out: bool = typer.Option(False, "--json", help="print the summary as JSON"),
+    estimate: bool = typer.Option(False, "--estimate", help="print the selection's expected CPU and wall time "
+                                                            "(jobs the store finished count 0); run nothing"),
+    costs: Path | None = options.input_file_option(None, "--costs", help="--estimate: per-job costs file "
+                                                                         "(default: the shipped one)"),
 ) -> None:
     """Run (or resume) the benchmark: attack jobs, then every measurement, committed job by job."""
     if quick and (objects is not None or ranks is not None):
         raise UserError("--quick fixes the objects and ranks; drop --objects / --ranks or --quick")
+    if costs is not None and not estimate:
+        raise UserError("--costs is read by --estimate only; add --estimate or drop --costs")
+    if estimate and executor == "ray" and workers is None:
+        raise UserError("--estimate with --executor ray needs --workers (the cluster's CPUs are not asked)")
+    if estimate and progress != "auto":
+        raise UserError("--estimate runs nothing, so it shows no progress; drop --progress")
     engine_list = options.check_names(engines or ",".join(DEFAULT_ENGINES), "--engines", available_engines(),
                                       "engine")
     for e in engine_list:
@@ -183,6 +193,9 @@ def run(
                   gripper_model=prof.gripper_model, attack=attack,
                   profile=None if prof.name == "exact" else prof.key(),  # exact: the keys of before profiles
                   n_directions=directions, classifier=classifier, hold_force=hold_force, pose_samples=pose_samples)
+    if estimate:
+        _print_estimate(the_suite, sel, st, store, costs, executor, workers, json_out)
+        return
     cfg = RunConfig(suite_file=suite, store=store, objects_dir=_objects_root(objects_dir), executor=executor,
                     workers=workers, timeout_s=timeout or None, ray_address=ray_address, progress=progress)
     from advgrasp_xsim.backends.versions import say_once_now
@@ -199,6 +212,45 @@ def run(
     if summary["outcome"] == "interrupted":
         common.console.print("interrupted: run the same command again to resume")
         raise typer.Exit(130)
+
+
+def _hours(h: float) -> str:
+    """1.7, 16.0; small ones with two significant digits (0.013)."""
+    return f"{h:.1f}" if h >= 1.0 else f"{h:.2g}"
+
+
+def _print_estimate(the_suite: Any, sel: Selection, st: Settings, store: Path, costs: Path | None, executor: str,
+                    workers: int | None, json_out: bool) -> None:
+    """`bench run --estimate`: plan the jobs, count the store's finished ones as 0, print hours; write nothing."""
+    from advgrasp_xsim.runner.estimate import estimate, finished_keys, load_costs, local_cores
+    from advgrasp_xsim.runner.jobs import plan
+
+    table = load_costs(costs)
+    jobs = plan(the_suite, sel, st)
+    if not jobs:
+        raise UserError("the selection holds no grasp: check --objects, --families and --ranks against the suite")
+    cores = local_cores() if executor == "local" else None
+    n_workers = workers if workers is not None else (cores or 1)
+    done = finished_keys(store) if store.exists() else set()
+    est = estimate(jobs, done, table, n_workers, cores)
+    if json_out:
+        common.print_json(est)
+        return
+    out = Console()
+    out.print(f"estimate: {_hours(est['wall_hours'])} h wall on {n_workers} workers, {_hours(est['cpu_hours'])} CPU h "
+              f"({est['to_run']} of {est['jobs']} jobs to run; nothing was run)", soft_wrap=True)
+    t = Table(title="per job kind")
+    for c in ("kind", "jobs", "to run", "CPU h"):
+        t.add_column(c, justify="left" if c == "kind" else "right")
+    for kind, k in est["by_kind"].items():
+        t.add_row(kind, str(k["jobs"]), str(k["to_run"]), _hours(k["cpu_hours"]))
+    out.print(t)
+    for what in ("approximate", "unmeasured"):
+        if est[what]:
+            note = ("priced from similar groups" if what == "approximate" else "no measured cost: counted as 0")
+            out.print(f"{what} ({note}): {', '.join(est[what])}", soft_wrap=True)
+    m = est["costs_measured"]
+    out.print(f"per-job costs: measured {m.get('date', '?')} ({m.get('source', '?')})", soft_wrap=True)
 
 
 def status_data(store: Path, reasons: int = 20) -> dict[str, Any]:

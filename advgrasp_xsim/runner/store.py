@@ -312,14 +312,20 @@ def _command_line() -> str:
     return " ".join(["advgrasp-xsim" if a.endswith(("cli.py", "advgrasp-xsim")) else a for a in sys.argv])[:300]
 
 
-def open_readonly(store_path: str | Path) -> sqlite3.Connection:
-    """A read-only connection (works while a run writes: WAL readers never block the writer)."""
+def open_readonly(store_path: str | Path, untouched: bool = False) -> sqlite3.Connection:
+    """A read-only connection (works while a run writes: WAL readers never block the writer).
+
+    `untouched`: when no run holds the store and it has no write-ahead log to replay (a killed run's), open it
+    immutable, so that not even SQLite's -wal / -shm files appear beside it (a WAL reader creates them)."""
     path = Path(store_path)
     if not path.is_file():
         raise UserError(f"store {path} not found")
     _check_sqlite(path)
+    wal = path.with_name(path.name + "-wal")
+    quiet = untouched and store_writer(path) is None and not (wal.exists() and wal.stat().st_size > 0)
+    flags = "mode=ro&immutable=1" if quiet else "mode=ro"
     try:
-        con = sqlite3.connect(f"file:{path.resolve()}?mode=ro", uri=True, timeout=60.0)
+        con = sqlite3.connect(f"file:{path.resolve()}?{flags}", uri=True, timeout=60.0)
         _check_schema(con, path, writable=False)
     except sqlite3.DatabaseError as err:
         raise UserError(f"{path} is not a benchmark store ({err})") from None
