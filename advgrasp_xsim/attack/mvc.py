@@ -42,6 +42,10 @@ VERTEX_EPS = 1e-12
 PLANE_EPS = 1e-9
 #: Barycentric slack for "projects inside the triangle".
 BARY_TOL = 1e-9
+#: The temporaries of one chunk stay below this (MB) whatever the budget: larger chunks leave the cache and
+#: run up to twice slower (measured 1.6 s at 64 MB, 0.78 s at 16-24 MB for 1,500 active points of a 2,000-vertex
+#: scan; docs/PERFORMANCE.md). Every weight is computed element by element, so the chunking never changes it.
+CACHE_CHUNK_MB = 16.0
 
 
 class _Topology:
@@ -219,8 +223,8 @@ def mean_value_coordinates(
     Without `columns` all cage vertices are returned and each row is normalised by its own sum. With
     `columns` only those cage vertices are returned, computed from the triangles touching them, and
     `totals` (n_points,) must give each point's sum of unnormalised weights over the whole cage. The work
-    is chunked over points so that temporaries stay near `memory_mb`; the result is stored as `dtype`
-    (computation is always float64), as (n_columns, n_points) if `transposed`.
+    is chunked over points so that temporaries stay near `memory_mb` (at most `CACHE_CHUNK_MB`); the result
+    is stored as `dtype` (computation is always float64), as (n_columns, n_points) if `transposed`.
     """
     x = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     cv = np.asarray(cage_vertices, dtype=np.float64)
@@ -238,7 +242,7 @@ def mean_value_coordinates(
     n_t = max(len(top.faces), 1)
     # About 40 float64 temporaries of (chunk, T) and 12 of (chunk, E) per chunk.
     per_point = 8.0 * (40 * n_t + 12 * len(top.edges) + 8 * len(verts))
-    chunk = int(max(1, min(len(x), memory_mb * 2**20 // per_point)))
+    chunk = int(max(1, min(len(x), min(memory_mb, CACHE_CHUNK_MB) * 2**20 // per_point)))
     out: np.ndarray = np.empty((top.n_cols, len(x)) if transposed else (len(x), top.n_cols), dtype=dtype)
     for start in range(0, len(x), chunk):
         sl = slice(start, min(start + chunk, len(x)))
