@@ -3,9 +3,13 @@
 Cases: a 4,000-face mesh (the scanned mustard bottle when the objects directory is there, else a
 procedural superquadric of 5,120 faces) and a primitive (builtin:box, 2,048 faces), AdvGrasp (LC + GS + Lap,
 the costliest objective), default settings; and the 4,000-face mesh again without the displacement
-budget (the paper's method exactly). Prints one JSON object with `--json`.
+budget (the paper's method exactly). Prints one JSON object with `--json`. `--suite-objects` runs instead the
+suite's own objects (their suite mass and rank-1 Dex-Net grasp, as `bench run` attacks them) and prints each
+attack's CPU seconds, where they went (MVC, self-intersection checks) and the sha256 of the adversarial
+vertices (the same code path before and after a speed-up must give the same hash).
 
     python benchmarks/bench_attack.py --json
+    python benchmarks/bench_attack.py --suite-objects mustard_bottle,banana,tomato_soup_can,potted_meat_can --json
 """
 
 from __future__ import annotations
@@ -67,10 +71,56 @@ def _case(source: str, root: Path | None, params: AttackParams) -> dict:
     }
 
 
+def _suite_case(name: str, root: Path, suite_file: Path, params: AttackParams) -> dict:
+    """One attack as `bench run` makes it: the suite object's mesh and mass, its rank-1 Dex-Net grasp."""
+    import hashlib
+
+    import numpy as np
+
+    from advgrasp_xsim.attack import run as attack_run
+    from advgrasp_xsim.objects import from_mesh, read_mesh_file
+    from advgrasp_xsim.suite.model import load_suite
+
+    o = load_suite(suite_file).object(name)
+    obj = from_mesh(read_mesh_file(root / o.mesh_file), mass=o.mass_kg, name=name, source=o.source)
+    grasp = o.family_grasps("dexnet")[0].grasp
+    checks = {"calls": 0, "cpu_s": 0.0}
+    plain = {f: getattr(attack_run, f) for f in ("self_intersects", "self_intersection_pairs")}
+
+    def timed(fn):  # the self-intersection checks' share (the same functions, counted)
+        def call(*args):
+            c = time.process_time()
+            try:
+                return fn(*args)
+            finally:
+                checks["calls"] += 1
+                checks["cpu_s"] += time.process_time() - c
+        return call
+
+    for f, fn in plain.items():
+        setattr(attack_run, f, timed(fn))
+    try:
+        cpu = time.process_time()
+        result, adv = attack_run.run_attack(obj, grasp, params)
+        cpu = time.process_time() - cpu
+    finally:
+        for f, fn in plain.items():
+            setattr(attack_run, f, fn)
+    sha = hashlib.sha256(np.ascontiguousarray(adv.vertices, dtype=np.float64).tobytes()).hexdigest()
+    return {"object": name, "faces": len(obj.mesh.faces), "vertices": len(obj.mesh.vertices),
+            "method": params.method, "evaluations": result.evaluations, "cpu_seconds": round(cpu, 2),
+            "wall_seconds": round(result.seconds, 2), "mvc_wall_seconds": round(result.mvc_seconds, 2),
+            "self_intersection_checks": checks["calls"], "self_intersection_cpu_s": round(checks["cpu_s"], 2),
+            "lc": [result.lc_before, result.lc_after], "gs": [result.gs_before, result.gs_after],
+            "adversarial_vertices_sha256": sha}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--suite-objects", default=None, help="comma-separated suite objects to attack instead")
+    ap.add_argument("--suite", default=str(REPO / "suites" / "advgrasp20.json"), help="suite file")
     args = ap.parse_args()
     try:
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
@@ -78,6 +128,20 @@ def main() -> None:
     except (AttributeError, OSError):
         pinned = False
     root = _objects_dir()
+    if args.suite_objects:
+        if root is None:
+            ap.error("--suite-objects needs the scanned objects ($ADVGRASP_OBJECTS or ../shared/objects)")
+        params = AttackParams(method="advgrasp", seed=args.seed)
+        rows = [_suite_case(n, root, Path(args.suite), params) for n in args.suite_objects.split(",")]
+        out_s = {"benchmark": "attack on suite objects", "one_core": pinned, "python": platform.python_version(),
+                 "load_average": os.getloadavg(), "cases": rows}
+        if args.json:
+            print(json.dumps(out_s, indent=2))
+        else:
+            for r in rows:
+                print(f"{r['object']:18s} {r['cpu_seconds']:6.2f} CPU s  (self-intersection {r['self_intersection_cpu_s']}"
+                      f" s in {r['self_intersection_checks']} checks)  sha256 {r['adversarial_vertices_sha256'][:16]}")
+        return
     mesh4k = "objects:mustard_bottle" if root is not None else "builtin:superquadric"
     default = AttackParams(method="advgrasp", seed=args.seed)
     cases = [_case(mesh4k, root, default), _case("builtin:box", root, default),
