@@ -69,6 +69,8 @@ class _Topology:
         edges, inv = np.unique(opp, axis=0, return_inverse=True)
         self.edges = edges
         self.tri_edge = inv.reshape(-1, 3)
+        self.tri_edge_cols = [np.ascontiguousarray(self.tri_edge[:, k]) for k in range(3)]
+        self.face_cols = [np.ascontiguousarray(self.faces[:, k]) for k in range(3)]
         # Corner contribution (triangle t, corner k) goes to column col_of[faces[t, k]] when that is >= 0.
         cols = col_of[faces]  # (T, 3)
         t_idx = np.arange(len(faces))
@@ -103,29 +105,28 @@ def _chunk(x: np.ndarray, verts: np.ndarray, top: _Topology, normals: np.ndarray
         # Per unique edge (a, b): m = |u_a - u_b| = 2 sin(theta/2) and p = |u_a + u_b| = 2 cos(theta/2), so
         # theta, sin(theta) and cos(theta) stay accurate near 0 and near pi (arcsin(m/2) would not near pi).
         a, b = top.edges[:, 0], top.edges[:, 1]
-        uxa, uya, uza = ux[:, a], uy[:, a], uz[:, a]
-        uxb, uyb, uzb = ux[:, b], uy[:, b], uz[:, b]
+        uxa, uya, uza = (np.take(u, a, axis=1) for u in (ux, uy, uz))  # np.take: the same values, faster
+        uxb, uyb, uzb = (np.take(u, b, axis=1) for u in (ux, uy, uz))
         m = np.sqrt((uxa - uxb) ** 2 + (uya - uyb) ** 2 + (uza - uzb) ** 2)
         p = np.sqrt((uxa + uxb) ** 2 + (uya + uyb) ** 2 + (uza + uzb) ** 2)
         del uxa, uya, uza, uxb, uyb, uzb
         theta_e = 2.0 * np.arctan2(m, p)
         sin_e = 0.5 * m * p
         cos_e = 0.25 * (p * p - m * m)
-        te = top.tri_edge
-        th = [theta_e[:, te[:, k]] for k in range(3)]
-        st = [sin_e[:, te[:, k]] for k in range(3)]
-        ct = [cos_e[:, te[:, k]] for k in range(3)]
+        th = [np.take(theta_e, top.tri_edge_cols[k], axis=1) for k in range(3)]
+        st = [np.take(sin_e, top.tri_edge_cols[k], axis=1) for k in range(3)]
+        ct = [np.take(cos_e, top.tri_edge_cols[k], axis=1) for k in range(3)]
         del theta_e, sin_e, cos_e
         h = th[0] + th[1] + th[2]
         h *= 0.5
         sh, ch = np.sin(h), np.cos(h)
         del h
         # 6 x signed volume of (x, p1, p2, p3) = det[p1 - x, p2 - x, p3 - x], from corner-0 differences.
-        f0 = top.faces[:, 0]
-        vol6 = dx[:, f0] * normals[:, 0]
-        vol6 += dy[:, f0] * normals[:, 1]
-        vol6 += dz[:, f0] * normals[:, 2]
-        il = [inv_d[:, top.faces[:, k]] for k in range(3)]
+        f0 = top.face_cols[0]
+        vol6 = np.take(dx, f0, axis=1) * normals[:, 0]
+        vol6 += np.take(dy, f0, axis=1) * normals[:, 1]
+        vol6 += np.take(dz, f0, axis=1) * normals[:, 2]
+        il = [np.take(inv_d, top.face_cols[k], axis=1) for k in range(3)]
         det = vol6 * il[0]
         det *= il[1]
         det *= il[2]  # det[u1, u2, u3]
