@@ -139,8 +139,9 @@ def main() -> None:
             print(json.dumps(out_s, indent=2))
         else:
             for r in rows:
-                print(f"{r['object']:18s} {r['cpu_seconds']:6.2f} CPU s  (self-intersection {r['self_intersection_cpu_s']}"
-                      f" s in {r['self_intersection_checks']} checks)  sha256 {r['adversarial_vertices_sha256'][:16]}")
+                print(f"{r['object']:18s} {r['cpu_seconds']:6.2f} CPU s  (self-intersection "
+                      f"{r['self_intersection_cpu_s']} s in {r['self_intersection_checks']} checks)  "
+                      f"sha256 {r['adversarial_vertices_sha256'][:16]}")
         return
     mesh4k = "objects:mustard_bottle" if root is not None else "builtin:superquadric"
     default = AttackParams(method="advgrasp", seed=args.seed)

@@ -72,7 +72,8 @@ def cost_key(kind: str, spec: dict[str, Any]) -> tuple[str, str | None, str | No
         return "attack", spec.get("method"), None, spec.get("params", {}).get("fingertip", "point")
     if kind == "measure":
         hand = spec.get("gripper_model", "parametric")
-        return "measure", spec.get("metric"), spec.get("engine"), spec.get("fingertip") if hand == "parametric" else hand
+        tip = spec.get("fingertip") if hand == "parametric" else hand
+        return "measure", spec.get("metric"), spec.get("engine"), tip
     return kind, spec.get("classifier"), None, None
 
 
