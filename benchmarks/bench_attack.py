@@ -133,35 +133,28 @@ def main() -> None:
             ap.error("--suite-objects needs the scanned objects ($ADVGRASP_OBJECTS or ../shared/objects)")
         params = AttackParams(method="advgrasp", seed=args.seed)
         rows = [_suite_case(n, root, Path(args.suite), params) for n in args.suite_objects.split(",")]
-        out_s = {"benchmark": "attack on suite objects", "one_core": pinned, "python": platform.python_version(),
-                 "load_average": os.getloadavg(), "cases": rows}
-        if args.json:
-            print(json.dumps(out_s, indent=2))
-        else:
-            for r in rows:
-                print(f"{r['object']:18s} {r['cpu_seconds']:6.2f} CPU s  (self-intersection "
-                      f"{r['self_intersection_cpu_s']} s in {r['self_intersection_checks']} checks)  "
-                      f"sha256 {r['adversarial_vertices_sha256'][:16]}")
-        return
-    mesh4k = "objects:mustard_bottle" if root is not None else "builtin:superquadric"
-    default = AttackParams(method="advgrasp", seed=args.seed)
-    cases = [_case(mesh4k, root, default), _case("builtin:box", root, default),
-             _case(mesh4k, root, default.model_copy(update={"max_displacement": 0.0}))]
-    out = {
-        "benchmark": "attack", "schedule": {"t0": default.t0, "t_min": default.t_min, "alpha": default.alpha,
-                                            "cycles": default.cycles, "steps_per_cycle": default.steps_per_cycle()},
-        "one_core": pinned, "python": platform.python_version(), "load_average": os.getloadavg()[0],
-        "peak_rss_mib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
-        "target_seconds": TARGET_S, "cases": cases,
-    }
-    if args.json:
-        print(json.dumps(out, indent=2))
+        out = {"benchmark": "attack on suite objects", "one_core": pinned, "python": platform.python_version(),
+               "load_average": os.getloadavg(), "cases": rows}
+        lines = [f"{r['object']:18s} {r['cpu_seconds']:6.2f} CPU s  (self-intersection {r['self_intersection_cpu_s']}"
+                 f" s in {r['self_intersection_checks']} checks)  sha256 {r['adversarial_vertices_sha256'][:16]}"
+                 for r in rows]
     else:
-        for c in cases:
-            print(f"{c['object']:28s} {c['faces']:5d} faces  budget {c['max_displacement']}  {c['seconds']:6.1f} s "
-                  f"({c['cpu_seconds']:.1f} s CPU)  "
-                  f"{c['evaluations_per_second']:6.1f} eval/s  LC {c['lc']}  GS {c['gs']}")
-
+        mesh4k = "objects:mustard_bottle" if root is not None else "builtin:superquadric"
+        default = AttackParams(method="advgrasp", seed=args.seed)
+        cases = [_case(mesh4k, root, default), _case("builtin:box", root, default),
+                 _case(mesh4k, root, default.model_copy(update={"max_displacement": 0.0}))]
+        out = {
+            "benchmark": "attack", "schedule": {"t0": default.t0, "t_min": default.t_min, "alpha": default.alpha,
+                                                "cycles": default.cycles,
+                                                "steps_per_cycle": default.steps_per_cycle()},
+            "one_core": pinned, "python": platform.python_version(), "load_average": os.getloadavg()[0],
+            "peak_rss_mib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
+            "target_seconds": TARGET_S, "cases": cases,
+        }
+        lines = [f"{c['object']:28s} {c['faces']:5d} faces  budget {c['max_displacement']}  {c['seconds']:6.1f} s "
+                 f"({c['cpu_seconds']:.1f} s CPU)  {c['evaluations_per_second']:6.1f} eval/s  LC {c['lc']}  "
+                 f"GS {c['gs']}" for c in cases]
+    print(json.dumps(out, indent=2) if args.json else "\n".join(lines))
 
 if __name__ == "__main__":
     main()
