@@ -149,3 +149,36 @@ def test_options_that_do_not_go_together_are_one_line_errors(tiny, capsys, extra
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert code != 0 and len(lines) == 1 and fragment in lines[0], err
     assert not (suite.parent / "s.sqlite").exists()
+
+
+def test_costs_derived_from_a_store_are_its_per_group_means_and_price_the_same_selection(tiny, capsys):
+    from advgrasp_xsim.jsonout import dumps
+    from advgrasp_xsim.runner.estimate import costs_from_store
+
+    suite, _ = tiny
+    store = suite.parent / "measured.sqlite"
+    sel = Selection(objects=["box", "can"], families=["dexnet"], ranks=None, methods=["origin", "alc"],
+                    engines=["pybullet"], metrics=["mingf", "hold"])
+    jobs = plan(load_suite(suite), sel, Settings(fingertip="point"))
+    s = Store(store)
+    s.add_jobs(jobs)
+    cpu = {"attack": [4.0, 6.0], "mingf": [1.0, 2.0, 3.0, 6.0], "hold": [0.25, 0.25, 0.5, 1.0]}
+    seen: dict[str, int] = {}
+    for j in jobs:
+        group = "attack" if j.kind == "attack" else j.spec["metric"]
+        c = cpu[group][seen.setdefault(group, 0)]
+        seen[group] += 1
+        s.finish(j.key, j.kind, {"status": "done", "cpu_seconds": c, "job_seconds": 2 * c})
+    s.close()
+    rows = {c.key(): c for c in costs_from_store(store)}
+    assert set(rows) == {("attack", "alc", None, "point"), ("measure", "mingf", "pybullet", "point"),
+                         ("measure", "hold", "pybullet", "point")}
+    mingf = rows[("measure", "mingf", "pybullet", "point")]
+    assert (mingf.jobs, mingf.cpu_s, mingf.cpu_s_max, mingf.wall_s) == (4, 3.0, 6.0, 6.0)
+    costs = suite.parent / "derived.json"
+    costs.write_text(dumps(CostTable(measured={"date": "x", "source": "test"},
+                                     costs=list(rows.values())).model_dump(mode="json")))
+    code, out, err = _estimate(capsys, suite, suite.parent / "fresh.sqlite", "--costs", str(costs), "--workers", "1",
+                               "--json")
+    assert code == 0, err
+    assert json.loads(out)["cpu_seconds"] == pytest.approx(sum(map(sum, cpu.values())))
