@@ -163,3 +163,18 @@ def test_memory_budget_chunks_give_the_same_weights():
     a = mean_value_coordinates(pts, v, f, memory_mb=0.01)  # one point per chunk
     b = mean_value_coordinates(pts, v, f, memory_mb=256)
     assert np.abs(a - b).max() <= 1e-15  # the same up to rounding (SIMD tails differ with the chunk shape)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_attacks_weights_do_not_depend_on_the_chunking(seed):
+    """The attack's path (a column subset, the closed-form totals, float32, transposed) is element-wise: the
+    chunk size, which follows the memory budget and the cache cap, changes no bit of it."""
+    rng = np.random.default_rng(seed)
+    pts = rng.uniform(-0.04, 0.04, size=(700, 3)) * np.array([1.0, 0.6, 1.4])
+    cage = box_cage(pts, 0.01, 0.001, 100_000)
+    cols = np.sort(rng.choice(cage.n_points, size=min(300, cage.n_points), replace=False))
+    totals = mean_value_total(pts, cage.lo, cage.hi)
+    runs = [mean_value_coordinates(pts, cage.vertices, cage.faces, columns=cols, totals=totals, dtype=np.float32,
+                                   memory_mb=mb, transposed=True) for mb in (0.01, 1.0, 16.0, 64.0, 512.0)]
+    for w in runs[1:]:
+        assert w.tobytes() == runs[0].tobytes()
