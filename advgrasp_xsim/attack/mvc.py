@@ -42,6 +42,10 @@ VERTEX_EPS = 1e-12
 PLANE_EPS = 1e-9
 #: Barycentric slack for "projects inside the triangle".
 BARY_TOL = 1e-9
+#: The temporaries of one chunk stay below this (MB) whatever the budget: larger chunks leave the cache and
+#: run up to twice slower (measured 1.6 s at 64 MB, 0.78 s at 16-24 MB for 1,500 active points of a 2,000-vertex
+#: scan; docs/PERFORMANCE.md). Every weight is computed element by element, so the chunking never changes it.
+CACHE_CHUNK_MB = 16.0
 
 
 class _Topology:
@@ -65,6 +69,8 @@ class _Topology:
         edges, inv = np.unique(opp, axis=0, return_inverse=True)
         self.edges = edges
         self.tri_edge = inv.reshape(-1, 3)
+        self.tri_edge_cols = [np.ascontiguousarray(self.tri_edge[:, k]) for k in range(3)]
+        self.face_cols = [np.ascontiguousarray(self.faces[:, k]) for k in range(3)]
         # Corner contribution (triangle t, corner k) goes to column col_of[faces[t, k]] when that is >= 0.
         cols = col_of[faces]  # (T, 3)
         t_idx = np.arange(len(faces))
@@ -99,29 +105,28 @@ def _chunk(x: np.ndarray, verts: np.ndarray, top: _Topology, normals: np.ndarray
         # Per unique edge (a, b): m = |u_a - u_b| = 2 sin(theta/2) and p = |u_a + u_b| = 2 cos(theta/2), so
         # theta, sin(theta) and cos(theta) stay accurate near 0 and near pi (arcsin(m/2) would not near pi).
         a, b = top.edges[:, 0], top.edges[:, 1]
-        uxa, uya, uza = ux[:, a], uy[:, a], uz[:, a]
-        uxb, uyb, uzb = ux[:, b], uy[:, b], uz[:, b]
+        uxa, uya, uza = (np.take(u, a, axis=1) for u in (ux, uy, uz))  # np.take: the same values, faster
+        uxb, uyb, uzb = (np.take(u, b, axis=1) for u in (ux, uy, uz))
         m = np.sqrt((uxa - uxb) ** 2 + (uya - uyb) ** 2 + (uza - uzb) ** 2)
         p = np.sqrt((uxa + uxb) ** 2 + (uya + uyb) ** 2 + (uza + uzb) ** 2)
         del uxa, uya, uza, uxb, uyb, uzb
         theta_e = 2.0 * np.arctan2(m, p)
         sin_e = 0.5 * m * p
         cos_e = 0.25 * (p * p - m * m)
-        te = top.tri_edge
-        th = [theta_e[:, te[:, k]] for k in range(3)]
-        st = [sin_e[:, te[:, k]] for k in range(3)]
-        ct = [cos_e[:, te[:, k]] for k in range(3)]
+        th = [np.take(theta_e, top.tri_edge_cols[k], axis=1) for k in range(3)]
+        st = [np.take(sin_e, top.tri_edge_cols[k], axis=1) for k in range(3)]
+        ct = [np.take(cos_e, top.tri_edge_cols[k], axis=1) for k in range(3)]
         del theta_e, sin_e, cos_e
         h = th[0] + th[1] + th[2]
         h *= 0.5
         sh, ch = np.sin(h), np.cos(h)
         del h
         # 6 x signed volume of (x, p1, p2, p3) = det[p1 - x, p2 - x, p3 - x], from corner-0 differences.
-        f0 = top.faces[:, 0]
-        vol6 = dx[:, f0] * normals[:, 0]
-        vol6 += dy[:, f0] * normals[:, 1]
-        vol6 += dz[:, f0] * normals[:, 2]
-        il = [inv_d[:, top.faces[:, k]] for k in range(3)]
+        f0 = top.face_cols[0]
+        vol6 = np.take(dx, f0, axis=1) * normals[:, 0]
+        vol6 += np.take(dy, f0, axis=1) * normals[:, 1]
+        vol6 += np.take(dz, f0, axis=1) * normals[:, 2]
+        il = [np.take(inv_d, top.face_cols[k], axis=1) for k in range(3)]
         det = vol6 * il[0]
         det *= il[1]
         det *= il[2]  # det[u1, u2, u3]
@@ -219,8 +224,8 @@ def mean_value_coordinates(
     Without `columns` all cage vertices are returned and each row is normalised by its own sum. With
     `columns` only those cage vertices are returned, computed from the triangles touching them, and
     `totals` (n_points,) must give each point's sum of unnormalised weights over the whole cage. The work
-    is chunked over points so that temporaries stay near `memory_mb`; the result is stored as `dtype`
-    (computation is always float64), as (n_columns, n_points) if `transposed`.
+    is chunked over points so that temporaries stay near `memory_mb` (at most `CACHE_CHUNK_MB`); the result
+    is stored as `dtype` (computation is always float64), as (n_columns, n_points) if `transposed`.
     """
     x = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     cv = np.asarray(cage_vertices, dtype=np.float64)
@@ -238,7 +243,7 @@ def mean_value_coordinates(
     n_t = max(len(top.faces), 1)
     # About 40 float64 temporaries of (chunk, T) and 12 of (chunk, E) per chunk.
     per_point = 8.0 * (40 * n_t + 12 * len(top.edges) + 8 * len(verts))
-    chunk = int(max(1, min(len(x), memory_mb * 2**20 // per_point)))
+    chunk = int(max(1, min(len(x), min(memory_mb, CACHE_CHUNK_MB) * 2**20 // per_point)))
     out: np.ndarray = np.empty((top.n_cols, len(x)) if transposed else (len(x), top.n_cols), dtype=dtype)
     for start in range(0, len(x), chunk):
         sl = slice(start, min(start + chunk, len(x)))
