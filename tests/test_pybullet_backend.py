@@ -81,3 +81,25 @@ def test_composite_object_pads_hold_and_restore_exactly():
         a = run_disturbance(b, snap, d)
         fresh = run_trial(b, 50.0, 1.0, d)
     assert a.displacement_m == fresh.displacement_m
+
+
+def test_every_convex_piece_of_a_many_piece_object_collides():
+    """PyBullet's createCollisionShapeArray keeps 16 shapes and drops the rest silently: the object is built
+    from one OBJ file with a convex hull per piece, and a finger on the 17th piece and later still meets it."""
+    import pybullet as pb
+    import trimesh
+
+    obj = load_object("builtin:box")
+    same = obj.with_mesh(trimesh.Trimesh(obj.mesh.vertices.copy(), obj.mesh.faces.copy(), process=False),
+                         deformed=True)  # contact-exact pieces: many, the second finger's last
+    grasp = default_grasp(obj, "two_finger")
+    with PyBulletBackend() as b:
+        b.setup(same, grasp, ContactModel(mu=0.6, gamma=0.3), "point")
+        assert len(b.pieces.hulls) > 16
+        assert len(pb.getCollisionShapeData(b._body, -1, physicsClientId=b._cid)) == len(b.pieces.hulls)
+        b.reset()
+        b.set_mass(1.0)
+        b.set_gravity(False)
+        b.close_fingers(9.0)
+        # both point tips rest on the box's faces (+-30 mm), so the box stays where it was
+        assert np.linalg.norm(b.object_pose().position) < 1e-3

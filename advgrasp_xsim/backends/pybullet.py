@@ -167,13 +167,18 @@ class PyBulletBackend(Backend):
         self._inertial_quat = Rotation.from_matrix(evecs).as_quat()
         self._com = obj.com.copy()
         if len(self._hulls) > 1:
-            self._piece_files = []
+            # One OBJ file, one object ("o") per piece: PyBullet makes a compound of one convex hull per object.
+            # (createCollisionShapeArray keeps only the first 16 shapes and drops the rest without a word.)
+            path = Path(self._tmp.name) / f"pieces_{self._generation:04d}.obj"
+            lines: list[str] = []
+            offset = 1
             for i, (v, f) in enumerate(self._hulls):
-                path = Path(self._tmp.name) / f"piece_{i:03d}.obj"
-                lines = [f"v {x:.9f} {y:.9f} {z:.9f}" for x, y, z in v]
-                lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in f]
-                path.write_text("\n".join(lines) + "\n")
-                self._piece_files.append(str(path))
+                lines.append(f"o piece{i:03d}")
+                lines += [f"v {x:.9f} {y:.9f} {z:.9f}" for x, y, z in v]
+                lines += [f"f {a + offset} {b + offset} {c + offset}" for a, b, c in f]
+                offset += len(v)
+            path.write_text("\n".join(lines) + "\n")
+            self._piece_files = [str(path)]
         self._build_world()
 
     def _build_world(self) -> None:
@@ -195,9 +200,7 @@ class PyBulletBackend(Backend):
         try:
             with silenced_c_output():  # its b3Warning lines go to the terminal; the error below says it in one line
                 if self._piece_files:
-                    n = len(self._piece_files)
-                    col = pb.createCollisionShapeArray(shapeTypes=[pb.GEOM_MESH] * n, fileNames=self._piece_files,
-                                                       meshScales=[[1, 1, 1]] * n, physicsClientId=c)
+                    col = pb.createCollisionShape(pb.GEOM_MESH, fileName=self._piece_files[0], physicsClientId=c)
                 else:
                     col = pb.createCollisionShape(pb.GEOM_MESH, vertices=self._hulls[0][0].tolist(),
                                                   physicsClientId=c)
