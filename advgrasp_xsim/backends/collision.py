@@ -27,6 +27,7 @@ still come from the watertight mesh; these pieces are collision geometry only.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Literal
 
 import numpy as np
@@ -47,10 +48,14 @@ DEFAULT_COLLISION: CollisionMethod = "contact-exact"
 #: for pads that tilt and the articulated hands' pads, which land near the closing line, not on it
 ZONE_MARGIN_M = 0.026
 SEAM_M = 0.003  # exact triangles reach this far past the column's sides, over the cut of the mapped hulls
+DEPTH_WINDOW_M = 0.015  # first touches this far behind the nearest one are a far surface, not the footprint's
+FACING_MAX = 0.1  # a face the finger sees: normal . closing <= this (slightly past side-on)
+SWEEP_START_M = 1e-5  # a swept point's ray starts this far inside the surface it lies on
 FLOOR_M = 0.002  # the exact pieces reach this far behind the footprint's deepest first touch (the mapped pieces
 # start there): fingertip penetrations stay well below it
 RAYS_PER_SIDE = 11  # closing rays across the column that find its deepest first-touch point
 MIN_PIECE_VOLUME_M3 = 1e-12
+CHECK_TOL_M = 1e-4  # the built pieces' first touch must agree with the mesh's this well, else a fresh decomposition
 POINT_CORE_MARGIN_M = 0.002  # a point tip's exact core: its radius and this margin around the closing line
 SURFACE_TOL_M = 5e-5  # how far inside a group's hull its own surface may lie (the hull bridges a concavity)
 
@@ -64,7 +69,35 @@ def collision_pieces(obj: RigidObject, grasp: Grasp | None = None, fingertip: st
     origin = obj.deformed_from
     if origin is None or grasp is None or not corresponds(origin.mesh, obj.mesh):
         return convex_pieces(obj)
-    return contact_exact_pieces(obj.mesh, grasp, origin.mesh, convex_pieces(origin), fingertip)
+    pieces = contact_exact_pieces(obj.mesh, grasp, origin.mesh, convex_pieces(origin), fingertip)
+    if not first_touch_agrees(obj.mesh, pieces, grasp, fingertip):
+        return convex_pieces(obj)  # a shape the construction does not serve (e.g. a thin wall at a rim)
+    return pieces
+
+
+def first_touch_agrees(mesh: trimesh.Trimesh, pieces: ConvexPieces, grasp: Grasp, fingertip: str,
+                       tol_m: float = CHECK_TOL_M) -> bool:
+    """Whether a fingertip first meets `pieces` where it meets the mesh, within `tol_m`: a point tip's closing
+    ray, a pad's nearest first touch over a grid of closing rays across its footprint (on both, the same
+    grid)."""
+    contacts = resolve_contacts(mesh, grasp)
+    pad = PAD_2F85_M if grasp.gripper == "two_finger" else PAD_3F_M
+    tri_mesh, tri_pieces = np.asarray(mesh.triangles), pieces.all_triangles()
+    back = 1.0
+    for c, d in zip(contacts.points, grasp.closing_array()):
+        if fingertip == "point":
+            origins = (c - back * d)[None, :]
+        else:
+            wa, la = finger_axes(d, grasp.approach_array())
+            a, b = np.meshgrid(np.linspace(-pad[0] / 2, pad[0] / 2, RAYS_PER_SIDE),
+                               np.linspace(-pad[1] / 2, pad[1] / 2, RAYS_PER_SIDE))
+            origins = c + a.reshape(-1, 1) * wa + b.reshape(-1, 1) * la - back * d
+        dirs = np.broadcast_to(d, origins.shape).copy()
+        t_mesh, _ = first_hits(tri_mesh, origins, dirs)
+        t_pieces, _ = first_hits(tri_pieces, origins, dirs)
+        if not np.isfinite(t_mesh.min()) or abs(float(t_pieces.min() - t_mesh.min())) > tol_m:
+            return False
+    return True
 
 
 def corresponds(original: trimesh.Trimesh, deformed: trimesh.Trimesh) -> bool:
@@ -81,6 +114,21 @@ def deformation_map(original: trimesh.Trimesh, deformed: trimesh.Trimesh, points
     bary = trimesh.triangles.points_to_barycentric(np.asarray(original.vertices)[faces], closest)
     moved = np.asarray(deformed.vertices)[faces] - np.asarray(original.vertices)[faces]  # (n, 3, 3)
     return points + np.einsum("nk,nkd->nd", bary, moved)
+
+
+Sweep = Callable[[np.ndarray], np.ndarray]
+
+
+def _sweeper(triangles: np.ndarray, d: np.ndarray, floor: float) -> Sweep:
+    """Where surface points go when swept along the closing direction `d`: to d . x = `floor` (m), but never
+    through the object's far side (the first surface a ray from the point meets along `d`, among `triangles`):
+    a thin wall or a rim stays as thick as it is."""
+    def sweep(pts: np.ndarray) -> np.ndarray:
+        start = pts + SWEEP_START_M * d
+        t, _ = first_hits(triangles, start, np.broadcast_to(d, start.shape).copy())
+        reach = np.minimum(floor - pts @ d, t + SWEEP_START_M)
+        return pts + np.maximum(reach, 0.0)[:, None] * d
+    return sweep
 
 
 def _hull_of(points: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
@@ -175,11 +223,11 @@ def _clip_triangles(corners: np.ndarray, wa: np.ndarray, la: np.ndarray, a_range
 
 
 def _finger_patches(mesh: trimesh.Trimesh, tri: np.ndarray, centre: np.ndarray, wa: np.ndarray, la: np.ndarray,
-                    d: np.ndarray, floor: float, half: tuple[float, float], core: tuple[float, float],
+                    sweep: Sweep, half: tuple[float, float], core: tuple[float, float],
                     exact_core: bool) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Convex pieces covering the triangles `tri` of one column (half sizes `half`, m, around `centre`), swept
-    along `d` to d . x = `floor`, on a 3 x 3 grid of cells around the core (half sizes `core`); see the module
-    docstring for what a cell and the core are."""
+    """Convex pieces covering the triangles `tri` of one column (half sizes `half`, m, around `centre`), each
+    surface point swept by `sweep`, on a 3 x 3 grid of cells around the core (half sizes `core`); see the
+    module docstring for what a cell and the core are."""
     corners = np.asarray(mesh.vertices)[np.asarray(mesh.faces)[tri]] - centre  # (k, 3, 3)
     a, b = corners @ wa, corners @ la
     a_lo, a_hi, b_lo, b_hi = a.min(axis=1), a.max(axis=1), b.min(axis=1), b.max(axis=1)
@@ -193,7 +241,7 @@ def _finger_patches(mesh: trimesh.Trimesh, tri: np.ndarray, centre: np.ndarray, 
             if len(here) == 0:
                 continue
             if i == 1 and j == 1 and exact_core:
-                out.extend(surface_groups(mesh, here, wa, la, d, floor))
+                out.extend(surface_groups(mesh, here, wa, la, sweep))
                 continue
             # the surface cut to the cell, with a seam over the neighbouring cells but none over the core: the
             # core's pieces cover its triangles whole, and a hull bridging a concavity must not reach into it
@@ -202,8 +250,7 @@ def _finger_patches(mesh: trimesh.Trimesh, tri: np.ndarray, centre: np.ndarray, 
             pts = _clip_triangles(corners[np.searchsorted(tri, here)], wa, la,
                                   (lo_a - seam[0], hi_a + seam[1]), (lo_b - seam[2], hi_b + seam[3])) + centre
             if len(pts):
-                below = pts + np.maximum(floor - pts @ d, 0.0)[:, None] * d
-                piece = _hull_of(np.vstack([pts, below]))
+                piece = _hull_of(np.vstack([pts, sweep(pts)]))
                 if piece is not None:
                     out.append(piece)
     return out
@@ -246,14 +293,22 @@ def contact_exact_pieces(mesh: trimesh.Trimesh, grasp: Grasp, original: trimesh.
         a, b = np.meshgrid(np.linspace(-core[0], core[0], RAYS_PER_SIDE), np.linspace(-core[1], core[1], RAYS_PER_SIDE))
         origins = c + a.reshape(-1, 1) * wa + b.reshape(-1, 1) * la - back * d
         t, f = first_hits(triangles, origins, np.broadcast_to(d, origins.shape).copy())
-        depth = float(np.max(t[f >= 0]) - back) if np.any(f >= 0) else 0.0
+        hits = t[f >= 0] - back
+        # a ray past an edge (a bowl's rim) meets far surfaces: those are left to the mapped pieces
+        depth = float(np.max(hits[hits <= min(hits.min(), 0.0) + DEPTH_WINDOW_M])) if len(hits) else 0.0
         floor = depth + FLOOR_M
-        rel = vertices - c
-        in_col = (np.abs(rel @ wa) <= half[0] + SEAM_M) & (np.abs(rel @ la) <= half[1] + SEAM_M)
-        mine = (in_col & ((rel @ d) <= floor))[faces].any(axis=1) & ~claimed
+        rel = triangles - c  # (t, 3, 3)
+        ta, tb, ts = rel @ wa, rel @ la, rel @ d
+        # every triangle reaching into the column (its box in the cross-section overlaps it; the cut is exact)
+        near = ((ta.max(axis=1) >= -half[0] - SEAM_M) & (ta.min(axis=1) <= half[0] + SEAM_M)
+                & (tb.max(axis=1) >= -half[1] - SEAM_M) & (tb.min(axis=1) <= half[1] + SEAM_M))
+        # only faces the finger can see: sweeping a face that looks away (the far side of a thin wall, another
+        # finger's) along the closing direction would carry it out of the object
+        facing = np.asarray(mesh.face_normals) @ d <= FACING_MAX
+        mine = near & facing & (ts.min(axis=1) <= floor) & ~claimed
         claimed |= mine
-        patches.extend(_finger_patches(mesh, np.flatnonzero(mine), c, wa, la, d, floor + float(d @ c), half, core,
-                                       exact_core))
+        sweep = _sweeper(triangles[near], d, floor + float(d @ c))
+        patches.extend(_finger_patches(mesh, np.flatnonzero(mine), c, wa, la, sweep, half, core, exact_core))
         cut: list[tuple[np.ndarray, np.ndarray]] = []
         for h in hulls:
             cut.extend(_column_parts(h, c, wa, la, d, half, floor) if _in_front(h, c, wa, la, d, half, floor)
@@ -262,13 +317,12 @@ def contact_exact_pieces(mesh: trimesh.Trimesh, grasp: Grasp, original: trimesh.
     return ConvexPieces(hulls=tuple(hulls + patches), method="contact-exact", cache_file=None)
 
 
-def _shell(mesh: trimesh.Trimesh, tri: np.ndarray, d: np.ndarray, floor: float
+def _shell(mesh: trimesh.Trimesh, tri: np.ndarray, sweep: Sweep
            ) -> tuple[tuple[np.ndarray, np.ndarray] | None, float]:
-    """The hull of triangles `tri` swept along `d` down to d . x = `floor` (m), and how far (m) the deepest of
-    their vertices and edge midpoints lies inside it (0 when the triangles are all on its boundary)."""
+    """The hull of triangles `tri` and their corners swept by `sweep`, and how far (m) the deepest of their
+    vertices and edge midpoints lies inside it (0 when the triangles are all on its boundary)."""
     corners = np.asarray(mesh.vertices)[np.asarray(mesh.faces)[tri]]  # (k, 3, 3)
-    below = corners + np.maximum(floor - corners @ d, 0.0)[..., None] * d
-    pts = np.vstack([corners.reshape(-1, 3), below.reshape(-1, 3)])
+    pts = np.vstack([corners.reshape(-1, 3), sweep(corners.reshape(-1, 3))])
     try:
         h = ConvexHull(pts)
     except QhullError:
@@ -278,18 +332,17 @@ def _shell(mesh: trimesh.Trimesh, tri: np.ndarray, d: np.ndarray, floor: float
     return _hull_of(pts), max(depth, 0.0)
 
 
-def surface_groups(mesh: trimesh.Trimesh, tri: np.ndarray, wa: np.ndarray, la: np.ndarray, d: np.ndarray,
-                   floor: float) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Convex pieces covering triangles `tri` exactly (within `SURFACE_TOL_M`), each swept along `d` to
-    `floor`: a k-d split over the plane of `wa` and `la` halves a group until its hull keeps its surface on
-    its boundary."""
+def surface_groups(mesh: trimesh.Trimesh, tri: np.ndarray, wa: np.ndarray, la: np.ndarray, sweep: Sweep
+                   ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Convex pieces covering triangles `tri` exactly (within `SURFACE_TOL_M`), swept by `sweep`: a k-d split
+    over the plane of `wa` and `la` halves a group until its hull keeps its surface on its boundary."""
     centres = np.asarray(mesh.triangles_center)[tri]
     uv = np.stack([centres @ wa, centres @ la], axis=1)
     out: list[tuple[np.ndarray, np.ndarray]] = []
     stack = [np.arange(len(tri))]
     while stack:
         idx = stack.pop()
-        piece, depth = _shell(mesh, tri[idx], d, floor)
+        piece, depth = _shell(mesh, tri[idx], sweep)
         if depth <= SURFACE_TOL_M or len(idx) == 1:
             if piece is not None:
                 out.append(piece)
