@@ -33,7 +33,6 @@ import time
 import zipfile
 import zlib
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -45,6 +44,7 @@ from advgrasp_xsim.dnn.frame import N_POINTS, crop_closing_region, gripper_frame
 from advgrasp_xsim.dnn.labels import label_contacts
 from advgrasp_xsim.dnn.sampling import Candidate, sample_antipodal
 from advgrasp_xsim.errors import UserError
+from advgrasp_xsim.executor import run_tasks
 from advgrasp_xsim.objects import RigidObject, load_object
 from advgrasp_xsim.outputs import atomic_file
 
@@ -276,16 +276,13 @@ def read_object(path: Path, source: str) -> tuple[ObjectRecord, tuple]:
     return rec, arrays
 
 
-def _build_one(args: tuple) -> tuple[ObjectRecord, tuple]:
-    return build_object(*args)
-
-
 def build_dataset(seed: int, sources: list[str] | None = None, sampler: str = "suite", pool: int = POOL,
                   per_class: int = PER_CLASS, views: int = VIEWS, cache_dir: Path | None = None, workers: int = 1,
                   progress: Progress | None = None) -> Dataset:
     """The examples of `sources` for `seed`, split by object; cached per object when `cache_dir` is given.
 
-    `workers` > 1 builds objects in that many processes (each object's result depends only on its own seed).
+    `workers` > 1 builds objects in that many spawned processes (each object's result depends only on its own
+    seed).
     """
     if sampler not in SAMPLERS:
         raise UserError(f"unknown sampler {sampler!r}; choose from {', '.join(SAMPLERS)}")
@@ -295,19 +292,15 @@ def build_dataset(seed: int, sources: list[str] | None = None, sampler: str = "s
         (Path(cache_dir) / settings_key(settings)).mkdir(parents=True, exist_ok=True)
     splits = split_objects(sources, seed)
     jobs = [(s, settings, cache_dir) for s in sources]
-    if workers > 1:
-        with ProcessPoolExecutor(workers) as ex:
-            results = []
-            for i, r in enumerate(ex.map(_build_one, jobs, chunksize=1)):
-                results.append(r)
-                if progress:
-                    progress(i + 1, len(sources), sources[i])
-    else:
-        results = []
-        for i, job in enumerate(jobs):
-            results.append(_build_one(job))
-            if progress:
-                progress(i + 1, len(sources), sources[i])
+    finished = 0
+
+    def done(i: int, _: object) -> None:
+        nonlocal finished
+        finished += 1
+        if progress:
+            progress(finished, len(sources), sources[i])
+
+    results = run_tasks(build_object, jobs, workers, on_done=done)
     records, clouds, labels, mus, split, obj = [], [], [], [], [], []
     for k, (rec, (c, lab, mu)) in enumerate(results):
         rec.split = splits[rec.source]

@@ -1,9 +1,10 @@
 """Running protocol jobs (one metric in one engine on one object) in parallel processes, with progress.
 
 Shared by the `xsim` command, the demo and the attack's simulation in the loop: each job builds its own backend,
-runs `protocols.measure` and returns its result as JSON data, or a one-line error (an engine that fails must not
-stop the others). Jobs run in spawned processes when more than one worker is asked for (`executor.run_tasks`:
-engines are not fork-safe in general, and the parent imports none), else one after another in this process.
+runs `protocols.measure` and returns its result as JSON data, or a one-line error (an engine that fails, or
+whose worker process dies, must not stop the others). Jobs run in spawned processes when more than one worker
+is asked for (`executor.run_tasks`: engines are not fork-safe in general, and the parent imports none), else one
+after another in this process.
 """
 
 from __future__ import annotations
@@ -85,4 +86,8 @@ def run_jobs(jobs: list[Job], workers: int, on_progress: JobProgress | None = No
         if on_progress is not None:
             on_progress(*item)
 
-    return run_tasks(_run, [(j, i) for i, j in enumerate(jobs)], workers, on_done=on_done, on_message=message)
+    def lost(i: int, reason: str) -> dict[str, Any]:  # a crashed engine fails its job, not the others
+        return {"error": f"{jobs[i].engine} failed: {reason}"}
+
+    return run_tasks(_run, [(j, i) for i, j in enumerate(jobs)], workers, on_done=on_done, on_message=message,
+                     on_lost=lost)

@@ -5,192 +5,79 @@ neither touches the store (the driver writes it). A worker that dies mid-job (a 
 or overruns the per-job time limit yields a `failed` output with the reason, and a fresh worker takes its
 place, so the run goes on.
 
-Local workers are long-lived (engine scenes are reused between consecutive jobs of the same scene: the
-driver gives an idle worker a job of its last scene when there is one) and die with the driver (Linux
-parent-death signal), so a killed run leaves no orphans computing.
+Local workers are the toolkit's `executor.WorkerPool`: long-lived (engine scenes are reused between consecutive
+jobs of the same scene: the driver gives an idle worker a job of its last scene when there is one), and they die
+with the driver, so a killed run leaves no orphans computing.
 """
 
 from __future__ import annotations
 
-import ctypes
-import multiprocessing as mp
-import signal
 import tempfile
 import time
-from multiprocessing.connection import Connection, wait
 from pathlib import Path
 from typing import Any
 
 from advgrasp_xsim.errors import UserError
+from advgrasp_xsim.executor import Outcome, WorkerPool
 from advgrasp_xsim.runner.store import mesh_path
 
 #: (slot id, that slot's last scene or None)
 Idle = tuple[int, str | None]
 
 
-def _die_with_parent() -> None:
-    try:
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):  # pragma: no cover - not Linux: orphans finish their job and exit
-        pass
-
-
-def _worker_main(conn: Connection, store: str) -> None:
-    _die_with_parent()
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the driver's to handle
+def _worker_init() -> None:
     from advgrasp_xsim.backends.versions import quiet_in_this_process
-    from advgrasp_xsim.runner.work import execute
+    from advgrasp_xsim.runner import work  # noqa: F401 - imported before the worker says it is ready
 
     quiet_in_this_process()  # the driver said it once for the run
 
-    def meshes(sha: str) -> Path:
-        return mesh_path(store, sha)
 
-    try:
-        conn.send("ready")  # imports done: the per-job clock starts only now
-    except OSError:
-        return
-    while True:
-        try:
-            payload = conn.recv()
-        except (EOFError, OSError):
-            return
-        if payload is None:
-            return
-        try:
-            conn.send(execute(payload, meshes))
-        except (BrokenPipeError, OSError):
-            return
+def _execute_local(store: str, payload: dict[str, Any]) -> dict[str, Any]:
+    """A local job: its meshes are read from the store's mesh directory."""
+    from advgrasp_xsim.runner.work import execute
 
-
-def death_reason(exitcode: int | None) -> str:
-    if exitcode is not None and exitcode < 0:
-        try:
-            name = signal.Signals(-exitcode).name
-        except ValueError:
-            name = f"signal {-exitcode}"
-        hint = {"SIGSEGV": " (segmentation fault)",
-                "SIGKILL": " (killed: out of memory, or by another process?)"}.get(name, "")
-        return f"worker process died from {name}{hint}"
-    return f"worker process exited with code {exitcode}"
+    return execute(payload, lambda sha: mesh_path(store, sha))
 
 
 def _failed(reason: str, started: float) -> dict[str, Any]:
     return {"status": "failed", "reason": reason, "record": {"job_seconds": time.monotonic() - started}}
 
 
-class _Worker:
-    def __init__(self, ctx: Any, store: str):
-        self.conn, child = ctx.Pipe()
-        self.proc = ctx.Process(target=_worker_main, args=(child, store), daemon=True)
-        self.proc.start()
-        child.close()
-        self.key: str | None = None
-        self.started = 0.0
-        self.scene: str | None = None
-        self.ready = False
-
-    def stop(self, kill: bool = False) -> None:
-        if kill:
-            self.proc.kill()
-        else:
-            try:
-                self.conn.send(None)
-            except OSError:
-                pass
-        self.proc.join(timeout=5.0)
-        if self.proc.is_alive():
-            self.proc.kill()
-            self.proc.join()
-        self.conn.close()
+def _output(out: Outcome) -> dict[str, Any]:
+    """A job's output from the pool's outcome: a lost or raising job is a failed one, with its reason."""
+    if out.status == "done":
+        return out.value
+    if out.status == "raised":
+        return _failed(f"{type(out.value).__name__}: {out.value}".splitlines()[0][:500], out.started)
+    return _failed(out.value + " (--timeout)" if out.status == "timed_out" else out.value, out.started)
 
 
 class LocalExecutor:
-    """A pool of `workers` spawned processes with crash detection and a per-job time limit (seconds)."""
+    """A `WorkerPool` of `workers` processes running `runner.work.execute`, with a per-job time limit (seconds)."""
 
     def __init__(self, workers: int, store: str | Path, timeout_s: float | None):
-        if workers < 1:
-            raise UserError("--workers must be at least 1")
-        self.ctx = mp.get_context("spawn")
         self.store = str(store)
-        self.timeout_s = timeout_s
-        self.workers = [_Worker(self.ctx, self.store) for _ in range(workers)]
-        self._unstarted: list[tuple[str, dict[str, Any]]] = []  # jobs whose worker died as they were handed over
+        self.pool = WorkerPool(workers, initializer=_worker_init, timeout_s=timeout_s)
 
     @property
     def slots(self) -> int:
-        return len(self.workers)
+        return self.pool.slots
 
     def idle(self) -> list[Idle]:
-        return [(i, w.scene) for i, w in enumerate(self.workers) if w.key is None and w.ready]
+        return [(i, self.pool.tag(i)) for i in self.pool.idle()]
 
     def busy(self) -> int:
-        return sum(w.key is not None for w in self.workers)
-
-    def _check_starting(self, ready: list[Any]) -> None:
-        """Workers still importing: mark the ones that said so ready, replace the ones that died."""
-        for slot, w in enumerate(self.workers):
-            if w.ready:
-                continue
-            if w.conn in ready:
-                try:
-                    w.ready = w.conn.recv() == "ready"
-                except (EOFError, OSError):
-                    self._replace(slot)
-            elif w.proc.sentinel in ready or not w.proc.is_alive():
-                self._replace(slot)
+        return self.pool.busy()
 
     def start(self, slot: int, key: str, payload: dict[str, Any]) -> None:
-        w = self.workers[slot]
-        try:
-            w.conn.send(payload)
-        except OSError:  # the idle worker died: the job fails (a resume runs it again), a new worker starts
-            exitcode = w.proc.exitcode
-            self._replace(slot)
-            self._unstarted.append((key, _failed(f"{death_reason(exitcode)} before the job started",
-                                                 time.monotonic())))
-            return
-        w.key, w.started, w.scene = key, time.monotonic(), payload.get("scene")
-
-    def _replace(self, slot: int) -> None:
-        self.workers[slot].stop(kill=True)
-        self.workers[slot] = _Worker(self.ctx, self.store)
+        self.pool.start(slot, key, _execute_local, (self.store, payload), tag=payload.get("scene"))
 
     def wait(self, timeout: float) -> list[tuple[str, dict[str, Any]]]:
         """Outputs of the jobs that finished (or died, or timed out) within `timeout` seconds."""
-        watch = [w for w in self.workers if w.key is not None or not w.ready]
-        done, self._unstarted = self._unstarted, []
-        if not watch:
-            time.sleep(min(timeout, 0.05))
-            return done
-        ready = wait([w.conn for w in watch] + [w.proc.sentinel for w in watch], timeout)
-        self._check_starting(ready)
-        for slot, w in enumerate(self.workers):
-            if w.key is None:
-                continue
-            key = w.key
-            if w.conn in ready:
-                try:
-                    out = w.conn.recv()
-                except (EOFError, OSError):
-                    w.proc.join(timeout=5.0)
-                    out = _failed(death_reason(w.proc.exitcode), w.started)
-                    self._replace(slot)
-                else:
-                    w.key = None
-                done.append((key, out))
-            elif w.proc.sentinel in ready or not w.proc.is_alive():
-                w.proc.join(timeout=5.0)
-                done.append((key, _failed(death_reason(w.proc.exitcode), w.started)))
-                self._replace(slot)
-            elif self.timeout_s is not None and time.monotonic() - w.started > self.timeout_s:
-                done.append((key, _failed(f"timed out after {self.timeout_s:g} s (--timeout)", w.started)))
-                self._replace(slot)
-        return done
+        return [(out.key, _output(out)) for out in self.pool.wait(timeout)]
 
     def close(self) -> None:
-        for w in self.workers:
-            w.stop(kill=w.key is not None)
+        self.pool.close()
 
 
 # ---- Ray -----------------------------------------------------------------------------------------------------

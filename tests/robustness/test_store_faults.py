@@ -182,14 +182,14 @@ def test_a_worker_dead_before_its_job_arrives_fails_that_job_not_the_run(tmp_pat
         while not ex.idle() and time.monotonic() < deadline:
             ex.wait(0.2)
         assert ex.idle(), "the worker never started"
-        ex.workers[0].proc.kill()
-        ex.workers[0].proc.join()
+        ex.pool.workers[0].proc.kill()
+        ex.pool.workers[0].proc.join()
         ex.start(0, "job-1", {"kind": "measure"})
         out = ex.wait(0.1)
         assert [k for k, _ in out] == ["job-1"]
         assert out[0][1]["status"] == "failed" and "SIGKILL" in out[0][1]["reason"]
         assert "before the job started" in out[0][1]["reason"]
-        assert ex.workers[0].proc.is_alive() and ex.busy() == 0  # a fresh worker took the slot
+        assert ex.pool.workers[0].proc.is_alive() and ex.busy() == 0  # a fresh worker took the slot
     finally:
         ex.close()
 
