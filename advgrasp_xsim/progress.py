@@ -4,7 +4,9 @@
 and a `PlainProgress` otherwise (a log file, a CI job, a pipe): the same `add_task` / `update` / `advance` /
 context-manager interface, but it writes at most one line per `PERIOD_S` seconds ("[  12 s] cycle 2/5: 340/912
 best 0.0123"), never redraws, and nothing at all when the run ends sooner. So progress is never drawn twice
-(no live bar in a file) and a quick error stays a single `error:` line.
+(no live bar in a file) and a quick error stays a single `error:` line. A command with a line of its own passes
+`render` (the line for the elapsed seconds); `eager` also prints on the first update and once more on stop,
+for a log that must show where a long run started and ended (`bench run`).
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from __future__ import annotations
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import IO, Any
 
@@ -34,10 +37,14 @@ class _Task:
 class PlainProgress:
     """A rich-Progress look-alike that prints plain, throttled lines (see module docstring)."""
 
-    def __init__(self, stream: IO[str] | None = None, period_s: float = PERIOD_S, disable: bool = False):
+    def __init__(self, stream: IO[str] | None = None, period_s: float = PERIOD_S, disable: bool = False,
+                 render: Callable[[float], str] | None = None, eager: bool = False):
         self._stream = stream
         self.period_s = period_s
         self.disable = disable
+        self.render = render
+        self.eager = eager
+        self._printed = False
         self.tasks: dict[TaskID, _Task] = {}
         self._t0 = time.monotonic()
         self._last = self._t0
@@ -76,12 +83,20 @@ class PlainProgress:
     def _maybe_print(self, task_id: TaskID) -> None:
         with self._lock:
             now = time.monotonic()
-            if self.disable or now - self._last < self.period_s:
+            if self.disable or (now - self._last < self.period_s and (self._printed or not self.eager)):
                 return
             self._last = now
             self._print(task_id, now)
 
-    def _print(self, task_id: TaskID, now: float) -> None:
+    def _print(self, task_id: TaskID | None, now: float) -> None:
+        self._printed = True
+        stream = self._stream or sys.stderr
+        if self.render is not None:
+            stream.write(self.render(now - self._t0) + "\n")
+            stream.flush()
+            return
+        if task_id is None:
+            return
         t = self.tasks[task_id]
         count = f"{t.completed:g}/{t.total:g}" if t.total else (f"{t.completed:g}" if t.completed else "")
         extra = " ".join((f"{v} trials" if k == "trials" else str(v) if k == "info" else f"{k} {v}")
@@ -89,7 +104,6 @@ class PlainProgress:
         done = sum(1 for x in self.tasks.values() if x.total and x.completed >= x.total)
         jobs = f" ({done}/{len(self.tasks)} tasks done)" if len(self.tasks) > 1 else ""
         line = " ".join(x for x in (f"[{now - self._t0:6.0f} s] {t.description}", count, extra) if x)
-        stream = self._stream or sys.stderr
         stream.write(line + jobs + "\n")
         stream.flush()
 
@@ -111,6 +125,9 @@ class PlainProgress:
         if self._ticker is not None:
             self._ticker.join(timeout=1.0)
             self._ticker = None
+        if self.eager and not self.disable:
+            with self._lock:
+                self._print(self._current, time.monotonic())
 
     def __enter__(self) -> PlainProgress:
         self.start()
@@ -121,8 +138,11 @@ class PlainProgress:
 
 
 def make_progress(*columns: Any, console: Console, disable: bool = False, transient: bool = False,
-                  period_s: float = PERIOD_S) -> Progress | PlainProgress:
-    """A rich bar on a terminal console, else throttled plain lines; `disable` silences both."""
-    if console.is_terminal:
+                  period_s: float = PERIOD_S, mode: str = "auto", render: Callable[[float], str] | None = None,
+                  eager: bool = False) -> Progress | PlainProgress:
+    """A rich bar on a terminal console, else throttled plain lines; `disable` silences both. `mode` rich or plain
+    chooses regardless of the console, off is silent; `render` and `eager` are the plain lines' (see above)."""
+    if mode == "rich" or (mode == "auto" and console.is_terminal):
         return Progress(*columns, console=console, transient=transient, disable=disable)
-    return PlainProgress(console.file, period_s=period_s, disable=disable)
+    return PlainProgress(console.file, period_s=period_s, disable=disable or mode == "off", render=render,
+                         eager=eager)

@@ -42,3 +42,29 @@ def test_a_quick_run_prints_nothing_and_disable_silences():
         time.sleep(0.05)
         bar.update(t, completed=3)
     assert buf.getvalue() == ""
+
+
+def test_an_eager_rendered_progress_prints_its_own_line_at_the_start_throttled_and_at_the_end():
+    buf = io.StringIO()
+    count = {"n": 0}
+    with PlainProgress(buf, period_s=0.3, render=lambda s: f"job: {count['n']} done; elapsed {s:.0f} s",
+                       eager=True) as bar:
+        t = bar.add_task("all", total=10)
+        for _ in range(10):  # ten updates inside one period: only the first is printed
+            count["n"] += 1
+            bar.update(t, advance=1)
+        assert buf.getvalue() == "job: 1 done; elapsed 0 s\n"
+    assert buf.getvalue().splitlines() == ["job: 1 done; elapsed 0 s", "job: 10 done; elapsed 0 s"]
+
+
+def test_the_mode_chooses_regardless_of_the_console_and_off_is_silent():
+    from rich.progress import Progress
+
+    buf = io.StringIO()
+    plain_console = Console(file=buf, force_terminal=False)
+    assert isinstance(make_progress(console=plain_console, mode="rich"), Progress)
+    assert isinstance(make_progress(console=Console(file=buf, force_terminal=True), mode="plain"), PlainProgress)
+    with make_progress(console=plain_console, mode="off", period_s=0.01, render=lambda s: "x", eager=True) as bar:
+        bar.update(bar.add_task("y"), completed=1)
+        time.sleep(0.05)
+    assert buf.getvalue() == ""

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import importlib.util
 import os
-import sys
 import time
 from collections import Counter, deque
 from dataclasses import asdict, dataclass, field
@@ -117,63 +116,48 @@ def build_record(job: JobSpec, out: dict[str, Any], mesh_sha: str | None) -> dic
 
 
 class _Reporter:
-    """Progress: a rich display on a terminal, plain periodic lines otherwise."""
+    """A run's progress (progress.make_progress): a bar per group on a terminal, else the `line()` every
+    `interval_s` seconds, and once at the start and at the end."""
 
     def __init__(self, mode: str, totals: Counter, done: Counter, failed: Counter, interval_s: float):
-        from advgrasp_xsim.progress import console
+        from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-        self.console = console
-        if mode == "auto":
-            mode = "rich" if console.is_terminal else "plain"
-        self.mode, self.totals, self.done, self.failed = mode, totals, done, failed
-        self.interval_s, self.last = interval_s, 0.0
-        self.t0 = time.monotonic()
-        self.start_done = sum(done.values())
-        self.bar = None
-        if mode == "rich":
-            from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
-                                       TimeRemainingColumn)
+        from advgrasp_xsim.progress import console, make_progress
 
-            self.bar = Progress(TextColumn("{task.description:>10}"), BarColumn(), MofNCompleteColumn(),
-                                TextColumn("{task.fields[failed]} failed"), TimeElapsedColumn(),
-                                TextColumn("ETA"), TimeRemainingColumn(), console=console)
-            self.tasks = {g: self.bar.add_task(g, total=n, completed=done[g], failed=failed[g])
-                          for g, n in [("all", sum(totals.values())), *sorted(totals.items())]}
-            self.bar.start()
+        self.totals, self.done, self.failed = totals, done, failed
+        self.start_done: int | None = None  # jobs finished when this run's first update came (earlier runs')
+        self.bar = make_progress(TextColumn("{task.description:>10}"), BarColumn(), MofNCompleteColumn(),
+                                 TextColumn("{task.fields[failed]} failed"), TimeElapsedColumn(),
+                                 TextColumn("ETA"), TimeRemainingColumn(), console=console, mode=mode,
+                                 period_s=interval_s, render=self.line, eager=True)
+        self.tasks = {g: self.bar.add_task(g, total=n, completed=done[g], failed=failed[g])
+                      for g, n in [("all", sum(totals.values())), *sorted(totals.items())]}
+        self.bar.start()
 
-    def _eta(self) -> str:
+    def _eta(self, elapsed_s: float) -> str:
         total, now_done = sum(self.totals.values()), sum(self.done.values())
-        ran = now_done - self.start_done
+        ran = now_done - (self.start_done or 0)
         if ran <= 0:
             return "?"
-        left = (time.monotonic() - self.t0) / ran * (total - now_done)
+        left = elapsed_s / ran * (total - now_done)
         return f"{left / 60:.0f} min" if left >= 60 else f"{left:.0f} s"
 
-    def line(self) -> str:
+    def line(self, elapsed_s: float) -> str:
         parts = ", ".join(f"{g} {self.done[g]}/{n}" for g, n in sorted(self.totals.items()))
         return (f"bench: {sum(self.done.values())}/{sum(self.totals.values())} jobs done ({parts}); "
-                f"{sum(self.failed.values())} failed; elapsed {time.monotonic() - self.t0:.0f} s; ETA {self._eta()}")
+                f"{sum(self.failed.values())} failed; elapsed {elapsed_s:.0f} s; ETA {self._eta(elapsed_s)}")
 
-    def update(self, force: bool = False) -> None:
-        if self.mode == "off":
-            return
-        if self.bar is not None:
-            for g, t in self.tasks.items():
-                if g == "all":
-                    self.bar.update(t, completed=sum(self.done.values()), failed=sum(self.failed.values()))
-                else:
-                    self.bar.update(t, completed=self.done[g], failed=self.failed[g])
-            return
-        now = time.monotonic()
-        if force or now - self.last >= self.interval_s:
-            self.last = now
-            print(self.line(), file=sys.stderr, flush=True)
+    def update(self) -> None:
+        if self.start_done is None:
+            self.start_done = sum(self.done.values())
+        for g, t in self.tasks.items():
+            if g == "all":
+                self.bar.update(t, completed=sum(self.done.values()), failed=sum(self.failed.values()))
+            else:
+                self.bar.update(t, completed=self.done[g], failed=self.failed[g])
 
     def close(self) -> None:
-        if self.bar is not None:
-            self.bar.stop()
-        elif self.mode != "off":
-            self.update(force=True)
+        self.bar.stop()
 
 
 def _group(job: JobSpec) -> str:
