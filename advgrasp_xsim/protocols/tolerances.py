@@ -23,6 +23,7 @@ from advgrasp_xsim.metrics.lift import min_grip_force
 from advgrasp_xsim.models import ContactModel, Grasp
 from advgrasp_xsim.objects import RigidObject
 from advgrasp_xsim.protocols import maxed, maxlm, mingf
+from advgrasp_xsim.protocols.measure import UNITS
 
 #: Peak of the minimum-jerk profile's second derivative, s'' = 60 s - 180 s^2 + 120 s^3, at s = 1/2 - sqrt(3)/6.
 MIN_JERK_PEAK = 10.0 / math.sqrt(3.0)  # 5.7735: a_peak = MIN_JERK_PEAK * h / T^2
@@ -31,6 +32,11 @@ LIFT_ABS_TOL_N = 0.5
 
 #: Each protocol's grid step (MinGF N, MaxLM kg, MaxED N): the resolution of its answer.
 GRID_STEPS: dict[str, float] = {"mingf": mingf.STEP_N, "maxlm": maxlm.STEP_KG, "maxed": maxed.STEP_N}
+
+
+def grid_steps_text() -> str:
+    """The grid steps in words for prose, MinGF, MaxLM then MaxED: "0.2 N, 0.1 kg, 1 N"."""
+    return ", ".join(f"{GRID_STEPS[m]:g} {UNITS[m]}" for m in ("mingf", "maxlm", "maxed"))
 
 
 def peak_lift_acceleration(config: TrialConfig) -> float:

@@ -18,9 +18,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from advgrasp_xsim.protocols.measure import UNITS
 from advgrasp_xsim.reports.benchmark.tables import PAPER_KEYS, find_paper_tables, load_paper_tables
 
-UNITS = {"mingf": "N", "maxlm": "kg", "maxed": "N"}
 LABELS = {"mingf": "MinGF", "maxlm": "MaxLM", "maxed": "MaxED"}
 TABLE_OF = {"mingf": "table1", "maxlm": "table1", "maxed": "table2"}
 WITHIN = 0.15

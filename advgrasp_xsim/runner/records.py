@@ -14,6 +14,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, Field
 
+from advgrasp_xsim.protocols.tolerances import grid_steps_text
+
 RECORDS_VERSION = 1
 
 Variant = Literal["origin", "alc", "ags", "advgrasp"]
@@ -93,7 +95,7 @@ class MeasurementRecord(BaseModel):
     protocol_status: str | None = Field(None, description="ProtocolResult.status: ok, not_held_at_start, capped, "
                                                           "invalid; for hold: held / slipped")
     unit: str = ""
-    resolution: float | None = Field(None, description="the protocol's grid step (0.2 N, 0.1 kg, 1 N)")
+    resolution: float | None = Field(None, description=f"the protocol's grid step ({grid_steps_text()})")
     analytic: float | None = Field(None, description="the analytic prediction of the same metric")
     held: bool | None = Field(None, description="hold kind only: physics' verdict")
     hold_force: str | None = Field(None, description="hold kind only: the grip-force rule, 'origin:1.25' (1.25 x "

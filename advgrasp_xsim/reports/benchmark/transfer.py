@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from itertools import combinations
 
 from advgrasp_xsim.backends.deviations import DEVIATIONS, Deviation, deviations_for
+from advgrasp_xsim.protocols.tolerances import grid_steps_text
 from advgrasp_xsim.reports.benchmark.confidence import MeanChange, Rate, bootstrap_mean, change_sentence, wilson
 from advgrasp_xsim.reports.benchmark.document import Block, Details, ListBlock, Paragraph, Section, Table, cells
 from advgrasp_xsim.reports.benchmark.kappa import cohen_kappa, fleiss_kappa
@@ -229,7 +230,7 @@ def transfer_section(idx: BenchmarkIndex, ts: TransferStats) -> Section:
         return sec
     sec.blocks.append(Paragraph(
         "An attack succeeded in an engine when it raised MinGF or lowered MaxLM / MaxED by more than two steps "
-        "of the protocol's grid (0.2 N, 0.1 kg, 1 N), counted over the attacks the engine judged (invalid and "
+        f"of the protocol's grid ({grid_steps_text()}), counted over the attacks the engine judged (invalid and "
         "missing excluded), with a 95 % Wilson interval. The mean change (adversarial − original) is over the "
         "same grasps with a 95 % bootstrap interval (seeded, 9,999 resamples); a direction is stated only where "
         "the interval excludes zero. 'analytic = engine': the analytic change, judged by the same rule, gives "

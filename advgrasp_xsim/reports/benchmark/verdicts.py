@@ -15,12 +15,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import Enum
 
+from advgrasp_xsim.protocols.measure import UNITS
 from advgrasp_xsim.protocols.tolerances import GRID_STEPS
 from advgrasp_xsim.runner.records import MeasurementRecord
 
 #: +1: the attack aims to raise the metric (MinGF); -1: to lower it (MaxLM, MaxED).
 ATTACK_DIRECTION: dict[str, int] = {"mingf": +1, "maxlm": -1, "maxed": -1}
-METRIC_UNITS: dict[str, str] = {"mingf": "N", "maxlm": "kg", "maxed": "N"}
+METRIC_UNITS: dict[str, str] = UNITS
 METRIC_LABELS: dict[str, str] = {"mingf": "MinGF", "maxlm": "MaxLM", "maxed": "MaxED"}
 #: The protocols' grid steps, used only when a record lacks its own `resolution`.
 DEFAULT_RESOLUTION: dict[str, float] = GRID_STEPS
