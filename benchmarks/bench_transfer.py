@@ -34,7 +34,6 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import json  # noqa: E402
-import multiprocessing as mp  # noqa: E402
 import statistics  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
@@ -48,10 +47,11 @@ sys.path.insert(0, str(REPO))
 import numpy as np  # noqa: E402
 
 from advgrasp_xsim.models import ContactModel, Grasp  # noqa: E402
+from advgrasp_xsim.protocols.tolerances import GRID_STEPS  # noqa: E402
 
 ENGINES = ("pybullet", "mujoco", "sapien")
 METRICS = ("mingf", "maxlm")
-STEPS = {"mingf": 0.2, "maxlm": 0.1}
+STEPS = {m: GRID_STEPS[m] for m in METRICS}
 HARDER_SIGN = {"mingf": 1.0, "maxlm": -1.0}  # a harder grasp needs more force / lifts less mass
 VARIANTS = ("paper-off", "paper-2%", "pad-2%", "pad-sim-2%", "point-sim-2%")
 DEFAULT_VARIANTS = ("paper-off", "paper-2%", "pad-2%", "pad-sim-2%")
@@ -286,15 +286,11 @@ def main() -> None:
     if a.summary_only:
         records = [json.loads(Path(j["path"]).read_text()) for j in jobs if Path(j["path"]).is_file()]
         records = [r for r in records if any(v in r.get("variants", {}) for v in variants)]
-    elif a.workers <= 1:
-        for j in jobs:
-            records.append(run_pair(j))
-            print(f"done {j['object']} ({j['grasp_kind']})", file=sys.stderr, flush=True)
     else:
-        with mp.get_context("spawn").Pool(a.workers) as pool:
-            for r in pool.imap(run_pair, jobs):
-                records.append(r)
-                print(f"done {r['object']} ({r['grasp_kind']})", file=sys.stderr, flush=True)
+        from advgrasp_xsim.executor import run_tasks
+
+        records = run_tasks(run_pair, [(j,) for j in jobs], a.workers, on_done=lambda i, r: print(
+            f"done {r['object']} ({r['grasp_kind']})", file=sys.stderr, flush=True))
     cpu_children = sum(
         r["original"]["decompose_cpu_s"] + sum(c["cpu_s"] for k, c in r["original"].items() if "/" in k)
         + sum(x.get("attack_cpu_s", 0.0) + x.get("measured", {}).get("decompose_cpu_s", 0.0)
