@@ -183,3 +183,19 @@ def test_contact_exact_is_deterministic():
     b = contact_exact_pieces(adv.mesh, _grasp(), obj.mesh, base)
     assert len(a.hulls) == len(b.hulls)
     assert all(np.array_equal(x[0], y[0]) for x, y in zip(a.hulls, b.hulls))
+
+
+@pytest.mark.parametrize("fingertip", ["pad", "point"])
+def test_pieces_whose_first_touch_is_off_are_replaced_by_a_fresh_decomposition(fingertip, monkeypatch):
+    import advgrasp_xsim.backends.collision as collision
+    from advgrasp_xsim.backends.collision import first_touch_agrees
+
+    obj = _box()
+    adv = _deformed(obj, -0.002)  # a bump: the pad and the point tip both first meet its top
+    good = collision_pieces(adv, _grasp(), fingertip)
+    assert good.method == "contact-exact" and first_touch_agrees(adv.mesh, good, _grasp(), fingertip)
+    # pieces that miss the bump (the original's hull) fail the check, and then the mesh is decomposed afresh
+    flat = ConvexPieces(hulls=collision_pieces(obj).hulls, method="contact-exact", cache_file=None)
+    assert not first_touch_agrees(adv.mesh, flat, _grasp(), fingertip)
+    monkeypatch.setattr(collision, "contact_exact_pieces", lambda *args: flat)
+    assert collision.collision_pieces(adv, _grasp(), fingertip).method != "contact-exact"

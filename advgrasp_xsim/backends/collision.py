@@ -119,13 +119,19 @@ def deformation_map(original: trimesh.Trimesh, deformed: trimesh.Trimesh, points
 Sweep = Callable[[np.ndarray], np.ndarray]
 
 
-def _sweeper(triangles: np.ndarray, d: np.ndarray, floor: float) -> Sweep:
+def _sweeper(triangles: np.ndarray, d: np.ndarray, wa: np.ndarray, la: np.ndarray, floor: float) -> Sweep:
     """Where surface points go when swept along the closing direction `d`: to d . x = `floor` (m), but never
     through the object's far side (the first surface a ray from the point meets along `d`, among `triangles`):
-    a thin wall or a rim stays as thick as it is."""
+    a thin wall or a rim stays as thick as it is. Each call tests only the triangles over its points' box in
+    the cross-section (`wa`, `la`)."""
+    ta, tb = triangles @ wa, triangles @ la
+    lo_a, hi_a, lo_b, hi_b = ta.min(axis=1), ta.max(axis=1), tb.min(axis=1), tb.max(axis=1)
+
     def sweep(pts: np.ndarray) -> np.ndarray:
+        pa, pb = pts @ wa, pts @ la
+        over = (hi_a >= pa.min()) & (lo_a <= pa.max()) & (hi_b >= pb.min()) & (lo_b <= pb.max())
         start = pts + SWEEP_START_M * d
-        t, _ = first_hits(triangles, start, np.broadcast_to(d, start.shape).copy())
+        t, _ = first_hits(triangles[over], start, np.broadcast_to(d, start.shape).copy())
         reach = np.minimum(floor - pts @ d, t + SWEEP_START_M)
         return pts + np.maximum(reach, 0.0)[:, None] * d
     return sweep
@@ -307,7 +313,7 @@ def contact_exact_pieces(mesh: trimesh.Trimesh, grasp: Grasp, original: trimesh.
         facing = np.asarray(mesh.face_normals) @ d <= FACING_MAX
         mine = near & facing & (ts.min(axis=1) <= floor) & ~claimed
         claimed |= mine
-        sweep = _sweeper(triangles[near], d, floor + float(d @ c))
+        sweep = _sweeper(triangles[near], d, wa, la, floor + float(d @ c))
         patches.extend(_finger_patches(mesh, np.flatnonzero(mine), c, wa, la, sweep, half, core, exact_core))
         cut: list[tuple[np.ndarray, np.ndarray]] = []
         for h in hulls:
