@@ -22,6 +22,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from advgrasp_xsim.backends.forked import cpu_seconds
 from advgrasp_xsim.backends.registry import get_backend, is_installed
 from advgrasp_xsim.grasps import default_grasp
 from advgrasp_xsim.models import ContactModel
@@ -55,9 +56,9 @@ def measure(engine: str, source: str, grasp, tip: str, **kw) -> dict:
     obj = load_object(source, OBJECTS)
     with get_backend(engine) as b:
         b.setup(obj, grasp, ContactModel(), tip)
-        t = time.process_time()
+        t = cpu_seconds()
         r = max_external_disturbance(b, **kw)
-        cpu = time.process_time() - t
+        cpu = cpu_seconds() - t  # forked disturbances (SAPIEN) included
     return {"value": r.value, "display": r.display, "status": r.status, "trials": r.trials,
             "sim_seconds": round(r.sim_seconds, 2), "wall_seconds": round(r.wall_seconds, 2),
             "cpu_seconds": round(cpu, 2)}

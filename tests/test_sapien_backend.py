@@ -172,6 +172,25 @@ def test_replay_restore_is_verified_and_state_restore_is_close():
     assert approx.displacement_m == pytest.approx(exact.displacement_m, abs=1e-4)
 
 
+def test_detached_disturbances_equal_the_replayed_ones_without_a_replay():
+    """MaxED's disturbances run forked from the live scene: bit-identical to restoring by replay, and the scene
+    stays at the snapshot (nothing rebuilt); with fork_runs off the same results come by replay."""
+    ds = [Disturbance(force_n=(0.0, 80.0, 0.0)), Disturbance(force_n=(0.0, 0.0, -600.0))]
+    with _backend() as b:
+        _, snap = settled_hold(b, 50.0, 1.0)
+        builds = b._builds
+        detached = [run_disturbance(b, snap, d, detached=True) for d in ds]
+        assert b._builds == builds and b.trial_state.steps == snap.state.steps
+        replayed = [run_disturbance(b, snap, d) for d in ds]
+        assert b._builds > builds
+        b.fork_runs = False
+        unforked = [run_disturbance(b, snap, d, detached=True) for d in ds]
+    assert [r.outcome for r in detached] == ["held", "slipped"]
+    for r in (replayed, unforked):
+        assert [(x.displacement_m, x.rotation_deg, x.sim_seconds) for x in r] == \
+            [(x.displacement_m, x.rotation_deg, x.sim_seconds) for x in detached]
+
+
 def test_squeeze_the_solver_cannot_hold_is_invalid_not_a_slip():
     with _backend() as b:
         b.reset()

@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field, replace
-from typing import Any, ClassVar
+from typing import Any, ClassVar, TypeVar
 from collections.abc import Callable
 
 import numpy as np
@@ -32,6 +32,8 @@ from advgrasp_xsim.objects import RigidObject
 
 __all__ = ["Backend", "Disturbance", "EngineSettings", "FingerContact", "Observation", "Pose", "Snapshot",
            "TrialConfig", "TrialResult", "TrialState", "min_jerk", "pose_change", "quat_mul", "quat_rotate"]
+
+T = TypeVar("T")
 
 
 # -------------------------------------------------------------------------------------------------- state
@@ -261,6 +263,13 @@ class Backend(ABC):
         self._engine_restore(snap.engine_state)  # restores the engine's own coupling offsets too
         self._state = snap.state.copy()
         self._apply_python_state()
+
+    def run_detached(self, snap: Snapshot, run: Callable[[], T]) -> T:
+        """`run()` from exactly the state of `snap`; afterwards the backend is at the end of the run or, where an
+        engine can run it on a throwaway copy of itself more cheaply than it restores (SAPIEN), still at the
+        snapshot. For many runs from one snapshot whose results are all the caller keeps (MaxED)."""
+        self.restore(snap)
+        return run()
 
     def close(self) -> None:
         """Release the engine (the backend cannot be used afterwards)."""

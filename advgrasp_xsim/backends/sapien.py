@@ -24,7 +24,10 @@ Snapshot/restore: PhysX keeps contact caches (friction anchors, persistent manif
 save, so restoring poses and velocities alone (`pack`/`unpack`) continues slightly differently from the
 original run (about 1e-6 m). The default restore therefore rebuilds the scene and replays the exact
 command history since the last reset (deterministic, bit-identical, verified against the packed state),
-which costs up to one trial's simulation; `restore="state"` trades that exactness for speed.
+which costs up to one trial's simulation; `restore="state"` trades that exactness for speed. A restore to a
+snapshot the scene has not moved on from replays nothing, and `run_detached` (MaxED's many disturbances
+from one settled hold) runs each disturbance in a forked copy of the process (`backends.forked`), so the
+scene stays at the snapshot and no disturbance pays a replay.
 """
 
 from __future__ import annotations
@@ -33,13 +36,15 @@ import importlib.metadata
 import re
 import warnings
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Literal, TypeVar
+from collections.abc import Callable
 
 import numpy as np
 from pydantic import Field
 from scipy.spatial.transform import Rotation
 
-from advgrasp_xsim.backends.base import Backend, EngineSettings, FingerContact, Observation, Pose
+from advgrasp_xsim.backends import forked
+from advgrasp_xsim.backends.base import Backend, EngineSettings, FingerContact, Observation, Pose, Snapshot
 from advgrasp_xsim.backends.decomposition import ConvexPieces
 from advgrasp_xsim.backends.grippers import GripperGeometry
 from advgrasp_xsim.errors import UserError
@@ -66,6 +71,8 @@ _SLIDE_ROTATIONS = (
 _SLIDE_INERTIA = 1e-3  # kg m^2; the slides only translate
 _JOINT_RANGE_M = 1.0  # finger travel is not limited in practice (as in the other engines)
 _HAND_RANGE_M = 10.0
+
+T = TypeVar("T")
 
 
 class SapienSettings(EngineSettings):
@@ -144,6 +151,10 @@ class SapienBackend(Backend):
         self._builds = 0
         self._generation = 0
         self._commands: list[tuple[Any, ...]] = []
+        #: the saved state the scene is exactly at (nothing commanded since it was saved or replayed), else None
+        self._live: _State | None = None
+        #: run detached disturbances in a forked copy (exact, no replay); False: restore by replay each time
+        self.fork_runs = forked.AVAILABLE
 
     @classmethod
     def default_settings(cls) -> SapienSettings:
@@ -175,6 +186,7 @@ class SapienBackend(Backend):
         self._new_scene()
         self._builds += 1
         self._commands = []
+        self._live = None
         self._grip: tuple[float, float] | None = None
         self._mass: tuple[float, bytes] | None = None
         self._gravity_vec = np.array([0.0, 0.0, -self.config.gravity_m_s2])
@@ -386,6 +398,7 @@ class SapienBackend(Backend):
     def _command(self, cmd: tuple[Any, ...]) -> None:
         self._apply(cmd)
         self._commands.append(cmd)
+        self._live = None
 
     def _step(self, targets: np.ndarray, force: np.ndarray | None) -> None:
         dt = self.settings.timestep_s
@@ -452,11 +465,13 @@ class SapienBackend(Backend):
         self._command(("step", targets, force))
 
     def _engine_save(self) -> _State:
-        return _State(commands=tuple(self._commands), packed=bytes(self._system.pack()), build=self._builds,
-                      generation=self._generation,
-                      last_target=self._last_target.copy(), slide_velocity=self._slide_velocity.copy(),
-                      coupling_bad=self._coupling_bad, last_stretch=self._last_stretch,
-                      offsets=None if self._offsets is None else self._offsets.copy())
+        st = _State(commands=tuple(self._commands), packed=bytes(self._system.pack()), build=self._builds,
+                    generation=self._generation,
+                    last_target=self._last_target.copy(), slide_velocity=self._slide_velocity.copy(),
+                    coupling_bad=self._coupling_bad, last_stretch=self._last_stretch,
+                    offsets=None if self._offsets is None else self._offsets.copy())
+        self._live = st
+        return st
 
     def _engine_restore(self, state: Any) -> None:
         if not isinstance(state, _State):
@@ -474,16 +489,27 @@ class SapienBackend(Backend):
             self._system.unpack(state.packed)
             self._commands = list(state.commands)
         else:
-            self._build_scene()
-            for cmd in state.commands:
-                self._command(cmd)
-            self._sync_keys()
+            if state is not self._live:  # the scene has moved on: rebuild it and replay up to the snapshot
+                self._build_scene()
+                for cmd in state.commands:
+                    self._command(cmd)
+                self._sync_keys()
             if bytes(self._system.pack()) != state.packed:
                 raise RuntimeError("SAPIEN replay did not reproduce the saved state exactly (non-deterministic run)")
+            self._live = state
         self._last_target = state.last_target.copy()
         self._slide_velocity = state.slide_velocity.copy()
         self._coupling_bad = state.coupling_bad
         self._last_stretch = state.last_stretch
+
+    def run_detached(self, snap: Snapshot, run: Callable[[], T]) -> T:
+        """Restore (a replay only when the scene has moved on from the snapshot), then `run()` in a forked copy:
+        the scene stays at the snapshot, so the next run from it replays nothing either. Bit-identical to
+        restoring by replay; only with `restore="replay"` (a `state` restore is not exact to begin with)."""
+        if not (self.fork_runs and self.settings.restore == "replay"):
+            return super().run_detached(snap, run)
+        self.restore(snap)
+        return forked.call_in_fork(run)
 
     def _sync_keys(self) -> None:
         """After a replay the remembered settings are those of the replayed commands (already set)."""

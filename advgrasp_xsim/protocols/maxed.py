@@ -102,7 +102,7 @@ def max_external_disturbance(backend: Backend, mode: Mode = "fast", mass_kg: flo
     def disturb(f: float, i: int) -> TrialResult:
         d = Disturbance(force_n=tuple(float(x) for x in f * dirs[i]), duration_s=pulse_s)
         if snap is not None:
-            return run_disturbance(backend, snap, d)
+            return run_disturbance(backend, snap, d, detached=True)
         return run_trial(backend, grip_force_n, mass_kg, d)
 
     def test(k: int) -> Outcome:

@@ -3,7 +3,8 @@
 `run_trial` is the fresh, honest trial (the backend is reset first). `settled_hold` runs the same trial up
 to the end of the hold and returns a snapshot there, and `run_disturbance` resumes from such a snapshot:
 many disturbances then share one settled hold, which is what makes the fast MaxED mode cheap. Because
-snapshot/restore is exact, a disturbance from the snapshot gives the same result as a fresh trial.
+snapshot/restore is exact, a disturbance from the snapshot gives the same result as a fresh trial (detached
+or not).
 """
 
 from __future__ import annotations
@@ -87,10 +88,19 @@ def settled_hold(backend: Backend, grip_force_n: float, mass_kg: float) -> tuple
     return res, snap
 
 
-def run_disturbance(backend: Backend, snap: Snapshot, disturbance: Disturbance) -> TrialResult:
-    """A pulse and settling resumed from a settled-hold snapshot; `sim_seconds` counts only what was simulated."""
+def run_disturbance(backend: Backend, snap: Snapshot, disturbance: Disturbance,
+                    detached: bool = False) -> TrialResult:
+    """A pulse and settling resumed from a settled-hold snapshot; `sim_seconds` counts only what was simulated.
+    `detached`: the backend may run it on a throwaway copy and stay at the snapshot (`Backend.run_detached`)."""
     t_wall = time.perf_counter()
-    backend.restore(snap)
-    t0 = backend.sim_time_s
-    ref, pulse_s = _pulse_and_settle(backend, disturbance)
-    return _result(backend, ref, backend.grip_force_n, backend.mass_kg, t0, t_wall, disturbance, pulse_s)
+
+    def pulse() -> TrialResult:
+        t0 = backend.sim_time_s
+        ref, pulse_s = _pulse_and_settle(backend, disturbance)
+        return _result(backend, ref, backend.grip_force_n, backend.mass_kg, t0, t_wall, disturbance, pulse_s)
+
+    if not detached:
+        backend.restore(snap)
+        return pulse()
+    r = backend.run_detached(snap, pulse)
+    return r.model_copy(update={"wall_seconds": time.perf_counter() - t_wall})

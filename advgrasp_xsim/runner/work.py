@@ -29,6 +29,7 @@ from typing import Any
 from collections.abc import Callable
 
 from advgrasp_xsim import __version__ as PACKAGE_VERSION
+from advgrasp_xsim.backends.forked import cpu_seconds
 from advgrasp_xsim.errors import HandUnreachable, UserError
 from advgrasp_xsim.models import ContactModel, Grasp
 from advgrasp_xsim.objects import RigidObject, from_mesh, read_mesh_file
@@ -112,7 +113,7 @@ def load_variant(spec: dict[str, Any], sha: str, meshes: MeshPath) -> RigidObjec
 
 def execute(payload: dict[str, Any], meshes: MeshPath) -> dict[str, Any]:
     """Run one job; see the module docstring for the returned data."""
-    t0, c0 = time.perf_counter(), time.process_time()
+    t0, c0 = time.perf_counter(), cpu_seconds()
     kind, spec = payload["kind"], payload["spec"]
     try:
         _fault(payload["label"])
@@ -135,7 +136,7 @@ def execute(payload: dict[str, Any], meshes: MeshPath) -> dict[str, Any]:
     out.setdefault("record", {})
     out["record"].setdefault("package_version", PACKAGE_VERSION)
     out["record"]["job_seconds"] = time.perf_counter() - t0
-    out["record"]["cpu_seconds"] = time.process_time() - c0
+    out["record"]["cpu_seconds"] = cpu_seconds() - c0  # forked runs (SAPIEN MaxED) included
     return strict(out)
 
 
