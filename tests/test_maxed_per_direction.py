@@ -1,5 +1,6 @@
 """MaxED fast mode's per-direction search: the same answer as the level-by-level search it replaced (kept as
-`algorithm="levelwise"`) and as the paper scan, in at most 100 trials."""
+`algorithm="levelwise"`) and as the paper scan, in at most 100 trials (the severity-guided default and the
+fifty-direction pad cases in every engine: tests/test_maxed_guided.py)."""
 
 from __future__ import annotations
 
@@ -72,14 +73,4 @@ def test_same_value_as_the_levelwise_search_in_at_most_100_trials(engine):
     assert new.status == old.status == "ok"
     assert new.value == old.value and new.value > 50.0
     assert new.trials <= 100 < old.trials, (new.trials, old.trials)
-    assert new.extra["algorithm"] == "per_direction" and old.extra["algorithm"] == "levelwise"
-
-
-@pytest.mark.engine
-@pytest.mark.skipif(not is_installed("pybullet"), reason="pybullet not installed")
-def test_fifty_directions_on_pads_at_most_100_trials():
-    obj = load_object("builtin:cylinder")
-    with get_backend("pybullet") as b:
-        b.setup(obj, default_grasp(obj, "three_finger"), ContactModel(), "pad")
-        r = max_external_disturbance(b, "fast")
-    assert r.status == "ok" and r.trials <= 100, (r.status, r.trials)
+    assert new.extra["algorithm"] == "guided" and old.extra["algorithm"] == "levelwise"

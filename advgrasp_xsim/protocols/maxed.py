@@ -8,23 +8,28 @@ direction held.
 Paper: every (f, direction) is a fresh trial (close, lift, hold, pulse, settle), directions in index order.
 Fast: one settled hold is simulated and snapshotted; each disturbance restores it and simulates only the
 pulse and settling. Where slip is monotone in f, MaxED is (the smallest per-direction slip threshold) - 1 N,
-so fast mode searches per direction (`per_direction`): the statically weakest direction (analytic bound,
-`metrics.lift.max_disturbance`) is bracketed (1, 2, 4, ... N) and bisected on the 1 N grid first; every other
-direction is then tried once at the current answer, and only one that slips there is bisected below it. That costs
-about 2 log2(MaxED) + (n - 1) + 6 k trials (k directions that lower the answer; usually 0-2) instead of about 50 per
-held level. The previous fast search (`levelwise`: bracket-and-bisect over force levels, every direction
-tried at each held level, worst first) is kept as the reference the regression tests compare with. All
-three answer the same question; with exact restore they agree wherever slip is monotone in f.
+so fast mode searches per direction: the statically weakest direction (analytic bound,
+`metrics.lift.max_disturbance`) has its threshold searched on the 1 N grid first; every other direction is then
+tried once at the current answer, and only one that slips there is searched below it. The default (`guided`)
+searches a direction's threshold with the trials' severities (`protocols.guided`: how close each came to
+slipping locates the threshold) from 32 N up; `per_direction` brackets (1, 2, 4, ... N) and bisects. That costs
+the search of one direction (guided: about 6-11 trials, plain: about 2 log2(MaxED)) + (n - 1) + k lowering
+searches (guided: about 3-9 trials each, plain: 6-10) instead of about 50 trials per held level. The earlier fast
+search (`levelwise`: bracket-and-bisect over force levels, every direction tried at each held level, worst
+first) is kept as the reference the regression tests compare with. All answer the same question; with exact
+restore they agree wherever slip is monotone in f.
 """
 
 from __future__ import annotations
 
 from typing import Any, Literal
+from collections.abc import Callable
 
 import numpy as np
 
 from advgrasp_xsim.backends.base import Backend, Disturbance, Snapshot, TrialResult
 from advgrasp_xsim.protocols.fibonacci import fibonacci_sphere
+from advgrasp_xsim.protocols.guided import guided_search, severity_slope
 from advgrasp_xsim.protocols.result import Ledger, LevelRecord, Progress, ProtocolResult, from_sweep
 from advgrasp_xsim.protocols.slip import severity
 from advgrasp_xsim.protocols.sweep import (Mode, Outcome, Probe, SweepOutcome, bracket_below, fast_search, grid_last,
@@ -37,10 +42,14 @@ CAP_N = 1000.0
 N_DIRECTIONS = 50
 MASS_KG = 1.0
 GRIP_N = 50.0
+#: the guided search's first force (N): below most grasps' MaxED (40-270 N in the quick run), so it doubles up
+#: from here; a lower MaxED is found by stepping down
+GUIDED_START_N = 32.0
 
-#: fast-mode search strategies: the per-direction search (default) and the former level-by-level search
-Algorithm = Literal["per_direction", "levelwise"]
-ALGORITHMS: tuple[str, ...] = ("per_direction", "levelwise")
+#: fast-mode search strategies: the severity-guided per-direction search (default), the plain per-direction
+#: search it refines, and the former level-by-level search
+Algorithm = Literal["guided", "per_direction", "levelwise"]
+ALGORITHMS: tuple[str, ...] = ("guided", "per_direction", "levelwise")
 
 
 def static_bounds(backend: Backend, dirs: np.ndarray, mass_kg: float, grip_force_n: float) -> np.ndarray | None:
@@ -66,7 +75,7 @@ def max_external_disturbance(backend: Backend, mode: Mode = "fast", mass_kg: flo
                              grip_force_n: float = GRIP_N, start_n: float = START_N, step_n: float = STEP_N,
                              cap_n: float = CAP_N, n_directions: int = N_DIRECTIONS,
                              progress: Progress | None = None,
-                             algorithm: Algorithm = "per_direction") -> ProtocolResult:
+                             algorithm: Algorithm = "guided") -> ProtocolResult:
     """MaxED on a set-up backend; `algorithm` chooses the fast-mode search (paper mode ignores it)."""
     if algorithm not in ALGORITHMS:
         raise ValueError(f"unknown MaxED algorithm {algorithm!r}")
@@ -128,11 +137,16 @@ def max_external_disturbance(backend: Backend, mode: Mode = "fast", mass_kg: flo
         order = sorted(range(n_directions), key=lambda j: (-sev[j], j))
         return "held"
 
-    if mode == "fast" and algorithm == "per_direction":
+    if mode == "fast" and algorithm != "levelwise":
         bounds = static_bounds(backend, dirs, mass_kg, grip_force_n)
         order = (list(range(n_directions)) if bounds is None  # else statically weakest first
                  else [int(i) for i in np.lexsort((np.arange(n_directions), bounds))])
-        out = _per_direction(disturb, order, last, value, ledger, levels, dirs)
+        guide = None
+        if algorithm == "guided":
+            def guide(r: TrialResult) -> float:
+                return severity(r.displacement_m, r.rotation_deg, backend.config)
+        start = min(last, max(0, round((GUIDED_START_N - start_n) / step_n)))
+        out = _per_direction(disturb, order, last, value, ledger, levels, dirs, guide, start)
     else:
         out = search(test, last, mode)
     extra["algorithm"] = algorithm if mode == "fast" else "paper"
@@ -142,49 +156,76 @@ def max_external_disturbance(backend: Backend, mode: Mode = "fast", mass_kg: flo
 
 
 def _per_direction(disturb, order: list[int], last: int, value, ledger: Ledger, levels: list[LevelRecord],
-                   dirs: np.ndarray) -> SweepOutcome:
+                   dirs: np.ndarray, guide: Callable[[TrialResult], float] | None = None,
+                   start: int = 0) -> SweepOutcome:
     """The per-direction search: `m` is the lowest grid index known to slip in some direction (last + 1 while
     none has); the answer is m - 1. A direction is first tried at m - 1; only if it slips there is its own
-    threshold searched below m - 1 (bracketing down from m - 1, then bisecting)."""
+    threshold searched below m - 1. With `guide` (a trial's severity) each search is `guided_search` (the first
+    from index `start`); without, bracket-and-bisect (the first from 0, the others bracketing down from m - 1)."""
     out = SweepOutcome(index=None)
+    seen: dict[int, dict[int, float]] = {i: {} for i in order}  # per direction: grid index -> severity
+    slope: float | None = None  # severity per grid index near the last searched direction's threshold
 
-    def trial(i: int, k: int) -> Outcome:
+    def trial(i: int, k: int) -> tuple[Outcome, float]:
         f = value(k)
         r = ledger.add(disturb(f, i), f"MaxED {f:g} N, direction {i}")
         levels.append(LevelRecord(value=f, outcome=r.outcome, trials=1, displacement_m=r.displacement_m,
                                   rotation_deg=r.rotation_deg, direction=dirs[i].tolist(),
                                   invalid_reasons=r.invalid_reasons))
         out.tested[k] = "slipped" if out.tested.get(k) == "slipped" else r.outcome  # type: ignore[assignment]
-        return r.outcome  # type: ignore[return-value]
+        if r.outcome == "invalid":
+            out.invalid_at = k
+        return r.outcome, (guide(r) if guide is not None and r.valid else float("inf"))  # type: ignore[return-value]
 
     def probe_direction(i: int) -> Probe:
         def probe(k: int) -> Outcome | None:
-            o = trial(i, k)
-            if o == "invalid":
-                out.invalid_at = k
-                return None
-            return o
+            o, _ = trial(i, k)
+            return None if o == "invalid" else o
         return probe
 
+    def severity_probe(i: int) -> Callable[[int], tuple[Outcome, float] | None]:
+        def probe(k: int) -> tuple[Outcome, float] | None:
+            o, sev = trial(i, k)
+            return None if o == "invalid" else (o, sev)
+        return probe
+
+    def search(i: int, hi: int | None) -> tuple[int, int | None] | None:
+        """Direction i's neighbours (held, slipped) below `hi` (None: anywhere on the grid)."""
+        nonlocal slope
+        if guide is None:
+            if hi is not None:
+                return bracket_below(probe_direction(i), -1, hi)
+            sub = fast_search(lambda k: trial(i, k)[0], last)
+            return None if sub.index is None else (sub.index, None if sub.capped else sub.index + 1)
+        found = guided_search(severity_probe(i), -1, hi, last, start, seen[i], slope)
+        if found is not None:
+            slope = severity_slope(seen[i]) or slope
+        return found
+
     first = order[0]
-    sub = fast_search(lambda k: trial(first, k), last)
-    if sub.index is None:
-        out.invalid_at = sub.invalid_at
+    found = search(first, None)
+    if found is None:
         return out
-    m = sub.index + 1  # == last + 1 when the first direction held at the cap
-    for i in order[1:]:
+    m = last + 1 if found[1] is None else found[1]
+    rest = list(order[1:])
+    weakest = first
+    while rest:
         if m == 0:
             break  # some direction already slips at the start: nothing lower to find
-        probe = probe_direction(i)
-        o = probe(m - 1)
-        if o is None:
+        if guide is None:
+            i = rest.pop(0)
+        else:  # the untested direction nearest the weakest so far (slip thresholds vary smoothly over the sphere)
+            i = rest.pop(int(np.argmax(dirs[rest] @ dirs[weakest])))
+        o, seen[i][m - 1] = trial(i, m - 1)
+        if o == "invalid":
             return out
         if o == "held":
             continue
-        found = bracket_below(probe, -1, m - 1)  # slipped at m - 1: the highest held index below it
+        found = search(i, m - 1)  # slipped at m - 1: the highest held index below it
         if found is None:
             return out
-        m = found[1]
+        assert found[1] is not None  # a search below a slipped index ends next to one
+        m, weakest = found[1], i
     out.index = m - 1
     out.capped = m == last + 1
     return out
