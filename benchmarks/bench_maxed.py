@@ -1,7 +1,9 @@
-"""Benchmark: MaxED fast mode's per-direction search vs the former level-wise search (and paper where cheap).
+"""Benchmark: MaxED fast mode (the severity-guided search) vs the plain per-direction and the former level-wise
+searches (and paper where cheap).
 
-Per engine and case: value, trials, simulated and wall seconds of `per_direction` (the default fast mode)
-and `levelwise` (the previous fast mode, kept as the reference), 50 directions, 1 kg at 50 N. `--paper`
+Per engine and case: value, trials, simulated, wall and CPU seconds (forked runs included) of the default fast
+mode (`fast`, algorithm `guided`), with `--plain` of `per_direction` (the plain per-direction search it refines)
+and, unless `--no-levelwise`, of `levelwise` (the earlier fast mode), 50 directions, 1 kg at 50 N. `--paper`
 adds a reduced paper-mode check per engine (8 directions, 20 N grip: few enough levels for the full
 sweep), against fast mode on the same settings. Cases: the conformance cases (box with point tips, cylinder
 three-finger with pads), the mustard bottle's default grasp, and with `--suite FILE` the rank-1 grasp of
@@ -16,6 +18,7 @@ import argparse
 import json
 import os
 import platform
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -59,7 +62,8 @@ def measure(engine: str, source: str, grasp, tip: str, **kw) -> dict:
         t = cpu_seconds()
         r = max_external_disturbance(b, **kw)
         cpu = cpu_seconds() - t  # forked disturbances (SAPIEN) included
-    return {"value": r.value, "display": r.display, "status": r.status, "trials": r.trials,
+    return {"algorithm": r.extra.get("algorithm"), "value": r.value, "display": r.display, "status": r.status,
+            "trials": r.trials,
             "sim_seconds": round(r.sim_seconds, 2), "wall_seconds": round(r.wall_seconds, 2),
             "cpu_seconds": round(cpu, 2)}
 
@@ -69,6 +73,7 @@ def main() -> None:
     ap.add_argument("--engines", default="pybullet,mujoco,sapien")
     ap.add_argument("--suite", default=None, help="suite file: add the quick objects' rank-1 grasps")
     ap.add_argument("--no-levelwise", action="store_true", help="skip the (expensive) level-wise reference")
+    ap.add_argument("--plain", action="store_true", help="add the plain per-direction search")
     ap.add_argument("--paper", action="store_true", help="add the reduced paper-mode agreement check")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
@@ -77,11 +82,12 @@ def main() -> None:
     t0 = time.perf_counter()
     for label, source, grasp, tip in cases(a.suite):
         for e in engines:
-            row = {"case": label, "engine": e, "per_direction": measure(e, source, grasp, tip, mode="fast")}
-            if not a.no_levelwise:
-                row["levelwise"] = measure(e, source, grasp, tip, mode="fast", algorithm="levelwise")
-                row["same_value"] = (row["levelwise"]["value"] == row["per_direction"]["value"]
-                                     and row["levelwise"]["status"] == row["per_direction"]["status"])
+            row = {"case": label, "engine": e, "fast": measure(e, source, grasp, tip, mode="fast")}
+            for name, on in (("per_direction", a.plain), ("levelwise", not a.no_levelwise)):
+                if on:
+                    row[name] = measure(e, source, grasp, tip, mode="fast", algorithm=name)
+                    row[f"same_value_{name}"] = (row[name]["value"] == row["fast"]["value"]
+                                                 and row[name]["status"] == row["fast"]["status"])
             rows.append(row)
             print(json.dumps(row), file=sys.stderr, flush=True)
     paper = []
@@ -95,16 +101,22 @@ def main() -> None:
                           "within_1_n": p["value"] is not None and f["value"] is not None
                           and abs(p["value"] - f["value"]) <= 1.0})
             print(json.dumps(paper[-1]), file=sys.stderr, flush=True)
+    summary = {}
+    for e in engines:
+        mine = [r["fast"] for r in rows if r["engine"] == e]
+        summary[e] = {"measurements": len(mine), "max_trials": max(m["trials"] for m in mine),
+                      "median_trials": statistics.median(m["trials"] for m in mine),
+                      "median_cpu_seconds": round(statistics.median(m["cpu_seconds"] for m in mine), 2),
+                      "mean_cpu_seconds": round(statistics.mean(m["cpu_seconds"] for m in mine), 2)}
     out = {"python": platform.python_version(), "load_average": os.getloadavg(), "rows": rows, "paper": paper,
-           "max_trials_per_direction": max(r["per_direction"]["trials"] for r in rows),
-           "total_wall_seconds": round(time.perf_counter() - t0, 1)}
+           "summary": summary, "total_wall_seconds": round(time.perf_counter() - t0, 1)}
     if a.json:
         print(json.dumps(out, indent=1))
     else:
         for r in rows:
             lw = r.get("levelwise", {})
-            print(f"{r['case']:<50} {r['engine']:<9} {r['per_direction']['display']:<12} "
-                  f"{r['per_direction']['trials']:>4} trials  (levelwise {lw.get('display')} {lw.get('trials')})")
+            print(f"{r['case']:<50} {r['engine']:<9} {r['fast']['display']:<12} "
+                  f"{r['fast']['trials']:>4} trials  (levelwise {lw.get('display')} {lw.get('trials')})")
 
 
 if __name__ == "__main__":

@@ -202,10 +202,10 @@ def invalid_trial_stops_a_protocol_with_its_reason(cls: BackendClass) -> None:
 
     real = maxed_mod.grid_value
 
-    def nan_at_two(s: float, st: float, k: int) -> float:
-        return math.nan if k == 2 else real(s, st, k)
+    def nan_from_two(s: float, st: float, k: int) -> float:  # from 3 N up, whichever level the search tries
+        return math.nan if k >= 2 else real(s, st, k)
 
-    with mock.patch.object(maxed_mod, "grid_value", nan_at_two), _backend(cls) as b:
+    with mock.patch.object(maxed_mod, "grid_value", nan_from_two), _backend(cls) as b:
         r = max_external_disturbance(b, "fast", n_directions=2)
     _check(r.status == "invalid" and r.value is None and bool(r.invalid_reasons), r.status, r.value)
 

@@ -6,8 +6,10 @@ severity grows smoothly with the force on most grasps, so the grid index where i
 from the trials already made (between a held and a slipped index; or from one of them with the slope of
 the held ones) and tried next. Severities that say little are not used: far below the threshold they stay
 near their floor, and a violent slip jumps far past 1. Where an estimate does not at least halve the
-bracket (going up: where it still held), the next index is the plain step (doubling up, stepping down 1, 2,
-4, ... or bisecting), so the search is never worse than about twice plain bracket-and-bisect.
+bracket (going up: where it still held), the next index is the plain step (doubling up or bisecting), so
+the search is never worse than about twice plain bracket-and-bisect; stepping down from a slip while nothing
+below is known to hold goes at least 1, 2, 4, ... indices at a time (severities that stay just above 1 over
+a wide range of forces would otherwise let it creep).
 
 The answer is exact: like plain bisection the search ends with a held index next to a slipped one, so where
 slip is monotone in the force it is the index the paper scan finds; the estimates only choose which
@@ -86,11 +88,11 @@ def guided_search(probe: SeverityProbe, lo: int, hi: int | None, last: int, star
                 k = min(2 * lo + 1, last)
                 if t is not None:
                     k = min(k, max(math.floor(t) + 1, lo + 1))
+        elif lo < 0:  # nothing below hi known to hold: step down at least 1, 2, 4, ... (further if estimated)
+            k = max(0, hi - down if t is None else min(hi - down, math.floor(t)))
+            down *= 2
         elif t is not None:
             k = min(max(math.floor(t), lo + 1), hi - 1)
-        elif lo < 0:
-            k = max(0, hi - down)
-            down *= 2
         else:
             k = (lo + hi) // 2
         width = None if hi is None else hi - lo
