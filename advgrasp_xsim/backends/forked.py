@@ -73,8 +73,8 @@ def call_in_fork(fn: Callable[[], T]) -> T:
         raise RuntimeError(f"the forked run ended without a result (wait status {status})")
     ok, value = pickle.loads(data)
     if not ok:
-        raise value  # type: ignore[misc]
-    return value  # type: ignore[no-any-return]
+        raise value
+    return value
 
 
 def cpu_seconds() -> float:

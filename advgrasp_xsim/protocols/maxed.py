@@ -29,7 +29,7 @@ import numpy as np
 
 from advgrasp_xsim.backends.base import Backend, Disturbance, Snapshot, TrialResult
 from advgrasp_xsim.protocols.fibonacci import fibonacci_sphere
-from advgrasp_xsim.protocols.guided import guided_search, severity_slope
+from advgrasp_xsim.protocols.guided import guided_search, severity_exponent
 from advgrasp_xsim.protocols.result import Ledger, LevelRecord, Progress, ProtocolResult, from_sweep
 from advgrasp_xsim.protocols.slip import severity
 from advgrasp_xsim.protocols.sweep import (Mode, Outcome, Probe, SweepOutcome, bracket_below, fast_search, grid_last,
@@ -146,7 +146,7 @@ def max_external_disturbance(backend: Backend, mode: Mode = "fast", mass_kg: flo
             def guide(r: TrialResult) -> float:
                 return severity(r.displacement_m, r.rotation_deg, backend.config)
         start = min(last, max(0, round((GUIDED_START_N - start_n) / step_n)))
-        out = _per_direction(disturb, order, last, value, ledger, levels, dirs, guide, start)
+        out = _per_direction(disturb, order, last, value, ledger, levels, dirs, guide, start, -start_n / step_n)
     else:
         out = search(test, last, mode)
     extra["algorithm"] = algorithm if mode == "fast" else "paper"
@@ -157,14 +157,15 @@ def max_external_disturbance(backend: Backend, mode: Mode = "fast", mass_kg: flo
 
 def _per_direction(disturb, order: list[int], last: int, value, ledger: Ledger, levels: list[LevelRecord],
                    dirs: np.ndarray, guide: Callable[[TrialResult], float] | None = None,
-                   start: int = 0) -> SweepOutcome:
+                   start: int = 0, origin: float = -1.0) -> SweepOutcome:
     """The per-direction search: `m` is the lowest grid index known to slip in some direction (last + 1 while
     none has); the answer is m - 1. A direction is first tried at m - 1; only if it slips there is its own
     threshold searched below m - 1. With `guide` (a trial's severity) each search is `guided_search` (the first
-    from index `start`); without, bracket-and-bisect (the first from 0, the others bracketing down from m - 1)."""
+    from index `start`; `origin`: the grid index of zero force); without, bracket-and-bisect (the first from 0,
+    the others bracketing down from m - 1)."""
     out = SweepOutcome(index=None)
     seen: dict[int, dict[int, float]] = {i: {} for i in order}  # per direction: grid index -> severity
-    slope: float | None = None  # severity per grid index near the last searched direction's threshold
+    exponent: float | None = None  # of severity against force near the last searched direction's threshold
 
     def trial(i: int, k: int) -> tuple[Outcome, float]:
         f = value(k)
@@ -191,15 +192,15 @@ def _per_direction(disturb, order: list[int], last: int, value, ledger: Ledger, 
 
     def search(i: int, hi: int | None) -> tuple[int, int | None] | None:
         """Direction i's neighbours (held, slipped) below `hi` (None: anywhere on the grid)."""
-        nonlocal slope
+        nonlocal exponent
         if guide is None:
             if hi is not None:
                 return bracket_below(probe_direction(i), -1, hi)
             sub = fast_search(lambda k: trial(i, k)[0], last)
             return None if sub.index is None else (sub.index, None if sub.capped else sub.index + 1)
-        found = guided_search(severity_probe(i), -1, hi, last, start, seen[i], slope)
+        found = guided_search(severity_probe(i), -1, hi, last, start, seen[i], origin, exponent)
         if found is not None:
-            slope = severity_slope(seen[i]) or slope
+            exponent = severity_exponent(seen[i], origin) or exponent
         return found
 
     first = order[0]
