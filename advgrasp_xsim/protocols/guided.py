@@ -4,12 +4,12 @@ A disturbance trial tells not only held or slipped but how close it came: its se
 displacement and rotation to their slip thresholds (`slip.severity`, above 1 is a slip). Near the threshold
 severity grows smoothly with the force on most grasps, about as a power of it, so the grid index where it
 crosses 1 can be estimated from the trials already made (between a held and a slipped index on a log-log
-scale, or from one of them with the exponent) and tried next. Severities that say little are not used: far below the threshold they stay
-near their floor, and a violent slip jumps far past 1. Where an estimate does not at least halve the
-bracket (going up: where two in a row still held), the next index is the plain step (doubling up or bisecting), so
-the search is never worse than about twice plain bracket-and-bisect; stepping down from a slip while nothing
-below is known to hold goes at least 1, 2, 4, ... indices at a time (severities that stay just above 1 over
-a wide range of forces would otherwise let it creep).
+scale, or from one of them with the exponent) and tried next. Severities that say little are not used: far
+below the threshold they stay near their floor, and a violent slip jumps far past 1. Where an estimate does
+not at least halve the bracket (going up: where two in a row still held), the next index is the plain step
+(doubling up or bisecting), so the search is never worse than about twice plain bracket-and-bisect;
+stepping down from a slip while nothing below is known to hold goes at least 1, 2, 4, ... indices at a time
+(severities that stay just above 1 over a wide range of forces would otherwise let it creep).
 
 The answer is exact: like plain bisection the search ends with a held index next to a slipped one, so where
 slip is monotone in the force it is the index the paper scan finds; the estimates only choose which
