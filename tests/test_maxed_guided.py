@@ -145,11 +145,9 @@ def test_fast_mode_equals_paper_mode_end_to_end_in_at_most_100_trials(monkeypatc
 
 
 ENGINES = [e for e in ("pybullet", "mujoco", "sapien") if is_installed(e)]
-#: (object, gripper) cases with fifty directions on pads. Not here: MuJoCo on the three-finger cylinder, 103
-#: trials (its weak directions are scattered over the sphere and eight of them lower the answer one after the
-#: other; docs/PERFORMANCE.md)
-CASES = [(e, "builtin:cylinder", "three_finger") for e in ENGINES if e != "mujoco"] + \
-        [(e, "builtin:banana", "two_finger") for e in ENGINES]
+#: (engine, object, gripper) cases with fifty directions on pads
+CASES = [(e, source, gripper) for e in ENGINES
+         for source, gripper in (("builtin:cylinder", "three_finger"), ("builtin:banana", "two_finger"))]
 
 
 @pytest.mark.engine
