@@ -6,11 +6,13 @@ f grows by 1 N and is incremented only while no direction slips; the answer is t
 direction held.
 
 Paper: every (f, direction) is a fresh trial (close, lift, hold, pulse, settle), directions in index order.
-Fast: one settled hold is simulated and snapshotted; each disturbance restores it and simulates only the
-pulse and settling. Where slip is monotone in f, MaxED is (the smallest per-direction slip threshold) - 1 N,
+Fast: one settled hold is simulated and snapshotted; each disturbance runs detached from it
+(`Backend.run_detached`: restored, or on a forked copy where restoring would re-simulate) and simulates only
+the pulse and settling. Where slip is monotone in f, MaxED is (the smallest per-direction slip threshold) - 1 N,
 so fast mode searches per direction: the statically weakest direction (analytic bound,
-`metrics.lift.max_disturbance`) has its threshold searched on the 1 N grid first; every other direction is then
-tried once at the current answer, and only one that slips there is searched below it. The default (`guided`)
+`metrics.lift.max_disturbance`) has its threshold searched on the 1 N grid first; every other direction
+(plain: statically weakest first; guided: the one nearest the weakest so far) is then tried once at the current
+answer, and only one that slips there is searched below it. The default (`guided`)
 searches a direction's threshold with the trials' severities (`protocols.guided`: how close each came to
 slipping locates the threshold) from 32 N up; `per_direction` brackets (1, 2, 4, ... N) and bisects. That costs
 the search of one direction (guided: about 6-11 trials, plain: about 2 log2(MaxED)) + (n - 1) + k lowering
