@@ -42,7 +42,7 @@ def _severity(shape: str, k: int, t: int, rng_seed: int) -> float:
 @settings(max_examples=300, deadline=None)
 @given(last=st.integers(0, 999), t=st.integers(-1, 1100), start=st.integers(0, 60),
        shape=st.sampled_from(SHAPES), seed=st.integers(0, 10**6), exponent=st.sampled_from([None, 0.01, 2.5, 50.0]),
-       origin=st.sampled_from([-1.0, -0.5, -250.0]))
+       origin=st.sampled_from([-1.0, -0.5, 0.0, -250.0]))
 def test_one_direction_ends_at_the_paper_scans_boundary(last, t, start, shape, seed, exponent, origin):
     calls: list[int] = []
 
@@ -67,7 +67,7 @@ def test_a_direction_searched_below_a_slip_and_an_invalid_trial():
     assert all(k < 90 for k in sev)
     assert guided_search(lambda k: None, -1, None, 999, 31, {}) is None
     with pytest.raises(ValueError, match="zero force"):
-        guided_search(probe, -1, None, 999, 31, {}, origin=0.0)
+        guided_search(probe, -1, None, 999, 31, {}, origin=1.0)
 
 
 def _trial(slipped: bool, severity: float) -> TrialResult:

@@ -40,7 +40,7 @@ def severity_exponent(severity: dict[int, float], origin: float) -> float | None
     """The exponent of severity against force between the least and the most severe informative trial
     (held in [INFORMATIVE_LOW, 1], slipped in [1, INFORMATIVE_HIGH]); None when they do not show the rise.
     `origin` is the (real) grid index of zero force."""
-    pts = sorted((s, k) for k, s in severity.items() if INFORMATIVE_LOW <= s <= INFORMATIVE_HIGH)
+    pts = sorted((s, k) for k, s in severity.items() if INFORMATIVE_LOW <= s <= INFORMATIVE_HIGH and k > origin)
     if len(pts) < 2:
         return None
     (s1, k1), (s2, k2) = pts[0], pts[-1]
@@ -59,9 +59,9 @@ def _estimate(severity: dict[int, float], lo: int, hi: int | None, origin: float
     s_lo = severity.get(lo) if lo >= 0 else None
     s_hi = severity.get(hi) if hi is not None else None
     ends = []  # (log force, log severity, kept)
-    if s_lo is not None and INFORMATIVE_LOW <= s_lo <= 1.0:
+    if s_lo is not None and INFORMATIVE_LOW <= s_lo <= 1.0 and lo > origin:
         ends.append((math.log(lo - origin), math.log(s_lo), keep_lo))
-    if hi is not None and s_hi is not None and 1.0 <= s_hi <= INFORMATIVE_HIGH:
+    if hi is not None and s_hi is not None and 1.0 <= s_hi <= INFORMATIVE_HIGH and hi > origin:
         ends.append((math.log(hi - origin), math.log(s_hi), keep_hi))
     if len(ends) == 2:
         (u1, v1, c1), (u2, v2, c2) = ends
@@ -82,10 +82,10 @@ def guided_search(probe: SeverityProbe, lo: int, hi: int | None, last: int, star
     """Narrow (lo held or -1, hi slipped or None) on the grid 0..last to neighbours: (held, slipped), or
     (last, None) when `last` held; None when a probe was invalid. `start` is the first index tried when
     nothing is known; `severity` (index -> severity of this direction's trials so far) is updated; `origin`
-    is the grid index of zero force (< 0); `exponent` the one to assume (default EXPONENT) until this
+    is the grid index of zero force (<= 0); `exponent` the one to assume (default EXPONENT) until this
     direction's trials show their own."""
-    if not origin < 0:
-        raise ValueError(f"the grid index of zero force must be negative, got {origin}")
+    if not origin <= 0:
+        raise ValueError(f"the grid index of zero force must not be positive, got {origin}")
     down = 1  # the next step below hi while nothing below it is known to hold
     plain = False  # the last estimate did not halve the bracket: take the plain step once
     held_up = 0  # estimated steps up in a row that still held
