@@ -66,9 +66,11 @@ def call_in_fork(fn: Callable[[], T]) -> T:
         finally:
             os._exit(code)
     os.close(w)
-    with os.fdopen(r, "rb") as f:
-        data = f.read()
-    _, status = os.waitpid(pid, 0)
+    try:
+        with os.fdopen(r, "rb") as f:
+            data = f.read()
+    finally:  # also when interrupted: no zombie is left behind (the copy's run is short)
+        _, status = os.waitpid(pid, 0)
     if not data:
         raise RuntimeError(f"the forked run ended without a result (wait status {status})")
     ok, value = pickle.loads(data)
