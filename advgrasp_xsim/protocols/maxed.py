@@ -11,8 +11,8 @@ Fast: one settled hold is simulated and snapshotted; each disturbance runs detac
 the pulse and settling. Where slip is monotone in f, MaxED is (the smallest per-direction slip threshold) - 1 N,
 so fast mode searches per direction: the statically weakest direction (analytic bound,
 `metrics.lift.max_disturbance`) has its threshold searched on the 1 N grid first; every other direction
-(plain: statically weakest first; guided: the one nearest the weakest so far) is then tried once at the current
-answer, and only one that slips there is searched below it. The default (`guided`)
+(plain: statically weakest first; guided: the one nearest where the thresholds found so far point lowest) is
+then tried once at the current answer, and only one that slips there is searched below it. The default (`guided`)
 searches a direction's threshold with the trials' severities (`protocols.guided`: how close each came to
 slipping locates the threshold) from 32 N up; `per_direction` brackets (1, 2, 4, ... N) and bisects. That costs
 the search of one direction (guided: about 6-11 trials, plain: about 2 log2(MaxED)) + (n - 1) + k lowering
@@ -211,14 +211,14 @@ def _per_direction(disturb, order: list[int], last: int, value, ledger: Ledger, 
         return out
     m = last + 1 if found[1] is None else found[1]
     rest = list(order[1:])
-    weakest = first
+    thresholds = [] if found[1] is None else [(first, found[1])]  # (direction, its lowest slipped index)
     while rest:
         if m == 0:
             break  # some direction already slips at the start: nothing lower to find
         if guide is None:
             i = rest.pop(0)
-        else:  # the untested direction nearest the weakest so far (slip thresholds vary smoothly over the sphere)
-            i = rest.pop(int(np.argmax(dirs[rest] @ dirs[weakest])))
+        else:  # the untested direction nearest where the thresholds found so far point lowest
+            i = rest.pop(int(np.argmax(dirs[rest] @ _toward_minimum(dirs, thresholds, first))))
         o, seen[i][m - 1] = trial(i, m - 1)
         if o == "invalid":
             return out
@@ -228,7 +228,25 @@ def _per_direction(disturb, order: list[int], last: int, value, ledger: Ledger, 
         if found is None:
             return out
         assert found[1] is not None  # a search below a slipped index ends next to one
-        m, weakest = found[1], i
+        m = found[1]
+        thresholds.append((i, m))
     out.index = m - 1
     out.capped = m == last + 1
     return out
+
+
+def _toward_minimum(dirs: np.ndarray, thresholds: list[tuple[int, int]], first: int) -> np.ndarray:
+    """Where on the sphere the thresholds found so far point lowest (slip thresholds vary smoothly over the
+    sphere): the minimiser -b of the least-norm linear fit t = a + b . d once two are known, else the weakest
+    direction itself (the first direction while none has slipped)."""
+    if not thresholds:
+        return dirs[first]
+    weakest = min(thresholds, key=lambda x: x[1])[0]
+    if len(thresholds) < 2:
+        return dirs[weakest]
+    d = dirs[[j for j, _ in thresholds]]
+    t = np.array([float(k) for _, k in thresholds])
+    coef = np.linalg.lstsq(np.hstack([np.ones((len(t), 1)), d]), t, rcond=None)[0]
+    b = coef[1:]
+    n = float(np.linalg.norm(b))
+    return dirs[weakest] if n == 0 else -b / n
