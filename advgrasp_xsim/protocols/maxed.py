@@ -16,7 +16,7 @@ then tried once at the current answer, and only one that slips there is searched
 searches a direction's threshold with the trials' severities (`protocols.guided`: how close each came to
 slipping locates the threshold) from 32 N up; `per_direction` brackets (1, 2, 4, ... N) and bisects. That costs
 the search of one direction (guided: about 6-11 trials, plain: about 2 log2(MaxED)) + (n - 1) + k lowering
-searches (guided: about 3-9 trials each, plain: 6-10) instead of about 50 trials per held level. The earlier fast
+searches (guided: about 2-13 trials each, plain: 2-12) instead of about 50 trials per held level. The earlier fast
 search (`levelwise`: bracket-and-bisect over force levels, every direction tried at each held level, worst
 first) is kept as the reference the regression tests compare with. All answer the same question; with exact
 restore they agree wherever slip is monotone in f.
