@@ -69,7 +69,7 @@ def test_missing_sapien_is_one_clear_line_and_other_engines_still_run():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert "registry: engine 'sapien' is not installed: pip install sapien" in out
-    assert "module: the sapien engine needs the 'sapien' package: pip install sapien" in out
+    assert "module: engine 'sapien' is not installed: pip install sapien" in out  # the one message, both ways
     if is_installed("pybullet"):
         assert "pybullet ok" in out
 

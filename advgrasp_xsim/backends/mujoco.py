@@ -43,7 +43,9 @@ from advgrasp_xsim.objects import RigidObject
 try:
     import mujoco
 except ImportError:  # pragma: no cover - exercised only where the package is missing
-    raise UserError("the MuJoCo backend needs the 'mujoco' package: pip install mujoco") from None
+    from advgrasp_xsim.backends.registry import not_installed_message
+
+    raise UserError(not_installed_message("mujoco")) from None
 
 
 #: MuJoCo warnings that mean the simulation has gone bad (NaN, inf or huge values in the state or control).

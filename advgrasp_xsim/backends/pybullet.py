@@ -38,7 +38,9 @@ try:
     with silenced_c_output():  # the "pybullet build time" banner is printf'ed at import
         import pybullet as pb
 except ImportError as err:  # pragma: no cover - the registry checks first
-    raise UserError("the pybullet engine needs the 'pybullet' package: pip install pybullet") from err
+    from advgrasp_xsim.backends.registry import not_installed_message
+
+    raise UserError(not_installed_message("pybullet")) from err
 
 N_SLIDES = 3  # hand joints 0..2 are the x, y, z slides; fingers follow
 #: PyBullet refuses a convex mesh of more than about 2**17 vertices ("createCollisionShape failed", measured:

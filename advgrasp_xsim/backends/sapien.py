@@ -58,7 +58,9 @@ try:
         import sapien
         from sapien import physx
 except ImportError as err:  # pragma: no cover - the registry checks first
-    raise UserError("the sapien engine needs the 'sapien' package: pip install sapien") from err
+    from advgrasp_xsim.backends.registry import not_installed_message
+
+    raise UserError(not_installed_message("sapien")) from err
 
 #: Collision groups (SAPIEN's word0 "type" / word1 "affinity"): the object meets fingers, fingers never meet each other.
 _OBJECT_GROUP, _FINGER_GROUP = 1, 2
