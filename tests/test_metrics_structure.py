@@ -150,3 +150,61 @@ def test_an_unverifiable_solution_is_never_returned(monkeypatch):
         assert "\n" not in str(err.value)
     finally:
         lift._template.cache_clear()
+
+
+H = 0.03125  # the found contacts lie 31.25 mm above the CoM
+SIDE_CASES = [  # (offset of the second contact from the first, its inward normal, gamma)
+    (np.array([1.0, 0.0, 0.0]), np.array([-1.0, 0.0, 0.0]), 0.25),  # pushing sideways, along the offset
+    (np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0]), 0.0),  # pushing up beside the first
+    (np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]), 0.0),  # pushing across the offset
+]
+
+
+def near_pair(spacing: float, offset: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A contact pushing up at (0, 0, H) above the CoM, a second one `spacing` m from it."""
+    pts = np.array([[0.0, 0.0, H], [0.0, 0.0, H]]) + np.outer([0.0, spacing], offset)
+    return pts, np.stack([np.array([0.0, 0.0, 1.0]), normal])
+
+
+@pytest.mark.parametrize("spacing", [1e-14, 1e-12, 1e-9, 1e-7, 1e-5])
+@pytest.mark.parametrize("case", range(len(SIDE_CASES)))
+def test_contacts_picometres_apart_are_two_contacts(spacing, case):
+    """The two examples `test_fast_metrics_agree_with_reference` found (the first two cases at 1 pm, mu 1) and their
+    neighbours. The CoM is straight below the first contact; whatever the second one carries has a moment about the
+    first that nothing else resists (its friction along z about y, its normal force about z or x), so the first
+    carries m g alone: LC 1, grip force m g, at any spacing. Posed with moments about the CoM, 31 mm away, that
+    moment was 3e-11 of the coefficients, below the solver's tolerance: the reference shared the load (LC 1.414, grip
+    m g / 2) and the fast path found forces it could not verify (an error)."""
+    offset, normal, gamma = SIDE_CASES[case]
+    pts, nrm = near_pair(spacing, offset, normal)
+    lc, _ = lift_capability(pts, nrm, np.zeros(3), 1.0, GRAV, 1.0, gamma)
+    f, _ = min_grip_force(pts, nrm, np.zeros(3), 1.0, GRAV, 1.0, gamma)
+    assert lc == pytest.approx(1.0, rel=1e-7) and f == pytest.approx(9.81, rel=1e-7)
+    assert reference_lift_capability(pts, nrm, np.zeros(3), 1.0, GRAV, 1.0, gamma) == pytest.approx(1.0, rel=1e-6)
+    assert reference_min_grip_force(pts, nrm, np.zeros(3), 1.0, GRAV, 1.0, gamma) == pytest.approx(9.81, rel=1e-6)
+
+
+@pytest.mark.parametrize("spacing", [1e-16, 1.1754943508222875e-38, 5e-324])
+def test_contacts_within_a_femtometre_are_one_point(spacing):
+    """Below LINE_RTOL MIN_WIDTH_M (1e-15 m) the two contacts are one point: both pushing up there share the load
+    (LC sqrt 2, grip m g / 2) in the fast path and in the reference, and nothing overflows (the smallest normal float
+    and the smallest subnormal as spacing)."""
+    pts, nrm = near_pair(spacing, np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0]))
+    lc, _ = lift_capability(pts, nrm, np.zeros(3), 1.0, GRAV, 1.0, 0.0)
+    f, _ = min_grip_force(pts, nrm, np.zeros(3), 1.0, GRAV, 1.0, 0.0)
+    assert lc == pytest.approx(np.sqrt(2), rel=1e-7) and f == pytest.approx(9.81 / 2, rel=1e-7)
+    assert reference_lift_capability(pts, nrm, np.zeros(3), 1.0, GRAV, 1.0, 0.0) == pytest.approx(lc, rel=1e-6)
+
+
+@pytest.mark.parametrize("k", [1e-9, 1e-11])
+def test_a_grasp_picometres_wide_has_the_lc_of_its_enlargement(k):
+    """Moments about a contact and each moment row in units of its own lever arms: a 6 cm grasp shrunk to 60 pm (its
+    CoM and gamma too) keeps its LC and, per kg, its grip force; the line tests are relative to the width itself."""
+    nrm = tilted(0.1)
+    com = np.array([0.002, 0.004, -0.001])
+    for gamma in (0.002, 0.0):
+        base, _ = lift_capability(PTS, nrm, com, 1.0, GRAV, 0.6, gamma)
+        lc, _ = lift_capability(PTS * k, nrm, com * k, 1.0, GRAV, 0.6, gamma * k)
+        assert lc == pytest.approx(base, rel=1e-7), gamma
+        assert lc == pytest.approx(reference_lift_capability(PTS * k, nrm, com * k, 1.0, GRAV, 0.6, gamma * k),
+                                   rel=1e-6)

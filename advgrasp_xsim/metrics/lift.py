@@ -19,7 +19,11 @@ no contact force can exert a moment about that line. An external moment about it
 (m g the external force, L the grasp width) then means no balance at any mu (LC 0, no grip force); a smaller one is
 taken as zero and the row is dropped, so the solver never sees an equation it can only meet to its tolerance.
 The SOCP is scaled (`Units`): forces in units of the external force (m g), lengths in units of the grasp width,
-so its tolerances mean the same for a 5 cm and a 50 cm object. Every solution is checked against the unscaled
+so its tolerances mean the same for a 5 cm and a 50 cm object. Moments are taken about the first contact, not the
+CoM, so the contacts' lever arms enter as themselves and not as the difference of two CoM arms (contacts 1 pm apart
+31 mm above the CoM: 3e-11 of the coefficients, below any solver tolerance); a moment row whose coefficients are
+all below 1 (lever arms shorter than the grasp width, as for two contacts beside each other) is divided by its
+largest, so the solver resolves the equation those arms must meet. Every solution is checked against the unscaled
 constraints (`VERIFY_TOL`); a solve that stalls, or returns forces that fail the check, is retried looser and
 longer, then decided by `_beyond_reach` (the edge of feasibility reads as no balance), else it raises
 BalanceSolverError with one line that says why. No value leaves here unchecked.
@@ -51,11 +55,12 @@ _INFEASIBLE = {clarabel.SolverStatus.PrimalInfeasible, clarabel.SolverStatus.Alm
 #: Relative decrease of mu that tells a stall on the edge of feasibility from a badly scaled problem
 #: (`_Template._beyond_reach`).
 BOUNDARY_REL_MU = 1e-6
-#: The length unit is the grasp width, but never below this (m): contacts closer than MIN_WIDTH_M LINE_RTOL are one
-#: point, and a 1e-38 m wide grasp does not blow its moment rows up to 1e38.
+#: The length unit is the grasp width, but never below this (m): contacts closer than MIN_WIDTH_M LINE_RTOL (1e-15 m)
+#: are one point, and a 1e-38 m wide grasp does not blow its torsion and gravity moments up to 1e37. The line tests
+#: and the rows' own scaling are relative to the width itself, so a grasp picometres wide is decided as its enlargement.
 MIN_WIDTH_M = 1e-6
-#: Contacts within LINE_RTOL L of one line are collinear, and a torsion whose moment arm along the line (gamma |n . a|)
-#: is below LINE_RTOL L has no component along it (L: the grasp width, the largest distance between two contacts).
+#: Contacts within LINE_RTOL W of one line are collinear, and a torsion whose moment arm along the line (gamma |n . a|)
+#: is below LINE_RTOL W has no component along it (W: the grasp width, the largest distance between two contacts).
 LINE_RTOL = 1e-9
 #: An external moment about that line above MOMENT_RTOL m g L (N m) cannot be balanced; below it, it is taken as 0.
 #: For a 1 kg object held across 6 cm: 5.9e-10 N m, the moment of the weight 60 pm off the line.
@@ -231,10 +236,12 @@ def _template(n: int, objective: Objective, rows: int = 6) -> _Template:
 
 @dataclass(frozen=True)
 class Units:
-    """The SOCP's units: forces in `force_n` (the external force, m g), lengths in `length_m` (the grasp width)."""
+    """The SOCP's units: forces in `force_n` (the external force, m g), lengths in `length_m` (the grasp width, at
+    least MIN_WIDTH_M); `width_m` is the grasp width itself, to which the line tests are relative."""
 
     force_n: float
     length_m: float
+    width_m: float
 
 
 def grasp_units(points: np.ndarray, w_ext: np.ndarray, grip_n: float = 0.0) -> Units:
@@ -251,22 +258,23 @@ def grasp_units(points: np.ndarray, w_ext: np.ndarray, grip_n: float = 0.0) -> U
         width = float(np.sqrt(np.einsum("ijk,ijk->ij", d, d).max())) if len(points) > 1 else 0.0
     if len(points) < 2:
         width = 1.0
-    return Units(force_n=f, length_m=max(width, MIN_WIDTH_M))
+    return Units(force_n=f, length_m=max(width, MIN_WIDTH_M), width_m=width)
 
 
 def axis_structure(points: np.ndarray, normals: np.ndarray, gamma: np.ndarray, units: Units
                    ) -> tuple[np.ndarray, np.ndarray] | None:
-    """(a point on the line, its unit direction) when every contact lies on one line (to LINE_RTOL L) and no
-    torsion acts along it (gamma_i |n_i . a| <= LINE_RTOL L): then no contact force has a moment about that line.
-    None otherwise (or for a single contact)."""
+    """(a point on the line, its unit direction) when every contact lies on one line (to LINE_RTOL W) and no
+    torsion acts along it (gamma_i |n_i . a| <= LINE_RTOL W): then no contact force has a moment about that line.
+    W is the grasp width itself, so a grasp a picometre wide is decided as its 6 cm enlargement; contacts within
+    LINE_RTOL L (L at least MIN_WIDTH_M) are one point. None otherwise (or for a single contact)."""
     if len(points) < 2:
         return None
-    tol = LINE_RTOL * units.length_m
     d = points - points[0]
     far = 1 if len(points) == 2 else int(np.argmax(np.einsum("ij,ij->i", d, d)))
     span = float(np.sqrt(d[far] @ d[far]))
-    if not span > tol:
+    if not span > LINE_RTOL * units.length_m:
         return None  # coincident contacts: no line
+    tol = LINE_RTOL * units.width_m
     a = d[far] / span
     if len(points) > 2:  # two contacts are always on one line
         off = d - np.outer(d @ a, a)
@@ -301,35 +309,46 @@ class _Scaled:
 
 def _scaled_problem(points: np.ndarray, normals: np.ndarray, com: np.ndarray, w_ext: np.ndarray,
                     gamma: float | np.ndarray, grip_n: float = 0.0, keep_axis_row: bool = False) -> _Scaled:
-    """Scale the problem (`Units`) and, where the contacts are on one line without torsion along it, replace the
-    torque rows by moments about that line's point in the frame (a, b1, b2) and drop the a row (or, with
-    `keep_axis_row`, keep it with its contact coefficients exactly zero)."""
+    """Scale the problem (`Units`), with moments about the first contact (not the CoM), so that the contacts' lever
+    arms enter as their differences, not as differences of two CoM arms that can be 1e10 times longer. Where the
+    contacts are on one line without torsion along it, the moments are taken in the frame (a, b1, b2) and the a row
+    is dropped (or, with `keep_axis_row`, kept with its contact coefficients exactly zero). Lever arms below
+    LINE_RTOL L are zero (such contacts are one point), and each moment row is divided by its largest contact
+    coefficient where that is below 1, so that a row only tiny lever arms can meet (contacts a picometre apart) is
+    an equation the solver resolves, not one it meets to its tolerance whatever the forces."""
     n = len(points)
     gam = np.full(n, gamma, dtype=float) if np.ndim(gamma) == 0 else np.asarray(gamma, dtype=float)
     units = grasp_units(points, w_ext, grip_n)
-    G = contact_maps(points, normals, com)
+    p0 = points[0]
+    lever = points - p0
+    near = np.einsum("ij,ij->i", lever, lever) <= (LINE_RTOL * units.length_m) ** 2
+    G = contact_maps(np.where(near[:, None], p0, points), normals, p0)  # moments about p0
     G[:, 3:, 3] *= gam[:, None]  # torsion tau = gamma s
-    diag = np.array([1.0 / units.force_n] * 3 + [1.0 / (units.force_n * units.length_m)] * 3)
     line = axis_structure(points, normals, gam, units)
-    if line is None:
-        return _Scaled(G * (units.force_n * diag)[None, :, None], w_ext * diag, diag[:, None] * _EYE6, units, False,
-                       False)
-    p0, a = line
-    R = _line_frame(a)
-    shift = np.zeros((6, 6))  # moments about p0 in the frame (a, b1, b2): M' = R (M + (com - p0) x F)
+    R = _EYE6[:3, :3] if line is None else _line_frame(line[1])
+    shift = np.zeros((6, 6))  # wrench about the CoM -> about p0 in the frame R: M' = R (M + (com - p0) x F)
     shift[:3, :3] = np.eye(3)
     shift[3:, 3:] = R
     r = com - p0
     shift[3:, :3] = R @ np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+    diag = np.array([1.0 / units.force_n] * 3 + [1.0 / (units.force_n * units.length_m)] * 3)
     T = diag[:, None] * shift
-    Gs = np.einsum("rk,ikc->irc", units.force_n * T, G)  # the forces z are in units of m g too
+    Gs = np.empty_like(G)  # the forces z are in units of m g too
+    Gs[:, :3] = G[:, :3]
+    Gs[:, 3:] = np.einsum("rk,ikc->irc", R, G[:, 3:]) / units.length_m
+    if line is not None:
+        Gs[:, 3, :] = 0.0  # exactly: forces through points of the line have no moment about it
+    peak = np.abs(Gs[:, 3:]).max(axis=(0, 2))
+    row = np.ones(6)
+    row[3:] = np.where((peak > 0) & (peak < 1.0), 1.0 / np.where(peak > 0, peak, 1.0), 1.0)
+    Gs *= row[None, :, None]
+    T = row[:, None] * T
     ws = T @ w_ext
-    Gs[:, 3, :] = 0.0  # exactly: forces through points of the line have no moment about it
-    unbalanceable = bool(abs(ws[3]) > MOMENT_RTOL)
-    if not keep_axis_row:
+    unbalanceable = line is not None and bool(abs(ws[3]) > MOMENT_RTOL)
+    if line is not None and not keep_axis_row:
         keep = [0, 1, 2, 4, 5]
         Gs, ws, T = Gs[:, keep], ws[keep], T[keep]
-    return _Scaled(np.ascontiguousarray(Gs), ws, T, units, True, unbalanceable)
+    return _Scaled(np.ascontiguousarray(Gs), ws, T, units, line is not None, unbalanceable)
 
 
 def _solution(z: np.ndarray, n: int, sc: _Scaled, gamma: float | np.ndarray, value_scale: float) -> ForceSolution:
