@@ -320,29 +320,37 @@ def _scaled_problem(points: np.ndarray, normals: np.ndarray, com: np.ndarray, w_
     gam = np.full(n, gamma, dtype=float) if np.ndim(gamma) == 0 else np.asarray(gamma, dtype=float)
     units = grasp_units(points, w_ext, grip_n)
     p0 = points[0]
-    lever = points - p0
-    near = np.einsum("ij,ij->i", lever, lever) <= (LINE_RTOL * units.length_m) ** 2
-    G = contact_maps(np.where(near[:, None], p0, points), normals, p0)  # moments about p0
+    pts = points
+    if n > 2 or units.width_m <= LINE_RTOL * units.length_m:  # (two contacts: their distance is the width)
+        lever = points - p0
+        near = np.einsum("ij,ij->i", lever, lever) <= (LINE_RTOL * units.length_m) ** 2
+        pts = np.where(near[:, None], p0, points)
+    G = contact_maps(pts, normals, p0)
     G[:, 3:, 3] *= gam[:, None]  # torsion tau = gamma s
     line = axis_structure(points, normals, gam, units)
-    R = _EYE6[:3, :3] if line is None else _line_frame(line[1])
-    shift = np.zeros((6, 6))  # wrench about the CoM -> about p0 in the frame R: M' = R (M + (com - p0) x F)
-    shift[:3, :3] = np.eye(3)
-    shift[3:, 3:] = R
-    r = com - p0
-    shift[3:, :3] = R @ np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
-    diag = np.array([1.0 / units.force_n] * 3 + [1.0 / (units.force_n * units.length_m)] * 3)
-    T = diag[:, None] * shift
-    Gs = np.empty_like(G)  # the forces z are in units of m g too
-    Gs[:, :3] = G[:, :3]
-    Gs[:, 3:] = np.einsum("rk,ikc->irc", R, G[:, 3:]) / units.length_m
-    if line is not None:
+    inv_f, inv_m = 1.0 / units.force_n, 1.0 / (units.force_n * units.length_m)
+    rx, ry, rz = (com - p0).tolist()
+    # wrench about the CoM (N, N m) -> rows: moments about p0 in the frame R, R (M + (com - p0) x F)
+    T = np.diag([inv_f] * 3 + [inv_m] * 3)
+    if line is None:
+        T[3:, :3] = [[0.0, -rz * inv_m, ry * inv_m], [rz * inv_m, 0.0, -rx * inv_m], [-ry * inv_m, rx * inv_m, 0.0]]
+        G[:, 3:] /= units.length_m  # the forces z are in units of m g too
+        Gs = G
+    else:
+        R = _line_frame(line[1])
+        T[3:, :3] = inv_m * (R @ np.array([[0.0, -rz, ry], [rz, 0.0, -rx], [-ry, rx, 0.0]]))
+        T[3:, 3:] = inv_m * R
+        Gs = np.empty_like(G)
+        Gs[:, :3] = G[:, :3]
+        Gs[:, 3:] = np.einsum("rk,ikc->irc", R, G[:, 3:]) / units.length_m
         Gs[:, 3, :] = 0.0  # exactly: forces through points of the line have no moment about it
     peak = np.abs(Gs[:, 3:]).max(axis=(0, 2))
-    row = np.ones(6)
-    row[3:] = np.where((peak > 0) & (peak < 1.0), 1.0 / np.where(peak > 0, peak, 1.0), 1.0)
-    Gs *= row[None, :, None]
-    T = row[:, None] * T
+    if peak.min() < 1.0:  # rows only small coefficients meet: in units of their largest (not below LINE_RTOL W)
+        small = (peak > LINE_RTOL * max(units.width_m / units.length_m, LINE_RTOL)) & (peak < 1.0)
+        row = np.ones(6)
+        row[3:][small] = 1.0 / peak[small]
+        Gs *= row[None, :, None]
+        T = row[:, None] * T
     ws = T @ w_ext
     unbalanceable = line is not None and bool(abs(ws[3]) > MOMENT_RTOL)
     if line is not None and not keep_axis_row:

@@ -15,14 +15,15 @@ import cvxpy as cp
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from advgrasp_xsim.metrics.lift import LINE_RTOL, MIN_WIDTH_M, gravity_wrench
+from advgrasp_xsim.metrics.lift import BOUNDARY_REL_MU, LINE_RTOL, MIN_WIDTH_M, MOMENT_RTOL, gravity_wrench
 from advgrasp_xsim.metrics.wrench import contact_maps
 
 
 def _balance_problem(points, normals, com, mass, gravity, mu, gamma, objective: str) -> float | None:
     points = np.asarray(points, dtype=float)
     p0 = points[0]
-    width = max(max((float(np.linalg.norm(p - q)) for p in points for q in points), default=0.0), MIN_WIDTH_M)
+    span = max((float(np.linalg.norm(p - q)) for p in points for q in points), default=0.0)
+    width = max(span, MIN_WIDTH_M)
     near = np.linalg.norm(points - p0, axis=1) <= LINE_RTOL * width  # one point with the first contact
     G = contact_maps(np.where(near[:, None], p0, points), normals, p0)  # moments about the first contact
     n = len(points)
@@ -34,19 +35,39 @@ def _balance_problem(points, normals, com, mass, gravity, mu, gamma, objective: 
     G[:, 3:, 3] *= gamma / width
     rows = np.concatenate([w[:3] / force, w[3:] / (force * width)])
     peak = np.abs(G[:, 3:]).max(axis=(0, 2))  # a moment row only tiny lever arms meet: divided by their size
-    k = np.where((peak > 0) & (peak < 1.0), 1.0 / np.where(peak > 0, peak, 1.0), 1.0)
+    small = (peak > LINE_RTOL * max(span / width, LINE_RTOL)) & (peak < 1.0)
+    k = np.where(small, 1.0 / np.where(small, peak, 1.0), 1.0)
     G[:, 3:] *= k[None, :, None]
     rows[3:] *= k
-    cons = [sum(G[i] @ x[i] for i in range(n)) == -rows]
-    for i in range(n):
-        cons.append(cp.norm(x[i, 1:3]) <= mu * x[i, 0])
-        cons.append(cp.abs(x[i, 3]) <= x[i, 0])
-    obj = cp.norm(x[:, 0]) if objective == "l2" else cp.max(x[:, 0])
-    prob = cp.Problem(cp.Minimize(obj), cons)
-    prob.solve(solver=cp.CLARABEL)
-    if prob.status in ("infeasible", "infeasible_inaccurate"):
+    rows[3:][peak == 0] = np.where(np.abs(rows[3:][peak == 0]) > MOMENT_RTOL, rows[3:][peak == 0], 0.0)
+    used = np.abs(G).max(axis=(0, 2)) > 0  # a row no contact touches is 0 = 0 (kept out) or cannot be met
+    if (rows[~used] != 0).any():
         return None
-    return float(prob.value) * force
+    obj = cp.norm(x[:, 0]) if objective == "l2" else cp.max(x[:, 0])
+    infeasible = ("infeasible", "infeasible_inaccurate")
+
+    def solve(friction: float) -> tuple[float, str]:
+        cons = [sum(G[i][used] @ x[i] for i in range(n)) == -rows[used]]
+        for i in range(n):
+            cons.append(cp.norm(x[i, 1:3]) <= friction * x[i, 0])
+            cons.append(cp.abs(x[i, 3]) <= x[i, 0])
+        prob = cp.Problem(cp.Minimize(obj), cons)
+        try:
+            prob.solve(solver=cp.CLARABEL)
+        except cp.error.SolverError:
+            return float("nan"), "failed"
+        return (float(prob.value) if prob.value is not None else float("nan")), str(prob.status)
+
+    value, status = solve(mu)
+    if status in infeasible:
+        return None
+    if status not in ("optimal", "optimal_inaccurate"):
+        # a stall on the edge of feasibility (forces that diverge): no balance if a hair less friction is certified
+        # infeasible, as in the fast path
+        if solve(mu * (1.0 - BOUNDARY_REL_MU))[1] in infeasible:
+            return None
+        raise RuntimeError(f"the reference balance problem could not be solved ({status})")
+    return value * force
 
 
 def reference_lift_capability(points, normals, com, mass, gravity, mu, gamma) -> float:
