@@ -208,3 +208,64 @@ def test_a_grasp_picometres_wide_has_the_lc_of_its_enlargement(k):
         assert lc == pytest.approx(base, rel=1e-7), gamma
         assert lc == pytest.approx(reference_lift_capability(PTS * k, nrm, com * k, 1.0, GRAV, 0.6, gamma * k),
                                    rel=1e-6)
+
+
+@pytest.mark.parametrize("where, normals, mu, gamma", [
+    ((0.0, 0.0, 0.0), [(1.0, 0.0, 0.0), (1.0, 0.0, -5e-324)], 0.9282391493853237, 0.1850518348881717),
+    ((0.0, 0.03125, 0.0), [(0.0, 1.0, 0.0), (-1.5356725572452478e-95 / np.sqrt(2), 1 / np.sqrt(2), 1 / np.sqrt(2))],
+     1.0, 0.21875),
+    ((0.0, 0.0, 0.0), [(0.0, 1.0, 0.0), (1.0, 0.0, 0.0)], 1.0, 0.0),
+])
+def test_coincident_contacts_the_property_found(where, normals, mu, gamma):
+    """Three more examples of `test_fast_metrics_agree_with_reference` (seed 1): two contacts at one point, which
+    no forces there can balance (both pushing +x; +y and +y+z 31 mm from the CoM, whose moment about x only a torsion
+    1e-95 along x could carry; +y and +x, where friction cancels the other's push with nothing left for the weight).
+    Before: a moment row scaled up by 1e91 (the fast path stalled), a torsion coefficient 1e-318 inverted (the
+    reference overflowed), and the last one, infeasible only in the limit of infinite forces, stalled the reference.
+    Now all read no balance in both."""
+    pts = np.array([where, where])
+    nrm = np.array(normals)
+    assert lift_capability(pts, nrm, np.zeros(3), 1.0, GRAV, mu, gamma)[0] == 0.0
+    assert min_grip_force(pts, nrm, np.zeros(3), 1.0, GRAV, mu, gamma)[0] == np.inf
+    assert reference_lift_capability(pts, nrm, np.zeros(3), 1.0, GRAV, mu, gamma) == 0.0
+    assert reference_min_grip_force(pts, nrm, np.zeros(3), 1.0, GRAV, mu, gamma) == np.inf
+
+
+def _inward(pts: list, nrm: list) -> tuple[np.ndarray, np.ndarray]:
+    """The property's contacts: unit normals, flipped to point toward the contacts' centroid."""
+    p, n = np.array(pts, dtype=float), np.array(nrm, dtype=float)
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    n[np.einsum("ij,ij->i", n, p.mean(0) - p) < 0] *= -1
+    return p, n
+
+
+@pytest.mark.parametrize("pts, nrm, mu, gamma, lc", [
+    ([(1e-12, 0, 0), (0, 0, 0)], [(-0.5, 0.25, 1.0), (-0.5, 0.25, 0.75)], 0.5, 0.1875, 0.0),
+    ([(1e-12, 0, 0), (0, 0, 0)], [(0.0, 0.25, 0.5), (-1.0, 0.0, 1.0)], 1.0, 0.125, 0.0),
+    ([(0, 0, 0), (0, 0, 1e-12)], [(0.0, 0.0, 1.0), (1.0, 1.0, 0.0)], 1.0, 0.25, 1.0),
+])
+def test_torsion_a_hundred_billion_times_the_lever_arms(pts, nrm, mu, gamma, lc):
+    """Seed 2's second round: contacts 1 pm apart with gamma 0.1 to 0.25 m. Two contacts twist only in the plane of
+    their normals; about that plane's normal only the 1 pm lever arms balance a moment, an equation that in world
+    axes sat beside torsion terms 1e11 times larger (the reference gave LC 0 with a finite grip force, or shared the
+    load; the fast path stalled). In `torsion_frame` it is one row: the first two have no balance (their weight's
+    1 pm moment about that normal needs forces the cones cannot give; checked by hand in well-scaled units), in the
+    third the contact below the CoM carries m g alone."""
+    p, n = _inward(pts, nrm)
+    assert lift_capability(p, n, np.zeros(3), 1.0, GRAV, mu, gamma)[0] == pytest.approx(lc, rel=1e-7)
+    assert reference_lift_capability(p, n, np.zeros(3), 1.0, GRAV, mu, gamma) == pytest.approx(lc, rel=1e-6)
+    f_ref = reference_min_grip_force(p, n, np.zeros(3), 1.0, GRAV, mu, gamma)
+    if lc:
+        assert min_grip_force(p, n, np.zeros(3), 1.0, GRAV, mu, gamma)[0] == pytest.approx(9.81, rel=1e-7)
+        assert f_ref == pytest.approx(9.81, rel=1e-6)
+    else:
+        assert min_grip_force(p, n, np.zeros(3), 1.0, GRAV, mu, gamma)[0] == np.inf and f_ref == np.inf
+
+
+def test_the_reference_asks_a_second_solver_where_clarabel_fails():
+    """Three contacts whose balance Clarabel (through cvxpy) neither solves nor refutes, not on the edge of mu
+    either: SCS certifies what the fast path finds, no balance."""
+    p, n = _inward([(0.0, 0.03125, 0.046875), (0.0, 1e-07, 0.0), (0.03125, 0.0, 0.0)],
+                   [(0.0, 1.0, 0.25), (0.0, 0.0, 1.0), (0.0, 1.0, 0.0)])
+    assert lift_capability(p, n, np.zeros(3), 1.0, GRAV, 0.5, 0.0)[0] == 0.0
+    assert reference_lift_capability(p, n, np.zeros(3), 1.0, GRAV, 0.5, 0.0) == 0.0

@@ -65,6 +65,10 @@ LINE_RTOL = 1e-9
 #: An external moment about that line above MOMENT_RTOL m g L (N m) cannot be balanced; below it, it is taken as 0.
 #: For a 1 kg object held across 6 cm: 5.9e-10 N m, the moment of the weight 60 pm off the line.
 MOMENT_RTOL = 1e-9
+#: Where a torsional length exceeds the grasp width this many times (contacts picometres apart with gamma 0.25 m),
+#: the moments are taken in the frame of `torsion_frame`: in world axes the lever arms would be below the rounding of
+#: the torsion terms they sit beside.
+TORSION_FRAME_RATIO = 1e6
 #: A solution is accepted when the balance residual is below VERIFY_TOL (in units of m g and m g L, or of the largest
 #: contact force where that is larger) and the cones and torsion bounds hold to VERIFY_TOL relative to the normal force.
 VERIFY_TOL = 1e-7
@@ -285,6 +289,17 @@ def axis_structure(points: np.ndarray, normals: np.ndarray, gamma: np.ndarray, u
     return points[0], a
 
 
+def torsion_frame(normals: np.ndarray, gamma: np.ndarray, width_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """(3, 3) rows: an orthonormal frame of moment space ordered by how much torsion acts along each axis (the right
+    singular vectors of the torsion axes gamma_i n_i), and (3,) which axes no torsion acts along (to LINE_RTOL W).
+    Two contacts twist only in the plane of their normals: about its normal only lever arms balance a moment, and
+    in this frame that is one equation, not a difference of torsion terms a million times larger."""
+    _, sv, vt = np.linalg.svd(normals * gamma[:, None], full_matrices=True)
+    strength = np.zeros(3)
+    strength[: len(sv)] = sv
+    return vt, strength <= LINE_RTOL * width_m
+
+
 def _line_frame(a: np.ndarray) -> np.ndarray:
     """(3, 3): rows a, b1, b2, an orthonormal frame whose first axis is a."""
     helper = np.array([1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
@@ -332,18 +347,25 @@ def _scaled_problem(points: np.ndarray, normals: np.ndarray, com: np.ndarray, w_
     rx, ry, rz = (com - p0).tolist()
     # wrench about the CoM (N, N m) -> rows: moments about p0 in the frame R, R (M + (com - p0) x F)
     T = np.diag([inv_f] * 3 + [inv_m] * 3)
-    if line is None:
+    frame = None
+    if line is not None:
+        frame, free = _line_frame(line[1]), np.array([True, False, False])
+    elif gam.max() > TORSION_FRAME_RATIO * units.width_m:
+        frame, free = torsion_frame(normals, gam, units.width_m)
+    if frame is None:
         T[3:, :3] = [[0.0, -rz * inv_m, ry * inv_m], [rz * inv_m, 0.0, -rx * inv_m], [-ry * inv_m, rx * inv_m, 0.0]]
         G[:, 3:] /= units.length_m  # the forces z are in units of m g too
         Gs = G
     else:
-        R = _line_frame(line[1])
-        T[3:, :3] = inv_m * (R @ np.array([[0.0, -rz, ry], [rz, 0.0, -rx], [-ry, rx, 0.0]]))
-        T[3:, 3:] = inv_m * R
+        T[3:, :3] = inv_m * (frame @ np.array([[0.0, -rz, ry], [rz, 0.0, -rx], [-ry, rx, 0.0]]))
+        T[3:, 3:] = inv_m * frame
         Gs = np.empty_like(G)
         Gs[:, :3] = G[:, :3]
-        Gs[:, 3:] = np.einsum("rk,ikc->irc", R, G[:, 3:]) / units.length_m
-        Gs[:, 3, :] = 0.0  # exactly: forces through points of the line have no moment about it
+        Gs[:, 3:] = np.einsum("rk,ikc->irc", frame, G[:, 3:]) / units.length_m
+        if line is not None:
+            Gs[:, 3, :] = 0.0  # exactly: forces through points of the line have no moment about it
+        else:
+            Gs[:, 3 + np.flatnonzero(free), 3] = 0.0  # exactly: no torsion about these axes
     peak = np.abs(Gs[:, 3:]).max(axis=(0, 2))
     if peak.min() < 1.0:  # rows only small coefficients meet: in units of their largest (not below LINE_RTOL W)
         small = (peak > LINE_RTOL * max(units.width_m / units.length_m, LINE_RTOL)) & (peak < 1.0)
