@@ -269,3 +269,16 @@ def test_the_reference_asks_a_second_solver_where_clarabel_fails():
                    [(0.0, 1.0, 0.25), (0.0, 0.0, 1.0), (0.0, 1.0, 0.0)])
     assert lift_capability(p, n, np.zeros(3), 1.0, GRAV, 0.5, 0.0)[0] == 0.0
     assert reference_lift_capability(p, n, np.zeros(3), 1.0, GRAV, 0.5, 0.0) == 0.0
+
+
+def test_a_moment_no_contact_can_exert_is_decided_by_geometry():
+    """Seed 2's third round: two contacts at one point 31 mm beside the CoM with one normal: their torsion acts about
+    one axis, nothing exerts a moment about the other two, and the weight has one about them: no balance, decided
+    before any solve (Clarabel used to stop with InsufficientProgress); a push of m g up at the CoM still helps."""
+    pts = np.array([[0.0, 0.03125, 0.0], [0.0, 0.03125, 0.0]])
+    nrm = np.tile(np.array([1.0, 1.0, 1.0]) / np.sqrt(3), (2, 1))
+    assert lift_capability(pts, nrm, np.zeros(3), 1.0, GRAV, 1.0, 0.125)[0] == 0.0
+    assert min_grip_force(pts, nrm, np.zeros(3), 1.0, GRAV, 1.0, 0.125)[0] == np.inf
+    assert reference_lift_capability(pts, nrm, np.zeros(3), 1.0, GRAV, 1.0, 0.125) == 0.0
+    up, side = max_disturbance(pts, nrm, np.zeros(3), 1.0, GRAV, 1.0, 0.125, 50.0, np.array([[0, 0, 1.0], [1.0, 0, 0]]))
+    assert up == pytest.approx(9.81, rel=1e-6) and side == -np.inf

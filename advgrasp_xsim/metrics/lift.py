@@ -291,13 +291,14 @@ def axis_structure(points: np.ndarray, normals: np.ndarray, gamma: np.ndarray, u
 
 def torsion_frame(normals: np.ndarray, gamma: np.ndarray, width_m: float) -> tuple[np.ndarray, np.ndarray]:
     """(3, 3) rows: an orthonormal frame of moment space ordered by how much torsion acts along each axis (the right
-    singular vectors of the torsion axes gamma_i n_i), and (3,) which axes no torsion acts along (to LINE_RTOL W).
+    singular vectors of the torsion axes gamma_i n_i), and (3,) which axes no torsion acts along (to LINE_RTOL W, and
+    1e-12 of the strongest).
     Two contacts twist only in the plane of their normals: about its normal only lever arms balance a moment, and
     in this frame that is one equation, not a difference of torsion terms a million times larger."""
     _, sv, vt = np.linalg.svd(normals * gamma[:, None], full_matrices=True)
     strength = np.zeros(3)
     strength[: len(sv)] = sv
-    return vt, strength <= LINE_RTOL * width_m
+    return vt, strength <= max(LINE_RTOL * width_m, 1e-12 * strength[0])  # (and the SVD's rounding)
 
 
 def _line_frame(a: np.ndarray) -> np.ndarray:
@@ -351,7 +352,7 @@ def _scaled_problem(points: np.ndarray, normals: np.ndarray, com: np.ndarray, w_
     if line is not None:
         frame, free = _line_frame(line[1]), np.array([True, False, False])
     elif gam.max() > TORSION_FRAME_RATIO * units.width_m:
-        frame, free = torsion_frame(normals, gam, units.width_m)
+        frame, free = torsion_frame(normals, gam, max(units.width_m, LINE_RTOL * units.length_m))
     if frame is None:
         T[3:, :3] = [[0.0, -rz * inv_m, ry * inv_m], [rz * inv_m, 0.0, -rx * inv_m], [-ry * inv_m, rx * inv_m, 0.0]]
         G[:, 3:] /= units.length_m  # the forces z are in units of m g too
@@ -375,6 +376,8 @@ def _scaled_problem(points: np.ndarray, normals: np.ndarray, com: np.ndarray, w_
         T = row[:, None] * T
     ws = T @ w_ext
     unbalanceable = line is not None and bool(abs(ws[3]) > MOMENT_RTOL)
+    if line is None:  # a moment no contact can exert (contacts at one point, torsion about one axis) and the load has
+        unbalanceable = bool(((peak == 0) & (np.abs(ws[3:]) > MOMENT_RTOL)).any())
     if line is not None and not keep_axis_row:
         keep = [0, 1, 2, 4, 5]
         Gs, ws, T = Gs[:, keep], ws[keep], T[keep]

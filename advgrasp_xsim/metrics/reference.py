@@ -45,7 +45,8 @@ def _balance_problem(points, normals, com, mass, gravity, mu, gamma, objective: 
     G[:, 3:, 3] *= gamma / width
     rows = np.concatenate([w[:3] / force, w[3:] / (force * width)])
     if gamma > TORSION_FRAME_RATIO * span:  # moments along axes ordered by the torsion about them
-        frame, free = torsion_frame(np.asarray(normals, dtype=float), np.full(n, float(gamma)), span)
+        frame, free = torsion_frame(np.asarray(normals, dtype=float), np.full(n, float(gamma)),
+                                    max(span, LINE_RTOL * width))
         G[:, 3:] = np.einsum("rk,ikc->irc", frame, G[:, 3:])
         G[:, 3 + np.flatnonzero(free), 3] = 0.0
         rows[3:] = frame @ rows[3:]
