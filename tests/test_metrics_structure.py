@@ -282,3 +282,17 @@ def test_a_moment_no_contact_can_exert_is_decided_by_geometry():
     assert reference_lift_capability(pts, nrm, np.zeros(3), 1.0, GRAV, 1.0, 0.125) == 0.0
     up, side = max_disturbance(pts, nrm, np.zeros(3), 1.0, GRAV, 1.0, 0.125, 50.0, np.array([[0, 0, 1.0], [1.0, 0, 0]]))
     assert up == pytest.approx(9.81, rel=1e-6) and side == -np.inf
+
+
+@pytest.mark.xfail(strict=True, reason="open: a false certificate of infeasibility (docs/AGREEMENT.md)")
+@pytest.mark.parametrize("z, n1, mu", [(-0.0037313017373779983, (0.0, 0.0, 1.0), 0.91015625),
+                                       (-0.00390625, (0.0, 0.0, -0.3040872790701491), 0.9096572802094176)])
+def test_seed_3_a_false_certificate_of_infeasibility(z, n1, mu):
+    """Seed 3 of `test_fast_metrics_agree_with_reference`: feasible (the reference and the fast path's other objective
+    find forces), but one of the fast path's two solves is certified infeasible. Strict: passes only once fixed."""
+    p, n = _inward([(0.03125, 0.03536001135816573, z), (0.03125, 0.0, z), (0.0, 1e-10, 0.0)],
+                   [n1, (1.0, 0.0, 0.0), (1.0, 0.0, 0.0)])
+    lc = lift_capability(p, n, np.zeros(3), 1.0, GRAV, mu, 0.0)[0]
+    f = min_grip_force(p, n, np.zeros(3), 1.0, GRAV, mu, 0.0)[0]
+    assert lc == pytest.approx(reference_lift_capability(p, n, np.zeros(3), 1.0, GRAV, mu, 0.0), rel=1e-4)
+    assert f == pytest.approx(reference_min_grip_force(p, n, np.zeros(3), 1.0, GRAV, mu, 0.0), rel=1e-4)
