@@ -150,3 +150,149 @@ def test_an_unverifiable_solution_is_never_returned(monkeypatch):
         assert "\n" not in str(err.value)
     finally:
         lift._template.cache_clear()
+
+
+H = 0.03125  # the found contacts lie 31.25 mm above the CoM
+SIDE_CASES = [  # (offset of the second contact from the first, its inward normal, gamma)
+    (np.array([1.0, 0.0, 0.0]), np.array([-1.0, 0.0, 0.0]), 0.25),  # pushing sideways, along the offset
+    (np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0]), 0.0),  # pushing up beside the first
+    (np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]), 0.0),  # pushing across the offset
+]
+
+
+def near_pair(spacing: float, offset: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A contact pushing up at (0, 0, H) above the CoM, a second one `spacing` m from it."""
+    pts = np.array([[0.0, 0.0, H], [0.0, 0.0, H]]) + np.outer([0.0, spacing], offset)
+    return pts, np.stack([np.array([0.0, 0.0, 1.0]), normal])
+
+
+@pytest.mark.parametrize("spacing", [1e-14, 1e-12, 1e-9, 1e-7, 1e-5])
+@pytest.mark.parametrize("case", range(len(SIDE_CASES)))
+def test_contacts_picometres_apart_are_two_contacts(spacing, case):
+    """The two examples `test_fast_metrics_agree_with_reference` found (the first two cases at 1 pm, mu 1) and their
+    neighbours. The CoM is straight below the first contact; whatever the second one carries has a moment about the
+    first that nothing else resists (its friction along z about y, its normal force about z or x), so the first
+    carries m g alone: LC 1, grip force m g, at any spacing. Posed with moments about the CoM, 31 mm away, that
+    moment was 3e-11 of the coefficients, below the solver's tolerance: the reference shared the load (LC 1.414, grip
+    m g / 2) and the fast path found forces it could not verify (an error)."""
+    offset, normal, gamma = SIDE_CASES[case]
+    pts, nrm = near_pair(spacing, offset, normal)
+    lc, _ = lift_capability(pts, nrm, np.zeros(3), 1.0, GRAV, 1.0, gamma)
+    f, _ = min_grip_force(pts, nrm, np.zeros(3), 1.0, GRAV, 1.0, gamma)
+    assert lc == pytest.approx(1.0, rel=1e-7) and f == pytest.approx(9.81, rel=1e-7)
+    assert reference_lift_capability(pts, nrm, np.zeros(3), 1.0, GRAV, 1.0, gamma) == pytest.approx(1.0, rel=1e-6)
+    assert reference_min_grip_force(pts, nrm, np.zeros(3), 1.0, GRAV, 1.0, gamma) == pytest.approx(9.81, rel=1e-6)
+
+
+@pytest.mark.parametrize("spacing", [1e-16, 1.1754943508222875e-38, 5e-324])
+def test_contacts_within_a_femtometre_are_one_point(spacing):
+    """Below LINE_RTOL MIN_WIDTH_M (1e-15 m) the two contacts are one point: both pushing up there share the load
+    (LC sqrt 2, grip m g / 2) in the fast path and in the reference, and nothing overflows (the smallest normal float
+    and the smallest subnormal as spacing)."""
+    pts, nrm = near_pair(spacing, np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0]))
+    lc, _ = lift_capability(pts, nrm, np.zeros(3), 1.0, GRAV, 1.0, 0.0)
+    f, _ = min_grip_force(pts, nrm, np.zeros(3), 1.0, GRAV, 1.0, 0.0)
+    assert lc == pytest.approx(np.sqrt(2), rel=1e-7) and f == pytest.approx(9.81 / 2, rel=1e-7)
+    assert reference_lift_capability(pts, nrm, np.zeros(3), 1.0, GRAV, 1.0, 0.0) == pytest.approx(lc, rel=1e-6)
+
+
+@pytest.mark.parametrize("k", [1e-9, 1e-11])
+def test_a_grasp_picometres_wide_has_the_lc_of_its_enlargement(k):
+    """Moments about a contact and each moment row in units of its own lever arms: a 6 cm grasp shrunk to 60 pm (its
+    CoM and gamma too) keeps its LC and, per kg, its grip force; the line tests are relative to the width itself."""
+    nrm = tilted(0.1)
+    com = np.array([0.002, 0.004, -0.001])
+    for gamma in (0.002, 0.0):
+        base, _ = lift_capability(PTS, nrm, com, 1.0, GRAV, 0.6, gamma)
+        lc, _ = lift_capability(PTS * k, nrm, com * k, 1.0, GRAV, 0.6, gamma * k)
+        assert lc == pytest.approx(base, rel=1e-7), gamma
+        assert lc == pytest.approx(reference_lift_capability(PTS * k, nrm, com * k, 1.0, GRAV, 0.6, gamma * k),
+                                   rel=1e-6)
+
+
+@pytest.mark.parametrize("where, normals, mu, gamma", [
+    ((0.0, 0.0, 0.0), [(1.0, 0.0, 0.0), (1.0, 0.0, -5e-324)], 0.9282391493853237, 0.1850518348881717),
+    ((0.0, 0.03125, 0.0), [(0.0, 1.0, 0.0), (-1.5356725572452478e-95 / np.sqrt(2), 1 / np.sqrt(2), 1 / np.sqrt(2))],
+     1.0, 0.21875),
+    ((0.0, 0.0, 0.0), [(0.0, 1.0, 0.0), (1.0, 0.0, 0.0)], 1.0, 0.0),
+])
+def test_coincident_contacts_the_property_found(where, normals, mu, gamma):
+    """Three more examples of `test_fast_metrics_agree_with_reference` (seed 1): two contacts at one point, which
+    no forces there can balance (both pushing +x; +y and +y+z 31 mm from the CoM, whose moment about x only a torsion
+    1e-95 along x could carry; +y and +x, where friction cancels the other's push with nothing left for the weight).
+    Before: a moment row scaled up by 1e91 (the fast path stalled), a torsion coefficient 1e-318 inverted (the
+    reference overflowed), and the last one, infeasible only in the limit of infinite forces, stalled the reference.
+    Now all read no balance in both."""
+    pts = np.array([where, where])
+    nrm = np.array(normals)
+    assert lift_capability(pts, nrm, np.zeros(3), 1.0, GRAV, mu, gamma)[0] == 0.0
+    assert min_grip_force(pts, nrm, np.zeros(3), 1.0, GRAV, mu, gamma)[0] == np.inf
+    assert reference_lift_capability(pts, nrm, np.zeros(3), 1.0, GRAV, mu, gamma) == 0.0
+    assert reference_min_grip_force(pts, nrm, np.zeros(3), 1.0, GRAV, mu, gamma) == np.inf
+
+
+def _inward(pts: list, nrm: list) -> tuple[np.ndarray, np.ndarray]:
+    """The property's contacts: unit normals, flipped to point toward the contacts' centroid."""
+    p, n = np.array(pts, dtype=float), np.array(nrm, dtype=float)
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    n[np.einsum("ij,ij->i", n, p.mean(0) - p) < 0] *= -1
+    return p, n
+
+
+@pytest.mark.parametrize("pts, nrm, mu, gamma, lc", [
+    ([(1e-12, 0, 0), (0, 0, 0)], [(-0.5, 0.25, 1.0), (-0.5, 0.25, 0.75)], 0.5, 0.1875, 0.0),
+    ([(1e-12, 0, 0), (0, 0, 0)], [(0.0, 0.25, 0.5), (-1.0, 0.0, 1.0)], 1.0, 0.125, 0.0),
+    ([(0, 0, 0), (0, 0, 1e-12)], [(0.0, 0.0, 1.0), (1.0, 1.0, 0.0)], 1.0, 0.25, 1.0),
+])
+def test_torsion_a_hundred_billion_times_the_lever_arms(pts, nrm, mu, gamma, lc):
+    """Seed 2's second round: contacts 1 pm apart with gamma 0.1 to 0.25 m. Two contacts twist only in the plane of
+    their normals; about that plane's normal only the 1 pm lever arms balance a moment, an equation that in world
+    axes sat beside torsion terms 1e11 times larger (the reference gave LC 0 with a finite grip force, or shared the
+    load; the fast path stalled). In `torsion_frame` it is one row: the first two have no balance (their weight's
+    1 pm moment about that normal needs forces the cones cannot give; checked by hand in well-scaled units), in the
+    third the contact below the CoM carries m g alone."""
+    p, n = _inward(pts, nrm)
+    assert lift_capability(p, n, np.zeros(3), 1.0, GRAV, mu, gamma)[0] == pytest.approx(lc, rel=1e-7)
+    assert reference_lift_capability(p, n, np.zeros(3), 1.0, GRAV, mu, gamma) == pytest.approx(lc, rel=1e-6)
+    f_ref = reference_min_grip_force(p, n, np.zeros(3), 1.0, GRAV, mu, gamma)
+    if lc:
+        assert min_grip_force(p, n, np.zeros(3), 1.0, GRAV, mu, gamma)[0] == pytest.approx(9.81, rel=1e-7)
+        assert f_ref == pytest.approx(9.81, rel=1e-6)
+    else:
+        assert min_grip_force(p, n, np.zeros(3), 1.0, GRAV, mu, gamma)[0] == np.inf and f_ref == np.inf
+
+
+def test_the_reference_asks_a_second_solver_where_clarabel_fails():
+    """Three contacts whose balance Clarabel (through cvxpy) neither solves nor refutes, not on the edge of mu
+    either: SCS certifies what the fast path finds, no balance."""
+    p, n = _inward([(0.0, 0.03125, 0.046875), (0.0, 1e-07, 0.0), (0.03125, 0.0, 0.0)],
+                   [(0.0, 1.0, 0.25), (0.0, 0.0, 1.0), (0.0, 1.0, 0.0)])
+    assert lift_capability(p, n, np.zeros(3), 1.0, GRAV, 0.5, 0.0)[0] == 0.0
+    assert reference_lift_capability(p, n, np.zeros(3), 1.0, GRAV, 0.5, 0.0) == 0.0
+
+
+def test_a_moment_no_contact_can_exert_is_decided_by_geometry():
+    """Seed 2's third round: two contacts at one point 31 mm beside the CoM with one normal: their torsion acts about
+    one axis, nothing exerts a moment about the other two, and the weight has one about them: no balance, decided
+    before any solve (Clarabel used to stop with InsufficientProgress); a push of m g up at the CoM still helps."""
+    pts = np.array([[0.0, 0.03125, 0.0], [0.0, 0.03125, 0.0]])
+    nrm = np.tile(np.array([1.0, 1.0, 1.0]) / np.sqrt(3), (2, 1))
+    assert lift_capability(pts, nrm, np.zeros(3), 1.0, GRAV, 1.0, 0.125)[0] == 0.0
+    assert min_grip_force(pts, nrm, np.zeros(3), 1.0, GRAV, 1.0, 0.125)[0] == np.inf
+    assert reference_lift_capability(pts, nrm, np.zeros(3), 1.0, GRAV, 1.0, 0.125) == 0.0
+    up, side = max_disturbance(pts, nrm, np.zeros(3), 1.0, GRAV, 1.0, 0.125, 50.0, np.array([[0, 0, 1.0], [1.0, 0, 0]]))
+    assert up == pytest.approx(9.81, rel=1e-6) and side == -np.inf
+
+
+@pytest.mark.xfail(strict=True, reason="open: a false certificate of infeasibility (docs/AGREEMENT.md)")
+@pytest.mark.parametrize("z, n1, mu", [(-0.0037313017373779983, (0.0, 0.0, 1.0), 0.91015625),
+                                       (-0.00390625, (0.0, 0.0, -0.3040872790701491), 0.9096572802094176)])
+def test_seed_3_a_false_certificate_of_infeasibility(z, n1, mu):
+    """Seed 3 of `test_fast_metrics_agree_with_reference`: feasible (the reference and the fast path's other objective
+    find forces), but one of the fast path's two solves is certified infeasible. Strict: passes only once fixed."""
+    p, n = _inward([(0.03125, 0.03536001135816573, z), (0.03125, 0.0, z), (0.0, 1e-10, 0.0)],
+                   [n1, (1.0, 0.0, 0.0), (1.0, 0.0, 0.0)])
+    lc = lift_capability(p, n, np.zeros(3), 1.0, GRAV, mu, 0.0)[0]
+    f = min_grip_force(p, n, np.zeros(3), 1.0, GRAV, mu, 0.0)[0]
+    assert lc == pytest.approx(reference_lift_capability(p, n, np.zeros(3), 1.0, GRAV, mu, 0.0), rel=1e-4)
+    assert f == pytest.approx(reference_min_grip_force(p, n, np.zeros(3), 1.0, GRAV, mu, 0.0), rel=1e-4)
