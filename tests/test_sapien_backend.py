@@ -93,7 +93,7 @@ def test_mass_properties_come_from_the_mesh_not_the_hulls(monkeypatch):
         ext = np.array([b - a, hi[1] - lo[1], hi[2] - lo[2]])
         halves.append((np.array([a, lo[1], lo[2]]) + corners * ext, np.zeros((0, 3), dtype=np.int64)))
     pieces = ConvexPieces(hulls=tuple(halves), method="test", cache_file=None)
-    monkeypatch.setattr(base_mod, "convex_pieces", lambda o: pieces)
+    monkeypatch.setattr(base_mod, "collision_pieces", lambda *args: pieces)
     with _backend(obj=obj) as b:
         body = b._body
         assert len(body.get_collision_shapes()) == 2

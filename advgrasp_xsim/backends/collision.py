@@ -53,7 +53,7 @@ FACING_MAX = 0.1  # a face the finger sees: normal . closing <= this (slightly p
 SWEEP_START_M = 1e-5  # a swept point's ray starts this far inside the surface it lies on
 FLOOR_M = 0.002  # the exact pieces reach this far behind the footprint's deepest first touch (the mapped pieces
 # start there): fingertip penetrations stay well below it
-RAYS_PER_SIDE = 11  # closing rays across the column that find its deepest first-touch point
+RAYS_PER_SIDE = 11  # closing rays per side across a footprint: its deepest first touch, and the built-pieces check
 MIN_PIECE_VOLUME_M3 = 1e-12
 CHECK_TOL_M = 1e-4  # the built pieces' first touch must agree with the mesh's this well, else a fresh decomposition
 POINT_CORE_MARGIN_M = 0.002  # a point tip's exact core: its radius and this margin around the closing line

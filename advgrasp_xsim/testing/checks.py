@@ -435,15 +435,21 @@ def closure_agreement(engine: str, case: AnyCase) -> Record:
 SHORT_ATTACK = {"method": "advgrasp", "cycles": 2, "alpha": 0.9}
 
 
+#: The adversarial object's collision geometry in the engines: a fresh decomposition, the geometry this property
+#: was stated and validated with. Under contact-exact geometry (backends/collision.py) the engines feel more
+#: of what the attack did, and on some cases it makes the grasp easier in every engine (docs/AGREEMENT.md).
+ATTACK_COLLISION = "coacd"
+
+
 @lru_cache(maxsize=16)
-def attacked(case: AnyCase, seed: int = 0):
+def attacked(case: AnyCase, seed: int = 0, collision: str = ATTACK_COLLISION):
     """(AttackResult, adversarial RigidObject) of the case's grasp, cached: every engine uses the same one."""
     from advgrasp_xsim.attack.run import AttackParams, run_attack
 
     obj = case.object()
     params = AttackParams(seed=seed, **SHORT_ATTACK)
     result, mesh = run_attack(obj, case.grasp, params, case.contact_model)
-    return result, obj.with_mesh(mesh, name=f"{obj.name} (adversarial)", deformed=True)
+    return result, obj.with_mesh(mesh, name=f"{obj.name} (adversarial)", deformed=collision == "contact-exact")
 
 
 def attack_agreement(engine: str, case: AnyCase, seed: int = 0) -> Record:
