@@ -89,15 +89,21 @@ def first_touch_agrees(mesh: trimesh.Trimesh, pieces: ConvexPieces, grasp: Grasp
             origins = (c - back * d)[None, :]
         else:
             wa, la = finger_axes(d, grasp.approach_array())
-            a, b = np.meshgrid(np.linspace(-pad[0] / 2, pad[0] / 2, RAYS_PER_SIDE),
-                               np.linspace(-pad[1] / 2, pad[1] / 2, RAYS_PER_SIDE))
-            origins = c + a.reshape(-1, 1) * wa + b.reshape(-1, 1) * la - back * d
+            origins = _footprint_rays(c, d, wa, la, (pad[0] / 2, pad[1] / 2), back)
         dirs = np.broadcast_to(d, origins.shape).copy()
         t_mesh, _ = first_hits(tri_mesh, origins, dirs)
         t_pieces, _ = first_hits(tri_pieces, origins, dirs)
         if not np.isfinite(t_mesh.min()) or abs(float(t_pieces.min() - t_mesh.min())) > tol_m:
             return False
     return True
+
+
+def _footprint_rays(c: np.ndarray, d: np.ndarray, wa: np.ndarray, la: np.ndarray, half: tuple[float, float],
+                    back: float) -> np.ndarray:
+    """Origins (RAYS_PER_SIDE^2, 3) of closing rays across a footprint (half sizes along `wa`, `la`, m) centred
+    on `c`, `back` metres before it along the closing direction `d`."""
+    a, b = np.meshgrid(np.linspace(-half[0], half[0], RAYS_PER_SIDE), np.linspace(-half[1], half[1], RAYS_PER_SIDE))
+    return c + a.reshape(-1, 1) * wa + b.reshape(-1, 1) * la - back * d
 
 
 def corresponds(original: trimesh.Trimesh, deformed: trimesh.Trimesh) -> bool:
@@ -296,8 +302,7 @@ def contact_exact_pieces(mesh: trimesh.Trimesh, grasp: Grasp, original: trimesh.
         wa, la = finger_axes(d, approach)
         # the deepest first touch over the footprint (not the column: beyond an object's edge the column's rays
         # meet its sides, and a floor there would leave nothing of the mapped pieces)
-        a, b = np.meshgrid(np.linspace(-core[0], core[0], RAYS_PER_SIDE), np.linspace(-core[1], core[1], RAYS_PER_SIDE))
-        origins = c + a.reshape(-1, 1) * wa + b.reshape(-1, 1) * la - back * d
+        origins = _footprint_rays(c, d, wa, la, core, back)
         t, f = first_hits(triangles, origins, np.broadcast_to(d, origins.shape).copy())
         hits = t[f >= 0] - back
         # a ray past an edge (a bowl's rim) meets far surfaces: those are left to the mapped pieces

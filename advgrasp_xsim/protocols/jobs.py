@@ -57,7 +57,9 @@ def run_job(engine: str, metric: str, mode: str, obj: RigidObject, grasp: Grasp,
         with backend:
             backend.setup(obj, grasp, cm, fingertip)
             res = measure(backend, metric, mode, opts, analytic, progress)  # type: ignore[arg-type]
-            return {"result": res.model_dump(mode="json")}
+            pieces = backend.pieces
+            geometry = None if pieces is None else {"method": pieces.method, "pieces": len(pieces.hulls)}
+            return {"result": res.model_dump(mode="json"), "collision": geometry}
     except UserError as err:
         return {"error": str(err)}
     except Exception as err:  # noqa: BLE001 - one engine failing must not stop the others; reported, not hidden

@@ -23,13 +23,13 @@ from collections.abc import Callable
 from advgrasp_xsim import jsonout
 from advgrasp_xsim.attack.run import OUTPUT_FILES, AttackParams, run_attack, write_outputs
 from advgrasp_xsim.backends.base import TrialConfig
-from advgrasp_xsim.backends.collision import DEFAULT_COLLISION, collision_pieces
+from advgrasp_xsim.backends.collision import DEFAULT_COLLISION
 from advgrasp_xsim.backends.registry import ENGINES, available_engines, is_installed, not_installed_message
 from advgrasp_xsim.errors import UserError
 from advgrasp_xsim.grasps import default_grasp
 from advgrasp_xsim.metrics.evaluate import evaluate_grasp
-from advgrasp_xsim.models import ContactModel, Grasp, ObjectSpec, parse_model
-from advgrasp_xsim.objects import RigidObject, load_object
+from advgrasp_xsim.models import ContactModel, ObjectSpec, parse_model
+from advgrasp_xsim.objects import load_object
 from advgrasp_xsim.outputs import atomic_dir, check_out_dir
 from advgrasp_xsim.protocols.measure import MetricOptions, analytic_prediction
 from advgrasp_xsim.protocols.result import METRICS, NAMES
@@ -172,7 +172,9 @@ def run_demo(opts: DemoOptions, cb: DemoCallbacks | None = None) -> dict[str, An
         "analytic_predictions": predictions,
         "attack": attack.model_dump(mode="json"),
         "engines": {e: {"version": versions[e], "error": errors.get(e)} for e in engines},
-        "collision": {k: _geometry(o, grasp, opts.fingertip) for k, o in bodies.items()},
+        # what the engines collided with, as the jobs built it
+        "collision": {k: next((r["collision"] for (kk, _, _), r in zip(keys, outs) if kk == k and "collision" in r),
+                              None) for k in OBJECTS},
         "simulated": simulated,
         "files": files,
     }
@@ -189,12 +191,6 @@ def run_demo(opts: DemoOptions, cb: DemoCallbacks | None = None) -> dict[str, An
         (stage / "results.json").write_text(jsonout.dumps(report) + "\n")
         (stage / "SUMMARY.md").write_text(summary_markdown(report))
     return jsonout.strict(report)
-
-
-def _geometry(obj: RigidObject, grasp: Grasp, fingertip: str) -> dict[str, Any]:
-    """What the engines collided with (the pieces are cached or cheap: contact-exact is made in about 0.2 s)."""
-    pieces = collision_pieces(obj, grasp, fingertip)
-    return {"method": pieces.method, "pieces": len(pieces.hulls)}
 
 
 def maxed_directions(full: bool) -> int:
